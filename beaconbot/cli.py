@@ -1,0 +1,57 @@
+"""The `beaconbot` command line.
+
+Each sub-command lives in `beaconbot.commands.<name>` with two functions:
+`add_parser(subparsers)` declares its arguments and `run(args) -> int` does the work.
+Bad input raises `BeaconbotError`; here it becomes one line on stderr and exit status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from beaconbot.errors import BeaconbotError
+
+# Order is the order `beaconbot --help` lists them in.
+COMMANDS = ["demo"]  # more are added as their modules land
+
+EPILOG = """examples:
+  beaconbot demo                      the main job: reference models, validation, an episode
+  beaconbot validate --out out/validation
+  beaconbot montecarlo scenarios/fig6-spin.toml --runs 500 --out out/mc
+"""
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="beaconbot", description="Physics-validated simulation of a beacon-navigating "
+        "two-wheel robot (Zenkevich & Nazarova, 2006) on MuJoCo.",
+        epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("-q", "--quiet", action="store_true",
+                        help="no progress bars or tables; errors still go to stderr")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    for name in COMMANDS:
+        module = importlib.import_module(f"beaconbot.commands.{name}")
+        p = module.add_parser(sub)
+        p.set_defaults(_run=module.run)
+    return parser
+
+
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args._run(args) or 0)
+    except BeaconbotError as err:
+        print(f"beaconbot: error: {err.line()}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("beaconbot: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

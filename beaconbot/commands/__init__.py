@@ -1,0 +1,1 @@
+"""Sub-commands of the `beaconbot` command line; each module has add_parser() and run()."""

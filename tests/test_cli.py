@@ -1,0 +1,29 @@
+"""The command line: the main job runs, bad input is one line and exit status 2."""
+
+import subprocess
+import sys
+
+from beaconbot.cli import main
+
+
+def test_demo_runs_on_the_shipped_model(tmp_path, capsys):
+    assert main(["demo", "--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert "from the compiled MJCF" in out and "no wheel inertia" in out
+    assert (tmp_path / "reference.png").stat().st_size > 1000
+
+
+def test_missing_model_is_one_line_and_status_2(tmp_path):
+    r = subprocess.run([sys.executable, "-m", "beaconbot.cli", "demo", "--model",
+                        str(tmp_path / "nope.xml"), "--out", str(tmp_path)],
+                       capture_output=True, text=True)
+    assert r.returncode == 2
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and "nope.xml" in lines[0]
+    assert "Traceback" not in r.stderr
+
+
+def test_help_lists_examples():
+    r = subprocess.run([sys.executable, "-m", "beaconbot.cli", "--help"], capture_output=True,
+                       text=True)
+    assert r.returncode == 0 and "examples:" in r.stdout
