@@ -1,0 +1,464 @@
+"""Scenario files: load, validate, and hold them as frozen dataclasses.
+
+The format is the one in `shared/design/interfaces.md` (TOML, in `scenarios/`). Everything
+is checked before anything runs: unknown keys, wrong types, impossible values, unknown
+tasks, beacons overlapping each other or the robot's start, stage indices out of range,
+tasks that need stages without them. Every problem raises `ScenarioError(file, key,
+reason)`, whose `.line()` is the one line the command line prints.
+
+Units: metres, seconds, radians -- except the camera's `noise_deg` / `fov_deg` and the
+estimate prior's `prior_sigma_bearing_deg`, which are degrees as their names say.
+
+Optional keys added on top of interfaces.md (documented in docs/estimation.md):
+- `[camera] offset_d` (m): the camera sits at x' = -offset_d on the body X' axis
+  (errata 4 of the paper: alpha = atan2(y', x' + d)); `latency_s` (s);
+  `dropout_probability` (whole frames lost); `outlier_probability` (a bearing replaced by a
+  uniform one inside the field of view).
+- `[estimate]` (task `estimate` only): `filters`, `prior_sigma_range` (m),
+  `prior_sigma_bearing_deg`, `prior_range` (m, nominal range when the prior comes from the
+  first bearing), `gate_nis`, `substep_s`.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from beaconbot.errors import BeaconbotError
+
+#: Radius (m) of a beacon's post, used for every overlap check. The festival's beacons are
+#: small emitters on thin posts; 5 cm is a generous bound.
+BEACON_RADIUS = 0.05
+#: Radius (m) of the circle around the axle midpoint that the robot's hull must fit in at
+#: the start: no beacon may be within BEACON_RADIUS + ROBOT_START_RADIUS of the start.
+ROBOT_START_RADIUS = 0.20
+
+TASKS = ("estimate", "beacon", "gates", "figure_eight", "snake", "heap", "moving_beacon", "map")
+STAGED_TASKS = ("beacon", "gates", "figure_eight", "snake")
+CAMERA_MODES = ("geometric", "pixels")
+MOTION_MODES = ("spin", "active")
+FILTER_NAMES = ("paper", "ekf", "ukf", "mpekf")
+
+
+class ScenarioError(BeaconbotError):
+    """A scenario file is wrong: which file, which key, and why."""
+
+    def __init__(self, file: str | Path, key: str, reason: str):
+        self.file = str(file)
+        self.key = key
+        self.reason = reason
+        super().__init__(self.line())
+
+    def line(self) -> str:
+        return f"{self.file}: {self.key}: {self.reason}"
+
+
+@dataclass(frozen=True)
+class RobotConfig:
+    start: tuple[float, float, float] = (0.0, 0.0, 0.0)  # x (m), y (m), heading (rad)
+
+
+@dataclass(frozen=True)
+class CameraConfig:
+    rate_hz: float = 5.0
+    noise_deg: float = 0.5  # standard deviation of the bearing noise
+    fov_deg: float = 90.0  # full horizontal field of view
+    mode: str = "geometric"
+    identities: bool = True
+    detection_probability: float = 1.0
+    clutter_rate: float = 0.0  # mean false bearings per frame
+    offset_d: float = 0.0  # m; camera at x' = -offset_d (behind the axle when > 0)
+    latency_s: float = 0.0
+    dropout_probability: float = 0.0
+    outlier_probability: float = 0.0
+
+    @property
+    def sigma(self) -> float:
+        """Bearing noise standard deviation in radians."""
+        return math.radians(self.noise_deg)
+
+    @property
+    def half_fov(self) -> float:
+        """Half the field of view in radians."""
+        return math.radians(self.fov_deg) / 2.0
+
+
+@dataclass(frozen=True)
+class Beacon:
+    pos: tuple[float, float]  # world frame, m
+    velocity: tuple[float, float] = (0.0, 0.0)  # m/s
+
+
+@dataclass(frozen=True)
+class Stage:
+    beacons: tuple[int, ...]
+
+
+@dataclass(frozen=True)
+class MotionConfig:
+    mode: str = "spin"
+    v: float = 0.0  # m/s
+    omega_amplitude: float = 1.0  # rad/s
+    omega_frequency: float = 3.5  # rad/s
+
+    def omega(self, t):
+        """omega(t) = amplitude * cos(frequency * t) (rad/s); works on arrays."""
+        import numpy as np
+
+        return self.omega_amplitude * np.cos(self.omega_frequency * np.asarray(t, float))
+
+    def heading_change(self, t):
+        """Integral of omega from 0 to t (rad), closed form; works on arrays."""
+        import numpy as np
+
+        t = np.asarray(t, float)
+        if self.omega_frequency == 0.0:
+            return self.omega_amplitude * t
+        return self.omega_amplitude / self.omega_frequency * np.sin(self.omega_frequency * t)
+
+
+@dataclass(frozen=True)
+class EstimateConfig:
+    filters: tuple[str, ...] = FILTER_NAMES
+    prior_sigma_range: float = 0.3  # m, along the first line of sight
+    prior_sigma_bearing_deg: float = 3.0  # across it
+    prior_range: float = 1.5  # m, nominal range for a prior taken from the first bearing
+    gate_nis: float | None = None  # reject bearings with innovation^2/S above this
+    substep_s: float = 0.01  # s, kinematic integration / prediction step
+
+    @property
+    def prior_sigma_bearing(self) -> float:
+        return math.radians(self.prior_sigma_bearing_deg)
+
+
+@dataclass(frozen=True)
+class Scenario:
+    name: str
+    task: str
+    duration: float
+    seed: int = 0
+    laps: int | None = None
+    robot: RobotConfig = field(default_factory=RobotConfig)
+    camera: CameraConfig = field(default_factory=CameraConfig)
+    beacons: tuple[Beacon, ...] = ()
+    stages: tuple[Stage, ...] = ()
+    motion: MotionConfig | None = None
+    estimate: EstimateConfig | None = None
+    path: str = "<memory>"
+
+
+# ---------------------------------------------------------------------------------------
+# Validation helpers. Each takes the file name and the full dotted key for messages.
+
+
+class _Checker:
+    def __init__(self, file: str):
+        self.file = file
+
+    def fail(self, key: str, reason: str):
+        raise ScenarioError(self.file, key, reason)
+
+    def table(self, doc: Any, key: str) -> dict:
+        if not isinstance(doc, dict):
+            self.fail(key, f"must be a table, got {_tname(doc)}")
+        return doc
+
+    def keys(self, table: dict, prefix: str, allowed: tuple[str, ...]):
+        for k in table:
+            if k not in allowed:
+                where = f"{prefix}.{k}" if prefix else k
+                self.fail(where, f"unknown key; valid keys here: {', '.join(allowed)}")
+
+    def number(self, value: Any, key: str, *, positive=False, nonneg=False,
+               lo=None, hi=None, lo_open=False, hi_open=False) -> float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            self.fail(key, f"must be a number, got {_tname(value)}")
+        x = float(value)
+        if not math.isfinite(x):
+            self.fail(key, f"must be finite, got {value!r}")
+        if positive and not x > 0:
+            self.fail(key, f"must be > 0, got {value!r}")
+        if nonneg and x < 0:
+            self.fail(key, f"must be >= 0, got {value!r}")
+        if lo is not None and (x <= lo if lo_open else x < lo):
+            self.fail(key, f"must be {'>' if lo_open else '>='} {lo}, got {value!r}")
+        if hi is not None and (x >= hi if hi_open else x > hi):
+            self.fail(key, f"must be {'<' if hi_open else '<='} {hi}, got {value!r}")
+        return x
+
+    def integer(self, value: Any, key: str, *, lo: int | None = None) -> int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            self.fail(key, f"must be an integer, got {_tname(value)}")
+        if lo is not None and value < lo:
+            self.fail(key, f"must be >= {lo}, got {value!r}")
+        return int(value)
+
+    def boolean(self, value: Any, key: str) -> bool:
+        if not isinstance(value, bool):
+            self.fail(key, f"must be true or false, got {_tname(value)}")
+        return value
+
+    def string(self, value: Any, key: str, choices: tuple[str, ...] | None = None) -> str:
+        if not isinstance(value, str):
+            self.fail(key, f"must be a string, got {_tname(value)}")
+        if choices is not None and value not in choices:
+            self.fail(key, f"must be one of {', '.join(choices)}; got {value!r}")
+        return value
+
+    def vector(self, value: Any, key: str, n: int) -> tuple[float, ...]:
+        if not isinstance(value, list) or len(value) != n:
+            self.fail(key, f"must be a list of {n} numbers, got {_short(value)}")
+        return tuple(self.number(x, f"{key}[{i}]") for i, x in enumerate(value))
+
+
+def _tname(v: Any) -> str:
+    return {bool: "a boolean", int: "an integer", float: "a number", str: "a string",
+            list: "a list", dict: "a table"}.get(type(v), type(v).__name__)
+
+
+def _short(v: Any) -> str:
+    s = repr(v)
+    return s if len(s) <= 40 else s[:37] + "..."
+
+
+# ---------------------------------------------------------------------------------------
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Read and validate one scenario file; raise ScenarioError on any problem."""
+    path = Path(path)
+    try:
+        text = path.read_bytes().decode("utf-8")
+    except FileNotFoundError:
+        raise ScenarioError(path, "file", "no such file") from None
+    except IsADirectoryError:
+        raise ScenarioError(path, "file", "is a directory, not a scenario file") from None
+    except UnicodeDecodeError as e:
+        raise ScenarioError(path, "file", f"not UTF-8 text ({e.reason} at byte {e.start})") from None
+    except OSError as e:
+        raise ScenarioError(path, "file", f"cannot read: {e.strerror}") from None
+    return parse_scenario(text, str(path))
+
+
+def parse_scenario(text: str, file: str = "<string>") -> Scenario:
+    """Validate scenario TOML text (see load_scenario)."""
+    try:
+        doc = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as e:
+        raise ScenarioError(file, "syntax", str(e)) from None
+    return scenario_from_dict(doc, file)
+
+
+def scenario_from_dict(doc: dict, file: str = "<dict>") -> Scenario:
+    """Validate an already-parsed TOML document."""
+    c = _Checker(file)
+    c.table(doc, "(top level)")
+    c.keys(doc, "", ("name", "task", "duration", "seed", "laps", "robot", "camera",
+                     "beacons", "stages", "motion", "estimate"))
+    for required in ("name", "task", "duration"):
+        if required not in doc:
+            c.fail(required, "missing (required)")
+    name = c.string(doc["name"], "name")
+    if not name.strip():
+        c.fail("name", "must not be empty")
+    task = c.string(doc["task"], "task", TASKS)
+    duration = c.number(doc["duration"], "duration", positive=True)
+    seed = c.integer(doc.get("seed", 0), "seed", lo=0)
+
+    laps = None
+    if "laps" in doc:
+        if task != "figure_eight":
+            c.fail("laps", f"only for task figure_eight, not {task}")
+        laps = c.integer(doc["laps"], "laps", lo=1)
+    elif task == "figure_eight":
+        c.fail("laps", "missing (task figure_eight needs a lap count >= 1)")
+
+    robot = _robot(c, doc.get("robot", {}))
+    camera = _camera(c, doc.get("camera", {}))
+    beacons = _beacons(c, doc.get("beacons", []))
+    if not beacons:
+        c.fail("beacons", "at least one [[beacons]] entry is needed")
+    stages = _stages(c, doc.get("stages", []), len(beacons), task)
+
+    motion = None
+    if "motion" in doc:
+        if task != "estimate":
+            c.fail("motion", f"only for task estimate, not {task}")
+        motion = _motion(c, doc["motion"])
+    elif task == "estimate":
+        c.fail("motion", "missing (task estimate needs a [motion] table)")
+
+    estimate = None
+    if "estimate" in doc:
+        if task != "estimate":
+            c.fail("estimate", f"only for task estimate, not {task}")
+        estimate = _estimate(c, doc["estimate"])
+    elif task == "estimate":
+        estimate = EstimateConfig()
+
+    _check_overlaps(c, beacons, robot)
+    if task == "moving_beacon" and not any(b.velocity != (0.0, 0.0) for b in beacons):
+        c.fail("beacons", "task moving_beacon needs a beacon with a non-zero velocity")
+    if task not in ("moving_beacon",) and any(b.velocity != (0.0, 0.0) for b in beacons):
+        i = next(i for i, b in enumerate(beacons) if b.velocity != (0.0, 0.0))
+        c.fail(f"beacons[{i}].velocity", f"moving beacons only in task moving_beacon, not {task}")
+
+    return Scenario(name=name, task=task, duration=duration, seed=seed, laps=laps,
+                    robot=robot, camera=camera, beacons=beacons, stages=stages,
+                    motion=motion, estimate=estimate, path=file)
+
+
+def _robot(c: _Checker, t: Any) -> RobotConfig:
+    t = c.table(t, "robot")
+    c.keys(t, "robot", ("start",))
+    start = c.vector(t.get("start", [0.0, 0.0, 0.0]), "robot.start", 3)
+    return RobotConfig(start=start)  # type: ignore[arg-type]
+
+
+def _camera(c: _Checker, t: Any) -> CameraConfig:
+    t = c.table(t, "camera")
+    allowed = ("rate_hz", "noise_deg", "fov_deg", "mode", "identities",
+               "detection_probability", "clutter_rate", "offset_d", "latency_s",
+               "dropout_probability", "outlier_probability")
+    c.keys(t, "camera", allowed)
+    d = CameraConfig()
+    kw: dict[str, Any] = {}
+    if "rate_hz" in t:
+        kw["rate_hz"] = c.number(t["rate_hz"], "camera.rate_hz", positive=True, hi=1000.0)
+    if "noise_deg" in t:
+        kw["noise_deg"] = c.number(t["noise_deg"], "camera.noise_deg", nonneg=True, hi=45.0)
+    if "fov_deg" in t:
+        kw["fov_deg"] = c.number(t["fov_deg"], "camera.fov_deg", lo=0.0, lo_open=True, hi=360.0)
+    if "mode" in t:
+        kw["mode"] = c.string(t["mode"], "camera.mode", CAMERA_MODES)
+    if "identities" in t:
+        kw["identities"] = c.boolean(t["identities"], "camera.identities")
+    for k in ("detection_probability", "dropout_probability", "outlier_probability"):
+        if k in t:
+            kw[k] = c.number(t[k], f"camera.{k}", lo=0.0, hi=1.0)
+    if "detection_probability" in kw and kw["detection_probability"] == 0.0:
+        c.fail("camera.detection_probability", "must be > 0 (the camera would see nothing)")
+    if "dropout_probability" in kw and kw["dropout_probability"] == 1.0:
+        c.fail("camera.dropout_probability", "must be < 1 (every frame would be lost)")
+    if "clutter_rate" in t:
+        kw["clutter_rate"] = c.number(t["clutter_rate"], "camera.clutter_rate", nonneg=True, hi=100.0)
+    if "offset_d" in t:
+        kw["offset_d"] = c.number(t["offset_d"], "camera.offset_d", lo=-1.0, hi=1.0)
+    if "latency_s" in t:
+        kw["latency_s"] = c.number(t["latency_s"], "camera.latency_s", nonneg=True, hi=10.0)
+    return CameraConfig(**{**d.__dict__, **kw})
+
+
+def _beacons(c: _Checker, lst: Any) -> tuple[Beacon, ...]:
+    if not isinstance(lst, list):
+        c.fail("beacons", f"must be an array of tables ([[beacons]]), got {_tname(lst)}")
+    out = []
+    for i, b in enumerate(lst):
+        key = f"beacons[{i}]"
+        b = c.table(b, key)
+        c.keys(b, key, ("pos", "velocity"))
+        if "pos" not in b:
+            c.fail(f"{key}.pos", "missing (required)")
+        pos = c.vector(b["pos"], f"{key}.pos", 2)
+        if max(abs(pos[0]), abs(pos[1])) > 1000.0:
+            c.fail(f"{key}.pos", "must lie within 1000 m of the origin")
+        vel = c.vector(b.get("velocity", [0.0, 0.0]), f"{key}.velocity", 2)
+        if math.hypot(*vel) > 10.0:
+            c.fail(f"{key}.velocity", "speed must be <= 10 m/s")
+        out.append(Beacon(pos=pos, velocity=vel))  # type: ignore[arg-type]
+    return tuple(out)
+
+
+def _stages(c: _Checker, lst: Any, n_beacons: int, task: str) -> tuple[Stage, ...]:
+    if not isinstance(lst, list):
+        c.fail("stages", f"must be an array of tables ([[stages]]), got {_tname(lst)}")
+    out = []
+    for i, s in enumerate(lst):
+        key = f"stages[{i}]"
+        s = c.table(s, key)
+        c.keys(s, key, ("beacons",))
+        if "beacons" not in s:
+            c.fail(f"{key}.beacons", "missing (required)")
+        idx = s["beacons"]
+        if not isinstance(idx, list) or len(idx) not in (1, 2):
+            c.fail(f"{key}.beacons", f"must be a list of 1 or 2 beacon indices, got {_short(idx)}")
+        ids = tuple(c.integer(j, f"{key}.beacons[{k}]", lo=0) for k, j in enumerate(idx))
+        for k, j in enumerate(ids):
+            if j >= n_beacons:
+                c.fail(f"{key}.beacons[{k}]",
+                       f"index {j} out of range: there are {n_beacons} beacons (0..{n_beacons - 1})")
+        if len(ids) == 2 and ids[0] == ids[1]:
+            c.fail(f"{key}.beacons", "a gate needs two different beacons")
+        out.append(Stage(beacons=ids))
+    if task in STAGED_TASKS and not out:
+        c.fail("stages", f"task {task} needs at least one [[stages]] entry")
+    if task == "figure_eight" and (len(out) != 1 or len(out[0].beacons) != 2):
+        c.fail("stages", "task figure_eight needs exactly one stage with two beacons")
+    if task == "snake":
+        for i, s in enumerate(out):
+            if len(s.beacons) != 2:
+                c.fail(f"stages[{i}].beacons", "task snake needs gates: two beacon indices")
+    if task == "beacon":
+        for i, s in enumerate(out):
+            if len(s.beacons) != 1:
+                c.fail(f"stages[{i}].beacons", "task beacon needs one beacon index per stage")
+    return tuple(out)
+
+
+def _motion(c: _Checker, t: Any) -> MotionConfig:
+    t = c.table(t, "motion")
+    c.keys(t, "motion", ("mode", "v", "omega_amplitude", "omega_frequency"))
+    d = MotionConfig()
+    return MotionConfig(
+        mode=c.string(t.get("mode", d.mode), "motion.mode", MOTION_MODES),
+        v=c.number(t.get("v", d.v), "motion.v", lo=-5.0, hi=5.0),
+        omega_amplitude=c.number(t.get("omega_amplitude", d.omega_amplitude),
+                                 "motion.omega_amplitude", lo=-20.0, hi=20.0),
+        omega_frequency=c.number(t.get("omega_frequency", d.omega_frequency),
+                                 "motion.omega_frequency", nonneg=True, hi=100.0),
+    )
+
+
+def _estimate(c: _Checker, t: Any) -> EstimateConfig:
+    t = c.table(t, "estimate")
+    c.keys(t, "estimate", ("filters", "prior_sigma_range", "prior_sigma_bearing_deg",
+                           "prior_range", "gate_nis", "substep_s"))
+    d = EstimateConfig()
+    filters = t.get("filters", list(d.filters))
+    if not isinstance(filters, list) or not filters:
+        c.fail("estimate.filters", f"must be a non-empty list of filter names, got {_short(filters)}")
+    names = tuple(c.string(f, f"estimate.filters[{i}]", FILTER_NAMES) for i, f in enumerate(filters))
+    if len(set(names)) != len(names):
+        c.fail("estimate.filters", "lists a filter twice")
+    gate = t.get("gate_nis", None)
+    if gate is not None:
+        gate = c.number(gate, "estimate.gate_nis", positive=True)
+    return EstimateConfig(
+        filters=names,
+        prior_sigma_range=c.number(t.get("prior_sigma_range", d.prior_sigma_range),
+                                   "estimate.prior_sigma_range", positive=True),
+        prior_sigma_bearing_deg=c.number(t.get("prior_sigma_bearing_deg", d.prior_sigma_bearing_deg),
+                                         "estimate.prior_sigma_bearing_deg", positive=True, hi=90.0),
+        prior_range=c.number(t.get("prior_range", d.prior_range), "estimate.prior_range", positive=True),
+        gate_nis=gate,
+        substep_s=c.number(t.get("substep_s", d.substep_s), "estimate.substep_s",
+                           positive=True, hi=1.0),
+    )
+
+
+def _check_overlaps(c: _Checker, beacons: tuple[Beacon, ...], robot: RobotConfig):
+    x0, y0, _ = robot.start
+    for i, b in enumerate(beacons):
+        gap = math.hypot(b.pos[0] - x0, b.pos[1] - y0) - BEACON_RADIUS - ROBOT_START_RADIUS
+        if gap < 0:
+            c.fail(f"beacons[{i}].pos",
+                   f"overlaps the robot's start {list(robot.start[:2])} (centres must be "
+                   f">= {BEACON_RADIUS + ROBOT_START_RADIUS:.2f} m apart)")
+        for j in range(i):
+            a = beacons[j]
+            if math.hypot(b.pos[0] - a.pos[0], b.pos[1] - a.pos[1]) < 2 * BEACON_RADIUS:
+                c.fail(f"beacons[{i}].pos",
+                       f"overlaps beacons[{j}] (centres must be >= {2 * BEACON_RADIUS:.2f} m apart)")
