@@ -1,0 +1,165 @@
+"""Filters: exact transition, the paper's invariant, convergence, cross-checks, rejection."""
+
+import math
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from beaconbot.camera import CameraGeometry
+from beaconbot.crlb import crlb_rmse, posterior_crlb
+from beaconbot.estimation import (FILTER_NAMES, make_batch_filter, make_filter, polar_cov,
+                                  prior_from_bearing, transition)
+
+CAM = CameraGeometry(offset_d=0.2, fov_deg=90)
+SIG = math.radians(0.5)
+
+
+@pytest.mark.parametrize("v,omega", [(0.3, 0.7), (0.3, 0.0), (0.0, -1.2), (-0.2, 1e-9)])
+def test_transition_is_the_exact_solution_of_25(v, omega):
+    s0 = np.array([1.2, -0.4])
+    sol = solve_ivp(lambda t, s: [omega * s[1] - v, -omega * s[0]], (0, 0.35), s0,
+                    rtol=1e-12, atol=1e-12)
+    phi, u = transition(v, omega, 0.35)
+    assert np.allclose(phi @ s0 + u, sol.y[:, -1], atol=1e-9)
+
+
+def _spin_run(filters, n_frames=31, noise=0.0, seed=0, truth0=(1.25, 0.37), prior_err=(0.25, 0.1),
+              sigma=SIG, cam=CAM):
+    """Fig. 6 motion; returns the filters after the run and the true final position."""
+    rng = np.random.default_rng(seed)
+    s = np.array(truth0, float)
+    m0 = s + np.array(prior_err)
+    P0 = polar_cov(cam.bearing(s), cam.camera_range(s), 0.3, math.radians(3))
+    fs = [make_filter(n, m0, P0, cam) for n in filters]
+    t = 0.0
+    for k in range(n_frames):
+        if k:
+            for _ in range(20):
+                om = (math.sin(3.5 * (t + 0.01)) - math.sin(3.5 * t)) / 3.5 / 0.01
+                phi, u = transition(0.0, om, 0.01)
+                s = phi @ s + u
+                for f in fs:
+                    f.predict(0.0, om, 0.01)
+                t += 0.01
+        a = cam.bearing(s) + noise * rng.standard_normal()
+        for f in fs:
+            f.update(a, sigma)
+    return fs, s
+
+
+def test_paper_filter_trace_invariant_between_measurements():
+    f = make_filter("paper", [1.0, 0.2], [[0.09, 0.02], [0.02, 0.01]], CAM)
+    tr = np.trace(f.P)
+    for om in (0.5, -2.0, 3.0):
+        f.predict(0.0, om, 0.13)
+        assert np.trace(f.P) == pytest.approx(tr, rel=1e-13)  # p11 + p22 constant (32)
+    f.predict(0.4, 1.0, 0.1)  # also with v: the v-term shifts x, not P
+    assert np.trace(f.P) == pytest.approx(tr, rel=1e-13)
+    f.update(CAM.bearing([1.0, 0.2]), SIG)
+    assert np.trace(f.P) < tr
+
+
+@pytest.mark.parametrize("name", FILTER_NAMES)
+def test_noise_free_run_converges_to_truth(name):
+    (f,), s = _spin_run([name], n_frames=60, noise=0.0, sigma=math.radians(0.05))
+    start_err = np.hypot(0.25, 0.1)
+    assert np.linalg.norm(f.x - s) < 0.02 * start_err
+
+
+def test_ekf_and_ukf_agree_when_the_problem_is_nearly_linear():
+    P = np.diag([1e-4, 1e-4])
+    e = make_filter("ekf", [3.0, 0.5], P, CAM)
+    u = make_filter("ukf", [3.0, 0.5], P, CAM)
+    for a in (CAM.bearing([3.0, 0.5]) + 0.002, CAM.bearing([3.0, 0.5]) - 0.001):
+        e.predict(0.0, 0.3, 0.2)
+        u.predict(0.0, 0.3, 0.2)
+        e.update(a, SIG)
+        u.update(a, SIG)
+    assert np.allclose(e.x, u.x, atol=1e-6)
+    assert np.allclose(e.P, u.P, rtol=1e-3, atol=1e-10)
+
+
+@pytest.mark.parametrize("name", FILTER_NAMES)
+def test_vectorised_filter_matches_single_run_filter(name):
+    """ekf / ukf: numpy batch vs filterpy; paper / mpekf: batch with N = 3 vs N = 1."""
+    rng = np.random.default_rng(5)
+    m0 = np.array([[1.4, 0.5], [1.0, 0.2], [1.6, 0.3]])
+    P0 = polar_cov(0.3, 1.4, 0.3, math.radians(3))
+    b = make_batch_filter(name, m0, np.broadcast_to(P0, (3, 2, 2)), CAM)
+    singles = [make_filter(name, m, P0, CAM) for m in m0]
+    for k in range(25):
+        om = 0.9 * math.cos(0.7 * k)
+        b.predict(0.05, om, 0.2)
+        a = 0.3 + 0.05 * rng.standard_normal(3)
+        b.update(a, SIG)
+        for f, ak in zip(singles, a):
+            f.predict(0.05, om, 0.2)
+            f.update(ak, SIG)
+    for i, f in enumerate(singles):
+        assert np.allclose(b.mean[i], f.x, rtol=0, atol=1e-9)
+        assert np.allclose(b.cov[i], f.P, rtol=0, atol=1e-9)
+
+
+@pytest.mark.parametrize("name", FILTER_NAMES)
+def test_bad_bearings_are_rejected_counted_and_harmless(name):
+    f = make_filter(name, [1.5, 0.2], polar_cov(0.1, 1.7, 0.3, 0.05), CAM, gate_nis=16.0)
+    x, P = f.x, f.P
+    bad = [float("nan"), float("inf"), math.radians(60), math.radians(-46), math.radians(120),
+           math.radians(-179), 0.7]  # 0.7 rad is inside the fov but far off: gated
+    results = [f.update(a, SIG) for a in bad]
+    assert results == [False] * len(bad)
+    assert f.rejected == {"nan": 2, "outside_fov": 2, "behind_camera": 2, "gated": 1}
+    assert f.accepted == 0
+    assert np.array_equal(f.x, x) and np.array_equal(f.P, P)
+    assert f.update(CAM.bearing([1.5, 0.2]), SIG) and f.accepted == 1
+
+
+def test_batch_rejection_counts_and_masks():
+    b = make_batch_filter("ekf", np.tile([1.5, 0.2], (4, 1)), np.tile(np.eye(2) * 0.01, (4, 1, 1)), CAM)
+    ok = b.update(np.array([0.1, np.nan, 2.0, 0.9]), SIG, present=[True, True, True, False])
+    assert ok.tolist() == [True, False, False, False]
+    assert b.rejected["nan"] == 1 and b.rejected["behind_camera"] == 1 and b.accepted == 1
+    assert np.allclose(b.mean[1:], [1.5, 0.2])
+
+
+def test_bearing_residual_wraps_across_pi():
+    pano = CameraGeometry(0.0, fov_deg=360)
+    f = make_filter("ekf", [-2.0, 0.01], np.eye(2) * 0.01, pano)
+    f.update(-math.pi + 0.004, SIG)  # truth just across the +-pi seam from the estimate
+    assert np.linalg.norm(f.x - [-2.0, 0.01]) < 0.02
+
+
+def test_mpekf_prior_round_trip_and_prior_from_bearing():
+    m, P = prior_from_bearing(0.3, CAM, 1.5, 0.3, math.radians(3))
+    assert CAM.bearing(m) == pytest.approx(0.3) and CAM.camera_range(m) == pytest.approx(1.5)
+    f = make_filter("mpekf", m, P, CAM)
+    assert np.allclose(f.x, m) and np.allclose(f.P, P, atol=1e-12)
+
+
+def test_paper_filter_is_biased_towards_the_camera_the_others_much_less():
+    """Many noisy runs: the paper filter's range is short (H built from the noisy angle)."""
+    names = ("paper", "mpekf")
+    errs = {n: [] for n in names}
+    for seed in range(40):
+        fs, s = _spin_run(names, n_frames=31, noise=math.radians(1.5), seed=seed,
+                          sigma=math.radians(1.5), prior_err=(0.0, 0.0))
+        for n, f in zip(names, fs):
+            errs[n].append(CAM.camera_range(f.x) - CAM.camera_range(s))
+    assert np.mean(errs["paper"]) < -0.05
+    assert abs(np.mean(errs["mpekf"])) < abs(np.mean(errs["paper"])) / 2
+
+
+def test_crlb_closed_form_for_a_static_camera():
+    s = np.array([1.0, 0.5])
+    P0 = np.eye(2) * 0.04
+    K = 5
+    bound = posterior_crlb(P0, np.broadcast_to(np.eye(2), (K, 2, 2)), np.tile(s, (K, 1)), SIG, 0.2)
+    h = CAM.bearing_jacobian(s)
+    J = np.linalg.inv(P0) + K * np.outer(h, h) / SIG ** 2
+    assert np.allclose(bound[-1], np.linalg.inv(J))
+    r = crlb_rmse(bound)
+    assert np.all(np.diff(r) < 0)
+    # standing still, range is never learned: the bound along the line of sight stays at the prior
+    los = np.array([s[0] + 0.2, s[1]]) / np.hypot(s[0] + 0.2, s[1])
+    assert los @ bound[-1] @ los == pytest.approx(0.04, rel=1e-6)
