@@ -158,6 +158,11 @@ class Robot:
         self.data = mujoco.MjData(model) if data is None else data
         self.ids = check_model(model)
         self._vel6 = np.zeros(6)
+        self._motors = list(self.ids.motors)
+        lim = model.actuator_ctrllimited[self._motors].astype(bool)
+        rng = model.actuator_ctrlrange[self._motors]
+        self._ulo = np.where(lim, rng[:, 0], -np.inf)
+        self._uhi = np.where(lim, rng[:, 1], np.inf)
 
     # ---- geometry of the axle
     def axle(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -169,11 +174,9 @@ class Robot:
         jl, jr = self.ids.wheel_joints
         pl, pr = self.data.xanchor[jl], self.data.xanchor[jr]
         o = 0.5 * (pl + pr)
-        dy = pl - pr
-        ey = np.array([dy[0], dy[1], 0.0])
-        ey /= np.linalg.norm(ey)
-        ex = np.array([ey[1], -ey[0], 0.0])
-        return o, ex, ey
+        dx, dy = pl[0] - pr[0], pl[1] - pr[1]
+        n = math.hypot(dx, dy)
+        return o, np.array([dy / n, -dx / n, 0.0]), np.array([dx / n, dy / n, 0.0])
 
     def pose(self) -> np.ndarray:
         """(x, y, phi): axle midpoint O' on the floor (m) and heading (rad, in (-pi, pi])."""
@@ -188,11 +191,13 @@ class Robot:
         """(v, omega, v_lat): forward and lateral speed of O' in the body frame (m/s) and
         yaw rate about world z (rad/s). v_lat is the no-slip constraint's violation."""
         o, ex, ey = self.axle()
-        mujoco.mj_objectVelocity(self.model, self.data, mujoco.mjtObj.mjOBJ_BODY,
+        mujoco.mj_objectVelocity(self.model, self.data, mujoco.mjtObj.mjOBJ_XBODY,
                                  self.ids.chassis, self._vel6, 0)
-        w, vb = self._vel6[:3], self._vel6[3:]
-        vo = vb + np.cross(w, o - self.data.xpos[self.ids.chassis])
-        return np.array([vo @ ex, w[2], vo @ ey])
+        wx, wy, wz, vx, vy, _ = self._vel6
+        r = o - self.data.xpos[self.ids.chassis]
+        vox = vx + wy * r[2] - wz * r[1]                    # v_O' = v_body + w x r
+        voy = vy + wz * r[0] - wx * r[2]
+        return np.array([vox * ex[0] + voy * ex[1], wz, vox * ey[0] + voy * ey[1]])
 
     def wheel_speeds(self) -> np.ndarray:
         """(w_left, w_right): wheel joint speeds (rad/s), positive = rolling forward."""
@@ -208,12 +213,8 @@ class Robot:
 
     def voltages(self) -> np.ndarray:
         """(u_left, u_right): terminal voltages after the ctrlrange clamp (V)."""
-        u = self.data.ctrl[list(self.ids.motors)].copy()
-        for k, a in enumerate(self.ids.motors):
-            if self.model.actuator_ctrllimited[a]:
-                lo, hi = self.model.actuator_ctrlrange[a]
-                u[k] = min(max(u[k], lo), hi)
-        return u
+        u = self.data.ctrl[self._motors]
+        return np.clip(u, self._ulo, self._uhi)
 
     def set_voltage(self, u_left: float, u_right: float) -> None:
         """Write the terminal voltages (V) of the left and right motor to data.ctrl."""
@@ -447,3 +448,119 @@ def extract_support(model: mujoco.MjModel, *, source: object = "<model>") -> Sup
     h = float(data.subtree_com[ids.chassis][2] - z0)
     return Support(mu=float(min(mus)), h=h, caster_x=float((data.geom_xpos[caster] - o) @ ex),
                    g=g_acc)
+
+
+# --------------------------------------------------------------------------- rollouts
+@dataclass(frozen=True)
+class Trajectory:
+    """A MuJoCo run sampled every `sample_dt` (arrays with N samples, SI units).
+
+    t (N,) s; pose (3, N): x, y of O' (m) and heading phi (rad, unwrapped);
+    v, omega, v_lat (N,): body-frame forward speed (m/s), yaw rate (rad/s) and lateral
+    slip speed of O' (m/s); wheel_speed, current, voltage (2, N): (left, right) in rad/s,
+    A and V (voltage = the clamped ctrl applied over the step that starts at t);
+    energy (2, N): potential and kinetic energy (J, MuJoCo's mj_energyPos/Vel, armature
+    included); friction_use (2, N): |tangential| / (mu * normal) of each tyre's contact
+    force (NaN without contact; > 1 impossible, = 1 sliding); normal_force (2, N) N;
+    constraint_power (N,): qfrc_constraint . qvel (W), the power of all contact forces
+    (negative: the contacts dissipate energy by creep and slip).
+    """
+
+    t: np.ndarray
+    pose: np.ndarray
+    v: np.ndarray
+    omega: np.ndarray
+    v_lat: np.ndarray
+    wheel_speed: np.ndarray
+    current: np.ndarray
+    voltage: np.ndarray
+    energy: np.ndarray
+    friction_use: np.ndarray
+    normal_force: np.ndarray
+    constraint_power: np.ndarray
+    timestep: float
+
+
+def set_contact_timeconst(model: mujoco.MjModel, timeconst: float, dampratio: float = 1.0) -> None:
+    """Set solref = (timeconst, dampratio) on the robot's priority contact geoms (tyres and
+    caster), whose contact parameters win over the floor's. Mutates `model`."""
+    ids = check_model(model)
+    for g in range(model.ngeom):
+        root = model.body_rootid[model.geom_bodyid[g]]
+        if root == model.body_rootid[ids.chassis] and model.geom_priority[g] > 0:
+            model.geom_solref[g] = (timeconst, dampratio)
+
+
+def rollout(model: mujoco.MjModel, u_of_t, t_end: float, *, sample_dt: float | None = None,
+            data: mujoco.MjData | None = None, hold: str = "midpoint") -> Trajectory:
+    """Drive the robot open-loop with terminal voltages u_of_t(t) -> (u_left, u_right) V.
+
+    Starts from `data` (default: a fresh reset, robot at rest in its model pose). Steps
+    with the model's own timestep and integrator; records every sample_dt (default every
+    step; must be an integer multiple of the timestep). hold="midpoint" applies u at the
+    middle of each step (a second-order sample-and-hold, so comparisons against
+    continuous-time references are not biased by half a step); "start" applies u(t_k),
+    as a digital controller would.
+    """
+    dt = float(model.opt.timestep)
+    every = 1 if sample_dt is None else int(round(sample_dt / dt))
+    if every < 1 or abs(every * dt - (sample_dt or dt)) > 1e-9 * dt:
+        raise ValueError(f"sample_dt {sample_dt} must be an integer multiple of the timestep {dt}")
+    if hold not in ("midpoint", "start"):
+        raise ValueError(f"hold must be 'midpoint' or 'start', got {hold!r}")
+    n = int(round(t_end / dt))
+    ns = n // every + 1
+    flags = model.opt.enableflags
+    model.opt.enableflags = flags | mujoco.mjtEnableBit.mjENBL_ENERGY
+    try:
+        robot = Robot(model, data)
+        d = robot.data
+        if data is None:
+            mujoco.mj_resetData(model, d)
+        tyres = {int(_wheel_geom(model, b, nm, "<model>")): k
+                 for k, (nm, b) in enumerate(zip(WHEEL_BODIES, robot.ids.wheel_bodies))}
+        out = {k: np.full((ns,) + s, np.nan) for k, s in
+               dict(t=(), pose=(3,), vel=(3,), w=(2,), i=(2,), u=(2,), e=(2,), fu=(2,),
+                    fn=(2,), pc=()).items()}
+        f6 = np.zeros(6)
+        off = 0.5 * dt if hold == "midpoint" else 0.0
+        t0 = d.time
+        for k in range(n + 1):
+            mujoco.mj_step1(model, d)                 # positions, velocities, energy at t_k
+            rec = k % every == 0
+            if rec:
+                j = k // every
+                out["t"][j] = k * dt
+                out["pose"][j] = robot.pose()
+                out["vel"][j] = robot.body_velocity()
+                out["w"][j] = robot.wheel_speeds()
+                out["i"][j] = robot.currents()
+                out["e"][j] = d.energy
+            if k == n:
+                break
+            robot.set_voltage(*u_of_t(d.time - t0 + off))
+            mujoco.mj_step2(model, d)                 # actuation, contact forces, integrate
+            if rec:
+                out["u"][j] = robot.voltages()
+                out["pc"][j] = float(d.qfrc_constraint @ d.qvel)
+                for c in range(d.ncon):
+                    con = d.contact[c]
+                    w = tyres.get(int(con.geom1), tyres.get(int(con.geom2)))
+                    if w is None:
+                        continue
+                    mujoco.mj_contactForce(model, d, c, f6)
+                    out["fn"][j, w] = f6[0]
+                    if f6[0] > 0:
+                        out["fu"][j, w] = math.hypot(f6[1], f6[2]) / (con.friction[0] * f6[0])
+        out["u"][-1] = out["u"][-2] if ns > 1 else 0.0
+        out["pc"][-1] = out["pc"][-2] if ns > 1 else 0.0
+        pose = out["pose"].T.copy()
+        pose[2] = np.unwrap(pose[2])
+        return Trajectory(t=out["t"], pose=pose, v=out["vel"][:, 0].copy(),
+                          omega=out["vel"][:, 1].copy(), v_lat=out["vel"][:, 2].copy(),
+                          wheel_speed=out["w"].T.copy(), current=out["i"].T.copy(),
+                          voltage=out["u"].T.copy(), energy=out["e"].T.copy(),
+                          friction_use=out["fu"].T.copy(), normal_force=out["fn"].T.copy(),
+                          constraint_power=out["pc"].copy(), timestep=dt)
+    finally:
+        model.opt.enableflags = flags

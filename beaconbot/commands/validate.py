@@ -1,0 +1,60 @@
+"""`beaconbot validate [--out DIR]`: MuJoCo against the reference models.
+
+Runs the cases of `validation/cases.toml` (see `beaconbot.validate`), writes report.md,
+results.json and plots to DIR (default validation/report) and exits 0 when every case
+meets its tolerance, 1 when one misses. Bad input raises BeaconbotError (exit 2 in cli).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+
+def add_parser(subparsers) -> argparse.ArgumentParser:
+    p = subparsers.add_parser(
+        "validate", help="model-comparison suite: MuJoCo vs the Appell/motor references",
+        description="Simulate every validation case in MuJoCo and with the extended, the "
+        "paper's and the kinematic reference models; write a report; exit non-zero when a "
+        "case misses its tolerance.")
+    p.add_argument("--out", type=Path, default=None,
+                   help="output directory (default: validation/report)")
+    p.add_argument("--cases", type=Path, default=None,
+                   help="cases file (default: validation/cases.toml)")
+    p.add_argument("--model", type=Path, default=None,
+                   help="MJCF scene to validate (default: models/scene.xml)")
+    p.add_argument("--case", action="append", default=[], metavar="NAME",
+                   help="run only this case (repeatable)")
+    p.add_argument("--convergence", action="store_true",
+                   help="also run the timestep x contact-stiffness convergence study (~1 min)")
+    p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    return p
+
+
+def run(args) -> int:
+    from beaconbot import validate
+
+    quiet = getattr(args, "quiet", False)
+    out = validate.DEFAULT_OUT if args.out is None else args.out
+    res = validate.run_suite(cases=args.cases, model_path=args.model, out_dir=out,
+                             only=args.case, convergence=args.convergence,
+                             plots=not args.no_plots,
+                             progress=None if quiet else (lambda s: print(s, flush=True)))
+    if not quiet:
+        sm = validate.summary(res)
+        e = sm["extended"]
+        print(f"extended vs MuJoCo (worst no-slip case): position {100 * e['position_frac']:.3f} % "
+              f"of path, heading {e['heading_max_deg']:.3f} deg, v {100 * e['v_frac']:.2f} %, "
+              f"omega {100 * e['omega_frac']:.2f} % of peak")
+        print(f"{'PASS' if res.passed else 'FAIL'}: {len(res.results)} cases in "
+              f"{res.runtime_s:.1f} s; report {out / 'report.md'}")
+    if not res.passed:
+        print("beaconbot validate: cases missed their tolerance: "
+              + ", ".join(sm_failed(res)), file=sys.stderr)
+        return 1
+    return 0
+
+
+def sm_failed(res) -> list[str]:
+    return [r.case.name for r in res.results if not r.passed]
