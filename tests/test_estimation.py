@@ -138,16 +138,29 @@ def test_mpekf_prior_round_trip_and_prior_from_bearing():
 
 
 def test_paper_filter_is_biased_towards_the_camera_the_others_much_less():
-    """Many noisy runs: the paper filter's range is short (H built from the noisy angle)."""
-    names = ("paper", "mpekf")
-    errs = {n: [] for n in names}
-    for seed in range(40):
-        fs, s = _spin_run(names, n_frames=31, noise=math.radians(1.5), seed=seed,
-                          sigma=math.radians(1.5), prior_err=(0.0, 0.0))
-        for n, f in zip(names, fs):
-            errs[n].append(CAM.camera_range(f.x) - CAM.camera_range(s))
-    assert np.mean(errs["paper"]) < -0.05
-    assert abs(np.mean(errs["mpekf"])) < abs(np.mean(errs["paper"])) / 2
+    """200 noisy Fig. 6 runs (vectorised): the paper filter's range comes out short (its H
+    is built from the noisy angle); the modified-polar EKF's bias is far smaller."""
+    n, sig = 200, math.radians(1.5)
+    rng = np.random.default_rng(1)
+    s = np.array([1.25, 0.37])
+    P0 = polar_cov(CAM.bearing(s), CAM.camera_range(s), 0.3, math.radians(3))
+    fs = {k: make_batch_filter(k, np.tile(s, (n, 1)), np.broadcast_to(P0, (n, 2, 2)), CAM)
+          for k in ("paper", "mpekf")}
+    t = 0.0
+    for k in range(31):
+        if k:
+            om = (math.sin(3.5 * (t + 0.2)) - math.sin(3.5 * t)) / 3.5 / 0.2
+            phi, u = transition(0.0, om, 0.2)
+            s = phi @ s + u
+            for f in fs.values():
+                f.predict(0.0, om, 0.2)
+            t += 0.2
+        a = CAM.bearing(s) + sig * rng.standard_normal(n)
+        for f in fs.values():
+            f.update(a, sig)
+    bias = {k: np.mean(CAM.camera_range(f.mean) - CAM.camera_range(s)) for k, f in fs.items()}
+    assert bias["paper"] < -0.05
+    assert abs(bias["mpekf"]) < abs(bias["paper"]) / 2
 
 
 def test_crlb_closed_form_for_a_static_camera():
