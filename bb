@@ -9,7 +9,8 @@ VENV=${BEACONBOT_VENV:-.venv}
 PY=${PYTHON:-python3}
 
 ensure_venv() {
-  local extra=$1 stamp="$VENV/.beaconbot-installed$extra"
+  local extra=$1
+  local stamp="$VENV/.beaconbot-installed$extra"
   if [[ ! -x "$VENV/bin/python" ]]; then
     "$PY" -m venv "$VENV"
   fi
