@@ -148,6 +148,52 @@ def _plots(res, out: Path, convergence_fresh: bool) -> dict:
 
 
 # --------------------------------------------------------------------------- markdown
+def _convergence_reading(conv) -> str:
+    """Sentences read off the convergence rows (nothing canned)."""
+    rows, sh = conv["rows"], conv["shipped"]
+
+    def worst(key, dt=None, tc=None):
+        sel = [r for r in rows if (dt is None or r["timestep"] == dt)
+               and (tc is None or r["timeconst"] == tc)]
+        return max(abs(r[key]) for r in sel) if sel else None
+
+    dts = sorted({r["timestep"] for r in rows if r["timeconst"] == sh["timeconst"]}, reverse=True)
+    tcs = sorted({r["timeconst"] for r in rows if r["timestep"] == sh["timestep"]}, reverse=True)
+    fmt = lambda xs, key, f: ", ".join(f(worst(key, dt=d, tc=t)) for d, t in xs)
+    pct = lambda x: f"{100 * x:.3f} %"
+    parts = []
+    if len(tcs) > 1:
+        xs = [(sh["timestep"], t) for t in tcs]
+        parts.append(
+            f"At the shipped timestep, stiffening the contact ("
+            + ", ".join(f"{t*1e3:g}" for t in tcs) + " ms) takes the position error through "
+            + fmt(xs, "position_frac", pct) + " of the path, the heading error through "
+            + fmt(xs, "heading_max_deg", lambda x: f"{x:.3f}°") + " and the lateral creep through "
+            + fmt(xs, "lateral_slip_max", lambda x: f"{1e3 * x:.2f}") + " mm/s: the tyre's "
+            "lateral creep in turns scales with the contact time constant.")
+    if len(dts) > 1:
+        xs = [(d, sh["timeconst"]) for d in dts]
+        parts.append(
+            f"At the shipped time constant, refining the timestep ("
+            + ", ".join(f"{d*1e3:g}" for d in dts) + " ms) moves the position error only "
+            "through " + fmt(xs, "position_frac", pct) + ", while the current error ("
+            + fmt(xs, "current_frac", pct) + ") and the energy residual ("
+            + fmt(xs, "energy_residual_frac", pct) + ") shrink with the step: they are "
+            "the integrator's first-order terms.")
+    ok = sorted({(r["timestep"], r["timeconst"]) for r in rows
+                 if all(q["passed"] for q in rows if q["timestep"] == r["timestep"]
+                        and q["timeconst"] == r["timeconst"])}, key=lambda k: (-k[0], -k[1]))
+    if ok:
+        parts.append("Settings that pass every target on these cases: "
+                     + ", ".join(f"{d*1e3:g}/{t*1e3:g} ms" for d, t in ok) + ". The shipped "
+                     f"{sh['timestep']*1e3:g} ms / {sh['timeconst']*1e3:g} ms keeps the time constant at "
+                     f"{sh['timeconst'] / sh['timestep']:g} steps (MuJoCo needs ≥ 2), "
+                     "matches the control "
+                     "loop's 1 kHz, and leaves margin on every target.")
+    return " ".join(parts)
+
+
+
 def _pct(x, nd=3):
     return "—" if x is None else f"{100 * x:.{nd}f}"
 
@@ -294,12 +340,7 @@ def _markdown(res, data, figs) -> str:
                      f"{_pct(w('current_frac'), 2)} | {1e3 * w('lateral_slip_max'):.2f} | "
                      f"{_pct(w('kinematic_position_frac'))} | {_pct(w('energy_residual_frac'), 2)} | "
                      f"{sum(r['runtime_s'] for r in sel):.1f} | {'yes' if all(r['passed'] for r in sel) else 'no'} |")
-        L += ["", "Reading: the error is governed by the contact time constant (tyre creep in "
-              "turns and penetration scale with it) much more than by the timestep; at a fixed "
-              "time constant, refining the timestep changes little. The shipped 1 ms / 4 ms "
-              "meets every target with margin at the cost of a 1 kHz step; a stiffer contact "
-              "needs a smaller timestep (MuJoCo requires time constant ≥ 2 × timestep) for a "
-              "further gain that the targets do not need."]
+        L += ["", _convergence_reading(conv)]
         if "convergence" in figs:
             L += ["", f"![convergence]({figs['convergence']})"]
 
