@@ -90,11 +90,13 @@
             pos="0 0.055 0" euler="1.5708 0 0" material="motor"/>
       <geom name="right_motor_can" class="visual" type="cylinder" size="0.018 0.035"
             pos="0 -0.055 0" euler="1.5708 0 0" material="motor"/>
-      <geom name="mast" class="visual" type="cylinder" size="0.006 0.05" pos="-0.15 0 0.065"
+      <!-- camera housing and lens sit just behind the optical centre so they do not block
+           the onboard view -->
+      <geom name="mast" class="visual" type="cylinder" size="0.006 0.05" pos="-0.175 0 0.065"
             material="motor"/>
       <geom name="camera_body" class="visual" type="box" size="0.015 0.025 0.015"
-            pos="-0.15 0 0.125" material="camera"/>
-      <geom name="lens" class="visual" type="cylinder" size="0.008 0.005" pos="-0.13 0 0.125"
+            pos="-0.175 0 0.125" material="camera"/>
+      <geom name="lens" class="visual" type="cylinder" size="0.008 0.004" pos="-0.155 0 0.125"
             euler="0 1.5708 0" material="lens"/>
       <geom name="caster_visual" class="visual" type="sphere" size="0.015" pos="-0.16 0 -0.025"
             material="caster"/>
