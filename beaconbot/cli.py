@@ -14,10 +14,11 @@ import sys
 from beaconbot.errors import BeaconbotError
 
 # Order is the order `beaconbot --help` lists them in.
-COMMANDS = ["demo"]  # more are added as their modules land
+COMMANDS = ["demo", "run", "validate", "montecarlo"]
 
 EPILOG = """examples:
   beaconbot demo                      the main job: reference models, validation, an episode
+  beaconbot run scenarios/gates.toml --out out/gates
   beaconbot validate --out out/validation
   beaconbot montecarlo scenarios/fig6-spin.toml --runs 500 --out out/mc
 """

@@ -1,0 +1,62 @@
+"""`beaconbot run SCENARIO --out DIR [--video] [--seed N]`: one closed-loop episode on
+MuJoCo. Writes summary.json, trajectory.csv, measurements.csv, estimates.csv (and, when
+the outputs modules are present, episode.rrd and with --video episode.mp4)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from beaconbot.errors import BeaconbotError
+
+
+class OutputPathError(BeaconbotError):
+    pass
+
+
+def add_parser(sub) -> argparse.ArgumentParser:
+    p = sub.add_parser("run", help="run one episode of a scenario", description=__doc__,
+                       formatter_class=argparse.RawDescriptionHelpFormatter,
+                       epilog="example: beaconbot run scenarios/gates.toml --out out/gates --video")
+    p.add_argument("scenario", type=Path, help="scenario TOML file")
+    p.add_argument("--out", type=Path, required=True, help="output folder")
+    p.add_argument("--seed", type=int, default=None, help="override the scenario's seed")
+    p.add_argument("--video", action="store_true", help="also render episode.mp4")
+    p.add_argument("--model", type=Path, default=None, help="MJCF scene (default models/scene.xml)")
+    return p
+
+
+def run(args) -> int:
+    from beaconbot.outputs import write_episode
+    from beaconbot.runner import run_episode
+    from beaconbot.scenario import load_scenario
+
+    sc = load_scenario(args.scenario)
+    if args.out.exists() and not args.out.is_dir():
+        raise OutputPathError(f"--out {args.out}: exists and is not a folder")
+    progress = None
+    bar = None
+    if not args.quiet and sys.stderr.isatty():
+        from tqdm import tqdm
+        bar = tqdm(total=round(sc.duration), unit="sim s", leave=False)
+        progress = lambda t: bar.update(1)  # noqa: E731
+    rec = run_episode(sc, seed=args.seed, scene=args.model, progress=progress,
+                      filters=_filters(sc))
+    if bar is not None:
+        bar.close()
+    summary = write_episode(rec, args.out)
+    if not args.quiet:
+        ok = "succeeded" if summary["success"] else "did NOT succeed"
+        t = summary["time"]
+        print(f"{sc.name}: {ok}" + (f" in {t:.2f} s" if t is not None else "")
+              + f" ({summary['stop_reason']}; {len(summary['events'])} events, "
+              f"{summary['collisions']} collisions; {rec.wall_time:.1f} s wall)")
+        print(f"outputs: {args.out}/summary.json, trajectory.csv, measurements.csv, estimates.csv")
+    return 0
+
+
+def _filters(sc):
+    if sc.estimate is not None:
+        return tuple(sc.estimate.filters)
+    return ("paper", "ekf", "ukf")

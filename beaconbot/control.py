@@ -1,0 +1,98 @@
+"""From a heading error to motor voltages: the steering law (36) and a wheel-speed loop.
+
+The paper commands wheel SPEEDS, omega_R = omega_0 + omega_c, omega_L = omega_0 - omega_c,
+so that v = rho omega_0 and omega = (2 rho / l) omega_c, with omega = k psi (36). Our
+motors take VOLTS, so a wheel-speed controller closes the gap:
+
+    U = k_e gear w_ref  (back-EMF feed-forward: the voltage that holds w_ref with no load)
+      + Kp (w_ref - w) + Ki integral(w_ref - w)   (PI on the encoder speed),
+
+clamped to the supply with conditional integration (anti-windup). Why this design: the
+motor's electrical time constant L/R (0.25 ms) is far below the control period, so the
+plant seen from the voltage is the first-order mechanical lag tau_m = m_eff R rho^2 /
+(2 (k gear)^2) ~ 0.1 s with static gain 1/(k_e gear). The feed-forward removes the static
+error at once, P sets the bandwidth (Kp/(k_e gear) + 1)/tau_m ~ 25-35 rad/s, well inside
+the 100 Hz control rate, and I removes what load and damping leave. Gains are derived from
+the robot's own parameters (`RobotParams`, read from the MJCF), not tuned per model.
+
+The reference wheel speeds are rate-limited (acceleration limits) so the demanded
+traction stays inside mu N: a voltage step would spin the wheels (see the validation
+report's traction budget).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from beaconbot.params import RobotParams
+
+
+@dataclass(frozen=True)
+class ControlConfig:
+    """Loop settings (SI). Defaults suit the shipped robot."""
+
+    rate_hz: float = 100.0          # control rate (physics runs at the MJCF timestep)
+    v_max: float = 0.7              # m/s, cruise speed v = rho omega_0
+    omega_max: float = 4.0          # rad/s, turn-rate limit
+    k_psi: float = 3.0              # 1/s, steering gain k in omega = k psi (36)
+    accel_max: float = 1.5          # m/s^2, forward acceleration limit
+    alpha_max: float = 12.0         # rad/s^2, yaw acceleration limit
+    turn_in_place_deg: float = 60.0  # |psi| above this: slow down to turn (v -> 0)
+    bandwidth: float = 30.0         # rad/s, wheel-speed loop bandwidth (sets Kp)
+    filter: str = "mpekf"           # which estimator drives the robot (modified polar EKF)
+
+
+class WheelSpeedController:
+    """PI + back-EMF feed-forward per wheel; inputs and outputs ordered (left, right)."""
+
+    def __init__(self, p: RobotParams, bandwidth: float, dt: float):
+        self.p, self.dt = p, dt
+        tau_m = p.mass_eff * p.R * p.rho**2 / (2.0 * p.k_t * p.k_e * p.gear**2)
+        gain = 1.0 / (p.k_e * p.gear)            # rad/s per volt, static
+        self.kp = max(bandwidth * tau_m - 1.0, 0.0) / gain
+        self.ki = self.kp / tau_m
+        self.ff = p.k_e * p.gear
+        self.integral = [0.0, 0.0]
+
+    def reset(self) -> None:
+        self.integral = [0.0, 0.0]
+
+    def __call__(self, w_ref: tuple[float, float], w: tuple[float, float]) -> tuple[float, float]:
+        u_max = self.p.u_max
+        out = []
+        for k in (0, 1):
+            e = w_ref[k] - w[k]
+            u = self.ff * w_ref[k] + self.kp * e + self.ki * self.integral[k]
+            if -u_max < u < u_max or (u >= u_max and e < 0) or (u <= -u_max and e > 0):
+                self.integral[k] += e * self.dt       # integrate only when not saturated
+            out.append(min(max(u, -u_max), u_max))
+        return out[0], out[1]
+
+
+class Steering:
+    """omega = k psi (36) with limits, and the forward speed schedule; rate-limited body
+    velocity -> wheel-speed references (16)."""
+
+    def __init__(self, p: RobotParams, cfg: ControlConfig, dt: float):
+        self.p, self.cfg, self.dt = p, cfg, dt
+        self.v = 0.0
+        self.omega = 0.0
+
+    def __call__(self, psi: float | None, v_scale: float = 1.0) -> tuple[float, float]:
+        """psi (rad) the heading error, or None to stop; v_scale in [0, 1] slows down
+        (e.g. near a target). Returns (w_left_ref, w_right_ref) in rad/s."""
+        c = self.cfg
+        if psi is None:
+            v_t, om_t = 0.0, 0.0
+        else:
+            om_t = max(-c.omega_max, min(c.omega_max, c.k_psi * psi))
+            # full speed when aligned, none when |psi| >= turn_in_place: turn first
+            a = abs(psi) / math.radians(c.turn_in_place_deg)
+            v_t = c.v_max * max(0.0, 1.0 - a * a) * max(0.0, min(1.0, v_scale))
+        dv = c.accel_max * self.dt
+        dw = c.alpha_max * self.dt
+        self.v += max(-dv, min(dv, v_t - self.v))
+        self.omega += max(-dw, min(dw, om_t - self.omega))
+        half = 0.5 * self.omega * self.p.l
+        return (self.v - half) / self.p.rho, (self.v + half) / self.p.rho

@@ -1,0 +1,412 @@
+"""Task rules (the referee, on ground truth) and task guidance (the robot, on estimates).
+
+The two never share state: the `Referee` sees the true poses and decides events and
+success, as the festival's judges would; the `Planner` sees only the robot's own beacon
+estimates (body frame, from bearings) and its course card (which beacons form each
+stage), and turns them into a heading error psi for the steering law (36).
+
+Rules (``../shared/paper/digest.md``, interfaces.md):
+- touching a beacon: the robot's hull footprint comes within CONTACT_DISTANCE of the
+  beacon's post (radius BEACON_RADIUS);
+- passing a gate: the axle midpoint O' crosses the segment AB between the two beacons;
+- `beacon`, `gates`: stages in order; only the current stage's beacons are lit; a touched
+  beacon goes dark and the next stage lights up;
+- `figure_eight`: one two-beacon stage that stays lit; a lap is two passes of the gate in
+  the same direction (around one beacon, then the other); `laps` laps;
+- `snake`: all gate beacons lit from the start; pass the gates in order;
+- `heap`: all beacons lit; touch each once, any order; a touched beacon goes dark;
+- `moving_beacon`: touch the (moving) beacon of the first stage, or beacon 0;
+- `estimate`: no goal; the episode runs for its duration.
+A `collision` is a touch of a beacon the robot was not meant to touch (a gate's beacon, a
+dark beacon, another stage's beacon); any collision makes the run unsuccessful.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from beaconbot.guidance import psi_through_gate
+from beaconbot.scenario import BEACON_RADIUS, Scenario
+from beaconbot.world import Footprint
+
+CONTACT_DISTANCE = 0.02     # m: hull-to-post gap that counts as a touch
+
+
+# ------------------------------------------------------------------------- referee
+def _segment_cross(p0, p1, a, b) -> bool:
+    """True if the segment p0->p1 crosses segment a-b (2-D, proper or touching)."""
+    def orient(p, q, r):
+        return (q[0] - p[0]) * (r[1] - p[1]) - (q[1] - p[1]) * (r[0] - p[0])
+    d1, d2 = orient(a, b, p0), orient(a, b, p1)
+    d3, d4 = orient(p0, p1, a), orient(p0, p1, b)
+    return (d1 * d2 <= 0 and d1 != d2) and d3 * d4 <= 0
+
+
+@dataclass
+class Event:
+    t: float
+    kind: str            # touch | gate | collision | lap
+    beacons: list[int]
+
+    def as_dict(self) -> dict:
+        return {"t": round(self.t, 6), "kind": self.kind, "beacons": list(self.beacons)}
+
+
+class Referee:
+    """Judges an episode from ground truth: which beacons are lit, events, success."""
+
+    def __init__(self, scenario: Scenario, hull: Footprint):
+        self.sc = scenario
+        self.hull = hull
+        self.n = len(scenario.beacons)
+        self.stage = 0
+        self.events: list[Event] = []
+        self.finished_at: float | None = None
+        self.touched = np.zeros(self.n, bool)
+        self.in_contact = np.zeros(self.n, bool)
+        self.legit = np.zeros(self.n, bool)    # in contact since a goal touch: not a collision
+        self.min_clearance = math.inf          # to beacons it was not meant to touch
+        self.streak = 0                        # figure_eight: passes in one direction in a row
+        self._cross_dir = 0.0
+        self.laps = 0
+        task = scenario.task
+        if task in ("heap",):
+            self.lit = np.ones(self.n, bool)
+        elif task == "snake":
+            self.lit = np.zeros(self.n, bool)
+            for s in scenario.stages:
+                self.lit[list(s.beacons)] = True
+        elif task == "estimate" or task == "map":
+            self.lit = np.ones(self.n, bool)
+        elif task == "moving_beacon":
+            self.lit = np.zeros(self.n, bool)
+            self.lit[self.target_of_moving()] = True
+        else:
+            self.lit = np.zeros(self.n, bool)
+            self._light_stage()
+
+    def target_of_moving(self) -> int:
+        return self.sc.stages[0].beacons[0] if self.sc.stages else 0
+
+    @property
+    def done(self) -> bool:
+        return self.finished_at is not None
+
+    def _light_stage(self) -> None:
+        self.lit[:] = False
+        if self.stage < len(self.sc.stages):
+            self.lit[list(self.sc.stages[self.stage].beacons)] = True
+
+    def meant_to_touch(self) -> np.ndarray:
+        """(B,) bool: beacons a touch of which is the goal right now."""
+        m = np.zeros(self.n, bool)
+        task = self.sc.task
+        if task == "heap":
+            m = self.lit.copy()
+        elif task == "moving_beacon":
+            m[self.target_of_moving()] = True
+        elif task in ("beacon", "gates") and self.stage < len(self.sc.stages):
+            st = self.sc.stages[self.stage].beacons
+            if len(st) == 1:
+                m[st[0]] = True
+        return m
+
+    def update(self, t: float, beacons_world: np.ndarray, pose: np.ndarray,
+               prev_pose: np.ndarray) -> None:
+        """One step: beacons_world (B, 2) true positions, pose/prev_pose (x, y, phi) of O'."""
+        if self.done or self.n == 0:
+            return
+        c, s = math.cos(pose[2]), math.sin(pose[2])
+        rel = beacons_world - pose[:2]
+        body = np.stack([c * rel[:, 0] + s * rel[:, 1], -s * rel[:, 0] + c * rel[:, 1]], -1)
+        clearance = self.hull.distance(body) - BEACON_RADIUS
+        contact = clearance <= CONTACT_DISTANCE
+        new = contact & ~self.in_contact
+        # leave contact only with some margin, so one graze is one event
+        self.in_contact = contact | (self.in_contact & (clearance <= 2 * CONTACT_DISTANCE))
+        self.legit &= self.in_contact
+        goal = self.meant_to_touch()
+        others = ~goal & ~self.legit
+        if others.any():
+            self.min_clearance = min(self.min_clearance, float(clearance[others].min()))
+        task = self.sc.task
+        for i in np.flatnonzero(new):
+            if goal[i]:
+                self.events.append(Event(t, "touch", [int(i)]))
+                self.touched[i] = True
+                self.legit[i] = True
+                if task == "heap":
+                    self.lit[i] = False
+                    if not self.lit.any():
+                        self.finished_at = t
+                elif task == "moving_beacon":
+                    self.finished_at = t
+                else:
+                    self._next_stage(t)
+            elif task not in ("estimate", "map"):
+                self.events.append(Event(t, "collision", [int(i)]))
+        # gates
+        if task in ("gates", "figure_eight", "snake") and self.stage < len(self.sc.stages):
+            st = self.sc.stages[self.stage].beacons
+            if len(st) == 2:
+                a, b = beacons_world[st[0]], beacons_world[st[1]]
+                if _segment_cross(prev_pose[:2], pose[:2], a, b):
+                    self._gate(t, list(st), pose[:2] - prev_pose[:2], a, b)
+
+    def _gate(self, t, st, step, a, b) -> None:
+        normal = np.array([-(b - a)[1], (b - a)[0]])
+        direction = math.copysign(1.0, float(step @ normal))
+        self.events.append(Event(t, "gate", st))
+        if self.sc.task == "figure_eight":
+            # Every pass of a figure eight goes the same way; a pass the other way (backing
+            # out through the gate) starts the count again. Passes 1, 2, 3 of a streak are
+            # the start, after the loop round one beacon, after the loop round the other:
+            # a lap is two loops.
+            self.streak = self.streak + 1 if direction == self._cross_dir else 1
+            self._cross_dir = direction
+            if self.streak > 1 and (self.streak - 1) % 2 == 0:
+                self.laps += 1
+                self.events.append(Event(t, "lap", st))
+                if self.laps >= (self.sc.laps or 1):
+                    self.finished_at = t
+            return
+        self._next_stage(t)
+
+    def _next_stage(self, t) -> None:
+        self.stage += 1
+        if self.stage >= len(self.sc.stages):
+            self.finished_at = t
+        if self.sc.task in ("beacon", "gates"):
+            self._light_stage()
+
+    @property
+    def collisions(self) -> int:
+        return sum(e.kind == "collision" for e in self.events)
+
+
+# ------------------------------------------------------------------------- heap order
+def tour_cost(points: np.ndarray, order, *, turn_radius: float = 0.0) -> float:
+    """Cost (m) of visiting points (body frame, robot at the origin heading +x) in order:
+    path length plus turn_radius times the heading changes (a cheap stand-in for the
+    time lost turning at the turn-rate limit)."""
+    pos = np.zeros(2)
+    heading = 0.0
+    cost = 0.0
+    for k in order:
+        d = points[k] - pos
+        dist = math.hypot(d[0], d[1])
+        h = math.atan2(d[1], d[0])
+        turn = abs((h - heading + math.pi) % (2 * math.pi) - math.pi)
+        cost += dist + turn_radius * turn
+        pos, heading = points[k], h
+    return cost
+
+
+def plan_order(points: np.ndarray, *, turn_radius: float = 0.0, exact_up_to: int = 7) -> list[int]:
+    """Visiting order minimising `tour_cost`: exhaustive for up to `exact_up_to` points
+    (7! = 5040 tours), otherwise nearest-neighbour improved by 2-opt and or-opt moves until
+    no move helps. Not nearest-first: the whole tour counts."""
+    n = len(points)
+    if n <= 1:
+        return list(range(n))
+    if n <= exact_up_to:
+        return list(min(itertools.permutations(range(n)),
+                        key=lambda o: tour_cost(points, o, turn_radius=turn_radius)))
+    left = set(range(n))
+    pos, order = np.zeros(2), []
+    while left:
+        k = min(left, key=lambda j: float(np.hypot(*(points[j] - pos))))
+        order.append(k)
+        left.remove(k)
+        pos = points[k]
+    best = tour_cost(points, order, turn_radius=turn_radius)
+    improved = True
+    while improved:
+        improved = False
+        for i in range(n - 1):
+            for j in range(i + 1, n):
+                cand = order[:i] + order[i:j + 1][::-1] + order[j + 1:]
+                c = tour_cost(points, cand, turn_radius=turn_radius)
+                if c < best - 1e-12:
+                    order, best, improved = cand, c, True
+        for i in range(n):
+            for j in range(n):
+                if i == j:
+                    continue
+                cand = order[:i] + order[i + 1:]
+                cand.insert(j, order[i])
+                c = tour_cost(points, cand, turn_radius=turn_radius)
+                if c < best - 1e-12:
+                    order, best, improved = cand, c, True
+    return order
+
+
+# ------------------------------------------------------------------------- planner
+@dataclass
+class Estimates:
+    """What the robot believes, body frame: means (B, 2) m, known (B,) bool (has a track),
+    last_seen (B,) s (time of the last accepted bearing, -inf if never)."""
+
+    mean: np.ndarray
+    known: np.ndarray
+    last_seen: np.ndarray
+
+
+@dataclass
+class Planner:
+    """Turns estimates into a heading error psi (rad) and a speed scale, per task.
+
+    Uses the course card (the scenario's stage list: which beacons form each stage) but
+    never the beacons' true positions.
+    """
+
+    scenario: Scenario
+    hull: Footprint
+    fov_half: float
+    stage: int = 0
+    phase: str = "go"
+    touched: set = field(default_factory=set)
+    order: list = field(default_factory=list)
+    passes: int = 0
+    loop_side: int = 0
+    cross_sign: float = 0.0
+    waypoint: int = 0
+    _gate_prev_x: float | None = None
+
+    LOST_AFTER = 0.8      # s without a bearing while it should be visible: beacon went dark
+    SEARCH_PSI = math.radians(80)
+
+    @property
+    def reach(self) -> float:
+        """m: distance from O' to a beacon centre when the hull's front touches it."""
+        return self.hull.x_max + BEACON_RADIUS
+
+    def _search(self):
+        return self.SEARCH_PSI, 0.0
+
+    def targets(self) -> list[int]:
+        sc = self.scenario
+        if sc.task == "heap":
+            return [i for i in range(len(sc.beacons)) if i not in self.touched]
+        if sc.task == "moving_beacon":
+            return [sc.stages[0].beacons[0] if sc.stages else 0]
+        if self.stage < len(sc.stages):
+            return list(sc.stages[self.stage].beacons)
+        return []
+
+    def finished(self) -> bool:
+        sc = self.scenario
+        if sc.task in ("estimate", "map"):
+            return False
+        if sc.task == "heap":
+            return len(self.touched) == len(sc.beacons)
+        if sc.task == "figure_eight":
+            return False
+        return self.stage >= len(sc.stages) if sc.task != "moving_beacon" else bool(self.touched)
+
+    def _lost(self, i: int, est: Estimates, t: float) -> bool:
+        """The beacon should be in view but has not been seen for a while: it went dark."""
+        p = est.mean[i]
+        ang = math.atan2(p[1], p[0] + 0.0)
+        return (t - est.last_seen[i] > self.LOST_AFTER and abs(ang) < 0.8 * self.fov_half
+                and p[0] > 0)
+
+    def _touch(self, i: int, est: Estimates, t: float):
+        p = est.mean[i]
+        dist = math.hypot(p[0], p[1])
+        # believed touched: the front is at the beacon, or it went dark while close, or
+        # it is already behind the front of the hull
+        near = dist < self.reach + 0.15
+        if dist < self.reach + 0.01 or (near and (self._lost(i, est, t) or p[0] < self.hull.x_max)):
+            return "done"
+        psi = math.atan2(p[1], p[0])
+        slow = min(1.0, max(0.35, (dist - self.reach) / 0.5))
+        return psi, slow
+
+    def step(self, t: float, est: Estimates):
+        """Returns (psi, v_scale) or (None, 0) to stop."""
+        sc = self.scenario
+        if self.finished():
+            return None, 0.0
+        if sc.task == "estimate":
+            return None, 0.0
+        tg = self.targets()
+        if sc.task == "heap":
+            known = [i for i in tg if est.known[i]]
+            if not known:
+                return self._search()
+            # re-plan the order over the beacons the robot knows of
+            pts = est.mean[known]
+            order = plan_order(pts, turn_radius=0.15)
+            i = known[order[0]]
+            r = self._touch(i, est, t)
+            if r == "done":
+                self.touched.add(i)
+                return self.step(t, est)
+            return r
+        if len(tg) == 1:
+            i = tg[0]
+            if not est.known[i]:
+                return self._search()
+            r = self._touch(i, est, t)
+            if r == "done":
+                if sc.task == "moving_beacon":
+                    self.touched.add(i)
+                else:
+                    self.stage += 1
+                return self.step(t, est) if not self.finished() else (None, 0.0)
+            return r
+        a, b = tg
+        if not (est.known[a] and est.known[b]):
+            if est.known[a] or est.known[b]:
+                k = a if est.known[a] else b
+                p = est.mean[k]
+                return math.atan2(p[1], p[0]) + 0.5 * math.copysign(1, p[1] or 1.0), 0.3
+            return self._search()
+        return self._gate(t, est.mean[a], est.mean[b])
+
+    def _gate(self, t, ra, rb):
+        c = 0.5 * (ra + rb)
+        ab = rb - ra
+        normal = np.array([-ab[1], ab[0]]) / max(np.hypot(*ab), 1e-9)
+        along = float((-c) @ ab) / max(ab @ ab, 1e-12)      # O' projected on AB, in units of |AB|
+        side = float(-c @ normal)                            # O' side of the gate line
+        crossed = (self._gate_prev_x is not None and self._gate_prev_x * side < 0
+                   and abs(along) < 0.5)
+        self._gate_prev_x = side
+        if self.scenario.task == "figure_eight":
+            return self._figure_eight(ra, rb, c, normal, side, crossed)
+        if crossed:
+            self.stage += 1
+            self._gate_prev_x = None
+            return (None, 0.0) if self.finished() else (0.0, 1.0)
+        return psi_through_gate(ra, rb), 1.0
+
+    def _figure_eight(self, ra, rb, c, normal, side, crossed):
+        """Gate, then around one beacon (outside it), back to the near side, gate again,
+        then around the other one. Waypoints are rebuilt from the estimates every step."""
+        if crossed and self.phase == "go":
+            if self.cross_sign == 0.0:
+                self.cross_sign = math.copysign(1.0, side)    # O' is on the far side now
+            self.phase, self.waypoint = "loop", 0
+            self.loop_side = 1 - self.loop_side if self.passes else 0
+            self.passes += 1
+        if self.phase == "go":
+            return psi_through_gate(ra, rb), 1.0
+        n = normal * self.cross_sign                # points from the near to the far side
+        post = rb if self.loop_side == 0 else ra
+        out = (post - c) / max(np.hypot(*(post - c)), 1e-9)
+        wps = [post + 0.45 * out + 0.35 * n, post + 0.55 * out - 0.55 * n]
+        w = wps[self.waypoint]
+        if math.hypot(*w) < 0.2:
+            self.waypoint += 1
+            if self.waypoint >= len(wps):
+                self.phase = "go"
+                self._gate_prev_x = None
+                return psi_through_gate(ra, rb), 1.0
+            w = wps[self.waypoint]
+        return math.atan2(w[1], w[0]), 1.0
