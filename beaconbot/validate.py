@@ -595,9 +595,10 @@ def run_suite(*, cases: str | Path | None = None, model_path: str | Path | None 
     out = None if out_dir is None else Path(out_dir)
     if convergence:
         say("convergence study ...")
+        tc0 = time.perf_counter()
         conv = convergence_study(suite, model_path, p, support,
                                  (settings["timestep"], settings["tyre_solref"][0]))
-        conv["runtime_s"] = sum(r["runtime_s"] for r in conv["rows"])
+        conv["runtime_s"] = time.perf_counter() - tc0
         conv["date"] = time.strftime("%Y-%m-%d %H:%M")
     elif out is not None and (out / "convergence.json").is_file():
         try:
