@@ -64,7 +64,8 @@ class CaseError(BeaconbotError):
 
     def __init__(self, source: object, key: str, reason: str):
         self.source, self.key, self.reason = str(source), key, reason
-        super().__init__(f"{self.source}: {key}: {reason}")
+        where = self.source if key == "file" else f"{self.source}: {key}"
+        super().__init__(f"cases file {where}: {reason}")
 
 
 # --------------------------------------------------------------------------- cases
