@@ -14,13 +14,14 @@ import sys
 from beaconbot.errors import BeaconbotError
 
 # Order is the order `beaconbot --help` lists them in.
-COMMANDS = ["demo", "run", "validate", "montecarlo"]
+COMMANDS = ["demo", "run", "validate", "montecarlo", "view"]
 
 EPILOG = """examples:
   beaconbot demo                      the main job: reference models, validation, an episode
   beaconbot run scenarios/gates.toml --out out/gates
   beaconbot validate --out out/validation
   beaconbot montecarlo scenarios/fig6-spin.toml --runs 500 --out out/mc
+  beaconbot view out/gates/episode.rrd
 """
 
 

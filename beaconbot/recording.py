@@ -359,3 +359,37 @@ def read_entities(path) -> dict:
     for chunk in RrdReader(path).stream():
         out[chunk.entity_path].update(chunk.timeline_names)
     return dict(out)
+
+
+class RecordingFileError(Exception):
+    """A path that is not a readable rerun recording (wrapped by the command line)."""
+
+
+def check_recording(path) -> int:
+    """Number of recording stores in the .rrd at `path`; raises RecordingFileError if the
+    file is missing or rerun cannot read it as a recording."""
+    from rerun.chunk import RrdReader
+    path = Path(path)
+    if not path.is_file():
+        raise RecordingFileError(f"{path}: no such file")
+    try:
+        n = len(RrdReader(path).recordings())
+    except Exception as err:   # rerun raises plain exceptions for unreadable files
+        raise RecordingFileError(f"{path}: not a rerun recording "
+                                 f"({' '.join(str(err).split())[:120]})") from None
+    if n == 0:
+        raise RecordingFileError(f"{path}: holds no recording")
+    return n
+
+
+def viewer_command(path) -> list[str]:
+    """The command that opens the rerun viewer (of the installed rerun-sdk's version) on
+    `path`: the `rerun` executable next to this Python if there is one, else
+    `python -m rerun`."""
+    import shutil
+    import sys
+    exe = Path(sys.executable).with_name("rerun")
+    if exe.is_file() and os.access(exe, os.X_OK):
+        return [str(exe), str(path)]
+    found = shutil.which("rerun")
+    return [found, str(path)] if found else [sys.executable, "-m", "rerun", str(path)]

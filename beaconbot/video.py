@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import math
 import os
+import sys
 from pathlib import Path
 
 import mujoco
@@ -73,6 +74,18 @@ def _main_camera(model, robot: Robot, rec, view: str) -> mujoco.MjvCamera:
     return cam
 
 
+def _gl_context(width: int, height: int):
+    """An offscreen OpenGL context: MuJoCo's choice when MUJOCO_GL is set; on a Linux
+    machine with no display, EGL (headless) even if MUJOCO_GL was not set before mujoco
+    was imported."""
+    headless = (sys.platform.startswith("linux") and not os.environ.get("DISPLAY")
+                and not os.environ.get("WAYLAND_DISPLAY"))
+    if os.environ.get("MUJOCO_GL") or not headless:
+        return mujoco.GLContext(width, height)
+    from mujoco.egl import GLContext
+    return GLContext(width, height)
+
+
 class _Replay:
     """Places the model at a record's row k and draws the composed frame.
 
@@ -92,10 +105,10 @@ class _Replay:
         gl.offwidth, gl.offheight = max(gl.offwidth, width), max(gl.offheight, height)
         model.vis.quality.shadowsize = min(int(model.vis.quality.shadowsize), SHADOW_SIZE)
         try:
-            self.gl = mujoco.GLContext(gl.offwidth, gl.offheight)
+            self.gl = _gl_context(gl.offwidth, gl.offheight)
             self.gl.make_current()
             self.ctx = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_150)
-        except Exception as err:   # no GL: MuJoCo raises plain exceptions
+        except Exception as err:   # no GL: MuJoCo and PyOpenGL raise plain exceptions
             raise RenderError(f"cannot render offscreen ({type(err).__name__}: "
                               f"{' '.join(str(err).split())}); set MUJOCO_GL=egl on a "
                               "headless machine") from None

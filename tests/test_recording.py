@@ -148,3 +148,16 @@ def test_map_sample_rows_keep_measurements_and_lit_changes():
     rows = recording.map_sample_rows(t, 20.0, extra_times=[0.37, 5.21], lit=lit)
     assert {0, 5, 37, 333, 521, 1000} <= set(rows.tolist())
     assert len(rows) < 220
+
+
+def test_view_command_checks_the_file(rrd, tmp_path, capsys):
+    from beaconbot.cli import main
+    assert main(["view", str(tmp_path / "missing.rrd")]) == 2
+    assert "no such file" in capsys.readouterr().err
+    bad = tmp_path / "bad.rrd"
+    bad.write_text("not a recording\n")
+    assert main(["view", str(bad)]) == 2
+    assert "not a rerun recording" in capsys.readouterr().err
+    assert main(["view", str(rrd), "--print-command"]) == 0
+    out = capsys.readouterr().out.split()
+    assert out[-1] == str(rrd) and "rerun" in out[0]

@@ -46,6 +46,7 @@ def run(args) -> int:
     if bar is not None:
         bar.close()
     summary = write_episode(rec, args.out)
+    media = _write_media(rec, sc, args)
     if not args.quiet:
         ok = "succeeded" if summary["success"] else "did NOT succeed"
         t = summary["time"]
@@ -53,7 +54,35 @@ def run(args) -> int:
               + f" ({summary['stop_reason']}; {len(summary['events'])} events, "
               f"{summary['collisions']} collisions; {rec.wall_time:.1f} s wall)")
         print(f"outputs: {args.out}/summary.json, trajectory.csv, measurements.csv, estimates.csv")
+        for label, path in media:
+            print(f"{label}: {path}")
     return 0
+
+
+def _write_media(rec, sc, args) -> list[tuple[str, Path]]:
+    """episode.rrd always; episode.mp4 with --video (a replay of the record's poses)."""
+    from beaconbot.recording import write_recording
+    from beaconbot.world import build_world
+
+    world = build_world(sc, args.model)
+    out = [("recording", write_recording(rec, world, args.out / "episode.rrd"))]
+    if args.video:
+        from beaconbot.video import render_video
+        bar = None
+        progress = None
+        if not args.quiet and sys.stderr.isatty():
+            from tqdm import tqdm
+            bar = tqdm(unit="frame", leave=False, desc="video")
+            def progress(i, n):
+                bar.total = n
+                bar.update(1)
+        try:
+            out.append(("video", render_video(rec, world, args.out / "episode.mp4",
+                                              progress=progress)))
+        finally:
+            if bar is not None:
+                bar.close()
+    return out
 
 
 def _filters(sc):
