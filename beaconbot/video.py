@@ -75,15 +75,31 @@ def _main_camera(model, robot: Robot, rec, view: str) -> mujoco.MjvCamera:
 
 
 def _gl_context(width: int, height: int):
-    """An offscreen OpenGL context: MuJoCo's choice when MUJOCO_GL is set; on a Linux
-    machine with no display, EGL (headless) even if MUJOCO_GL was not set before mujoco
-    was imported."""
+    """An offscreen OpenGL context: the backend MuJoCo picked at import (MUJOCO_GL), except
+    that on a Linux machine with no display its GLFW default is replaced by EGL (headless),
+    so rendering works even if MUJOCO_GL was not set before mujoco was first imported."""
     headless = (sys.platform.startswith("linux") and not os.environ.get("DISPLAY")
                 and not os.environ.get("WAYLAND_DISPLAY"))
-    if os.environ.get("MUJOCO_GL") or not headless:
-        return mujoco.GLContext(width, height)
-    from mujoco.egl import GLContext
-    return GLContext(width, height)
+    backend = getattr(mujoco.GLContext, "__module__", "")
+    if headless and "glfw" in backend:
+        from mujoco.egl import GLContext
+        return GLContext(width, height)
+    return mujoco.GLContext(width, height)
+
+
+def gl_available() -> bool:
+    """True if an offscreen context can be made and MuJoCo can render into it."""
+    try:
+        model = mujoco.MjModel.from_xml_string("<mujoco><worldbody><geom size='1'/>"
+                                               "</worldbody></mujoco>")
+        ctx = _gl_context(64, 48)
+        ctx.make_current()
+        mjr = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_100)
+        mjr.free()
+        ctx.free()
+        return True
+    except Exception:
+        return False
 
 
 class _Replay:

@@ -3,35 +3,21 @@
 from __future__ import annotations
 
 import dataclasses
-import os
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-os.environ.setdefault("MUJOCO_GL", "egl")
-
-from beaconbot import video  # noqa: E402
-from beaconbot.runner import run_episode  # noqa: E402
-from beaconbot.scenario import load_scenario  # noqa: E402
-from beaconbot.world import build_world  # noqa: E402
+from beaconbot import video
+from beaconbot.runner import run_episode
+from beaconbot.scenario import load_scenario
+from beaconbot.world import build_world
 
 ROOT = Path(__file__).resolve().parent.parent
 W, H, FPS = 320, 240, 10
 
 
-def _gl_available() -> bool:
-    import mujoco
-    try:
-        ctx = mujoco.GLContext(64, 48)
-        ctx.make_current()
-        ctx.free()
-        return True
-    except Exception:
-        return False
-
-
-pytestmark = pytest.mark.skipif(not _gl_available(),
+pytestmark = pytest.mark.skipif(not video.gl_available(),
                                 reason="no OpenGL context (MUJOCO_GL=egl needs libEGL + Mesa)")
 
 
