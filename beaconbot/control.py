@@ -81,10 +81,13 @@ class Steering:
 
     def __call__(self, psi: float | None, v_scale: float = 1.0) -> tuple[float, float]:
         """psi (rad) the heading error, or None to stop; v_scale in [0, 1] slows down
-        (e.g. near a target). Returns (w_left_ref, w_right_ref) in rad/s."""
+        (e.g. near a target), v_scale < 0 reverses at that fraction of v_max (straight,
+        psi ignored). Returns (w_left_ref, w_right_ref) in rad/s."""
         c = self.cfg
         if psi is None:
             v_t, om_t = 0.0, 0.0
+        elif v_scale < 0:
+            v_t, om_t = c.v_max * max(-1.0, v_scale), 0.0
         else:
             om_t = max(-c.omega_max, min(c.omega_max, c.k_psi * psi))
             # full speed when aligned, none when |psi| >= turn_in_place: turn first

@@ -26,7 +26,9 @@ import numpy as np
 
 from beaconbot.camera import BearingSensor, CameraGeometry
 from beaconbot.control import ControlConfig, Steering, WheelSpeedController
+from beaconbot.errors import BeaconbotError
 from beaconbot.estimation import make_batch_filter, prior_from_bearing
+from beaconbot.estimation.moving import MovingBeaconEKF
 from beaconbot.mj import Robot, extract_params
 from beaconbot.scenario import Scenario
 from beaconbot.tasks import Estimates, Planner, Referee
@@ -141,10 +143,14 @@ def run_episode(scenario: Scenario, *, seed: int | None = None, control: Control
     dt = nsub * dt_phys
     n_steps = int(math.floor(scenario.duration / dt + 1e-9))
 
+    open_loop = scenario.motion if scenario.task == "estimate" else None
+    if open_loop is not None and open_loop.mode != "spin":
+        raise BeaconbotError(f"{scenario.path}: motion.mode: {open_loop.mode!r} is not "
+                             "available in closed-loop runs yet; use \"spin\"")
     wheel_ctl = WheelSpeedController(p, cfg.bandwidth, dt)
     steer = Steering(p, cfg, dt)
     referee = Referee(scenario, world.hull)
-    planner = Planner(scenario, world.hull, geom.half_fov)
+    planner = Planner(scenario, world.hull, geom.half_fov, v_cruise=cfg.v_max)
 
     B = len(scenario.beacons)
     base = np.array([b.pos for b in scenario.beacons], float).reshape(B, 2)
@@ -160,6 +166,10 @@ def run_episode(scenario: Scenario, *, seed: int | None = None, control: Control
     last_seen = np.full(B, -np.inf)
     # odometry accumulated since the filters were last propagated: s <- R(-th) s + u
     acc_th, acc_u = 0.0, np.zeros(2)
+    # the robot's own dead-reckoned pose (odometry frame = start pose), for moving beacons
+    odo = np.zeros(3)
+    track_moving = scenario.task == "moving_beacon"
+    moving_filters: dict[int, MovingBeaconEKF] = {}
 
     traj = np.zeros((n_steps + 1, len(TRAJECTORY_COLUMNS)))
     lit_hist = np.zeros((n_steps + 1, B), bool)
@@ -210,6 +220,7 @@ def run_episode(scenario: Scenario, *, seed: int | None = None, control: Control
         c, s = math.cos(th), math.sin(th)
         acc_u = np.array([c * acc_u[0] + s * acc_u[1], -s * acc_u[0] + c * acc_u[1]]) + u_step
         acc_th += th
+        odo += (ds * math.cos(odo[2] + 0.5 * th), ds * math.sin(odo[2] + 0.5 * th), th)
         # --- camera
         lit_ids = np.flatnonzero(referee.lit)
         meas = sensor.step(t_now, body_of(bw[lit_ids]), lit_ids.tolist())
@@ -227,6 +238,15 @@ def run_episode(scenario: Scenario, *, seed: int | None = None, control: Control
                 i = m.beacon
                 if i < 0:
                     continue
+                if track_moving:
+                    if i not in moving_filters:
+                        moving_filters[i] = MovingBeaconEKF(m.bearing, odo.copy(), d,
+                                                            range0=prior_range,
+                                                            sigma_range=prior_sr,
+                                                            sigma_bearing=prior_sb)
+                        moving_filters[i].t = t_now
+                    else:
+                        moving_filters[i].update(t_now, m.bearing, cam_cfg.sigma, odo.copy())
                 for name, fl in bank.items():
                     f = fl[i]
                     if f is None:
@@ -252,10 +272,19 @@ def run_episode(scenario: Scenario, *, seed: int | None = None, control: Control
             for i in np.flatnonzero(known):
                 mu = drv[i].mean[0]
                 means[i] = (c * mu[0] + s * mu[1] + acc_u[0], -s * mu[0] + c * mu[1] + acc_u[1])
-        psi, v_scale = planner.step(t_now, Estimates(means, known, last_seen))
+        velocity = None
+        if track_moving:
+            velocity = np.zeros((B, 2))
+            for i, mf in moving_filters.items():
+                means[i], velocity[i] = mf.body_state(t_now, odo)
+        psi, v_scale = planner.step(t_now, Estimates(means, known, last_seen, velocity))
         psi_hist[k] = np.nan if psi is None else psi
         # --- control
-        w_ref = steer(psi, v_scale)
+        if open_loop is not None:          # task "estimate": the scenario's own motion
+            v_c, om_c = open_loop.v, float(open_loop.omega(t_now))
+            w_ref = ((v_c - 0.5 * om_c * p.l) / p.rho, (v_c + 0.5 * om_c * p.l) / p.rho)
+        else:
+            w_ref = steer(psi, v_scale)
         w = robot.wheel_speeds()
         u = wheel_ctl(w_ref, w)
         robot.set_voltage(*u)

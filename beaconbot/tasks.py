@@ -18,7 +18,8 @@ Rules (``../shared/paper/digest.md``, interfaces.md):
 - `moving_beacon`: touch the (moving) beacon of the first stage, or beacon 0;
 - `estimate`: no goal; the episode runs for its duration.
 A `collision` is a touch of a beacon the robot was not meant to touch (a gate's beacon, a
-dark beacon, another stage's beacon); any collision makes the run unsuccessful.
+beacon of another stage); any collision makes the run unsuccessful. Brushing again a
+beacon that the robot already put out with a goal touch is not a collision.
 """
 
 from __future__ import annotations
@@ -130,7 +131,9 @@ class Referee:
         self.in_contact = contact | (self.in_contact & (clearance <= 2 * CONTACT_DISTANCE))
         self.legit &= self.in_contact
         goal = self.meant_to_touch()
-        others = ~goal & ~self.legit
+        # Brushing a beacon that a goal touch already put out is not a collision (it is
+        # dark and done with); everything else not meant to be touched is.
+        others = ~goal & ~self.legit & ~self.touched
         if others.any():
             self.min_clearance = min(self.min_clearance, float(clearance[others].min()))
         task = self.sc.task
@@ -147,7 +150,7 @@ class Referee:
                     self.finished_at = t
                 else:
                     self._next_stage(t)
-            elif task not in ("estimate", "map"):
+            elif task not in ("estimate", "map") and not self.touched[i]:
                 self.events.append(Event(t, "collision", [int(i)]))
         # gates
         if task in ("gates", "figure_eight", "snake") and self.stage < len(self.sc.stages):
@@ -206,16 +209,35 @@ def tour_cost(points: np.ndarray, order, *, turn_radius: float = 0.0) -> float:
     return cost
 
 
+def _all_tour_costs(points: np.ndarray, perms: np.ndarray, turn_radius: float) -> np.ndarray:
+    """`tour_cost` of every row of perms (P, n) at once (numpy)."""
+    pts = np.vstack([np.zeros((1, 2)), points])[np.hstack([np.zeros((len(perms), 1), int),
+                                                            perms + 1])]      # (P, n+1, 2)
+    d = np.diff(pts, axis=1)                                               # (P, n, 2)
+    dist = np.hypot(d[..., 0], d[..., 1])
+    h = np.arctan2(d[..., 1], d[..., 0])
+    dh = np.diff(np.hstack([np.zeros((len(perms), 1)), h]), axis=1)
+    turn = np.abs((dh + np.pi) % (2 * np.pi) - np.pi)
+    return (dist + turn_radius * turn).sum(axis=1)
+
+
+_PERMS: dict[int, np.ndarray] = {}
+
+
 def plan_order(points: np.ndarray, *, turn_radius: float = 0.0, exact_up_to: int = 7) -> list[int]:
     """Visiting order minimising `tour_cost`: exhaustive for up to `exact_up_to` points
-    (7! = 5040 tours), otherwise nearest-neighbour improved by 2-opt and or-opt moves until
-    no move helps. Not nearest-first: the whole tour counts."""
+    (7! = 5040 tours, evaluated at once with numpy), otherwise nearest-neighbour improved
+    by 2-opt and or-opt moves until no move helps. Not nearest-first: the whole tour
+    counts."""
     n = len(points)
     if n <= 1:
         return list(range(n))
     if n <= exact_up_to:
-        return list(min(itertools.permutations(range(n)),
-                        key=lambda o: tour_cost(points, o, turn_radius=turn_radius)))
+        if n not in _PERMS:
+            _PERMS[n] = np.array(list(itertools.permutations(range(n))), int)
+        perms = _PERMS[n]
+        return perms[int(np.argmin(_all_tour_costs(np.asarray(points, float), perms,
+                                                   turn_radius)))].tolist()
     left = set(range(n))
     pos, order = np.zeros(2), []
     while left:
@@ -254,6 +276,7 @@ class Estimates:
     mean: np.ndarray
     known: np.ndarray
     last_seen: np.ndarray
+    velocity: np.ndarray | None = None   # (B, 2) m/s, body axes: moving beacons only
 
 
 @dataclass
@@ -276,8 +299,15 @@ class Planner:
     cross_sign: float = 0.0
     waypoint: int = 0
     _gate_prev_x: float | None = None
+    v_cruise: float = 0.7
+    _back_until: float = -1.0
+    _target: int = -1
+    _order: list = field(default_factory=list)
+    _replan_at: float = -1.0
+    _touched_at: dict = field(default_factory=dict)
 
-    LOST_AFTER = 0.8      # s without a bearing while it should be visible: beacon went dark
+    REPLAN_S = 0.5        # s between heap re-plans (estimates change at the camera rate)
+    LOST_AFTER = 0.6      # s without a bearing while it should be visible: beacon went dark
     SEARCH_PSI = math.radians(80)
 
     @property
@@ -312,40 +342,90 @@ class Planner:
         """The beacon should be in view but has not been seen for a while: it went dark."""
         p = est.mean[i]
         ang = math.atan2(p[1], p[0] + 0.0)
-        return (t - est.last_seen[i] > self.LOST_AFTER and abs(ang) < 0.8 * self.fov_half
-                and p[0] > 0)
+        gap = t - est.last_seen[i]
+        return (self.LOST_AFTER < gap < self.LOST_AFTER + 2.0
+                and abs(ang) < 0.8 * self.fov_half and p[0] > 0)
 
     def _touch(self, i: int, est: Estimates, t: float):
         p = est.mean[i]
         dist = math.hypot(p[0], p[1])
+        if self.scenario.task == "moving_beacon":
+            # a moving target is never believed touched: chase it until the judges say so
+            return math.atan2(p[1], p[0]), max(0.5, min(1.0, (dist - self.reach) / 0.5))
         # believed touched: the front is at the beacon, or it went dark while close, or
         # it is already behind the front of the hull
-        near = dist < self.reach + 0.15
-        if dist < self.reach + 0.01 or (near and (self._lost(i, est, t) or p[0] < self.hull.x_max)):
+        # Believed touched only when the lit beacon went dark while it should be in view
+        # (the judges put a touched beacon out). Never from the range estimate: driving
+        # straight at a beacon gives no parallax, and the range estimate then drifts
+        # (it collapsed towards the camera in tests, stopping the robot short).
+        if self._lost(i, est, t):
             return "done"
         psi = math.atan2(p[1], p[0])
         slow = min(1.0, max(0.35, (dist - self.reach) / 0.5))
         return psi, slow
 
+    BACK_UP_S = 0.8       # s of reversing after a touch, so the hull clears the beacon
+    SEEN_RECENTLY = 0.5   # s
+
+    def _sync_stage(self, t: float, est: Estimates) -> None:
+        """In `beacon` and `gates` only the current stage's beacons are lit, and the robot
+        sees which ones are: if what it sees lit right now belongs to another stage, that
+        one is the current stage (a wrongly believed -- or missed -- completion)."""
+        seen = {i for i in range(len(est.last_seen)) if t - est.last_seen[i] < self.SEEN_RECENTLY}
+        if not seen:
+            return
+        stages = self.scenario.stages
+        if self.stage < len(stages) and seen <= set(stages[self.stage].beacons):
+            return
+        for j in sorted(range(len(stages)), key=lambda j: abs(j - self.stage)):
+            if seen <= set(stages[j].beacons):
+                if j != self.stage:
+                    self.stage = j
+                    self._gate_prev_x = None
+                return
+
     def step(self, t: float, est: Estimates):
-        """Returns (psi, v_scale) or (None, 0) to stop."""
+        """Returns (psi, v_scale) or (None, 0) to stop; v_scale < 0 reverses."""
         sc = self.scenario
+        if t < self._back_until:
+            return 0.0, -0.4
+        if sc.task in ("beacon", "gates"):
+            self._sync_stage(t, est)
         if self.finished():
             return None, 0.0
         if sc.task == "estimate":
             return None, 0.0
         tg = self.targets()
         if sc.task == "heap":
+            for i in list(self.touched):      # seen lit again: it was not touched after all
+                if est.last_seen[i] > self._touched_at.get(i, -math.inf) + 0.3:
+                    self.touched.discard(i)
             known = [i for i in tg if est.known[i]]
             if not known:
                 return self._search()
             # re-plan the order over the beacons the robot knows of
             pts = est.mean[known]
-            order = plan_order(pts, turn_radius=0.15)
+            if t >= self._replan_at or self._target not in known:
+                self._order = [known[k] for k in plan_order(pts, turn_radius=0.15)]
+                self._replan_at = t + self.REPLAN_S
+            order = [known.index(j) for j in self._order if j in known]
+            order += [k for k in range(len(known)) if known[k] not in self._order]
             i = known[order[0]]
+            # hysteresis: keep the current target unless the new plan is clearly better
+            # (range estimates wander; a target flip-flop costs more than a slightly
+            # worse order)
+            cur = self._target
+            if cur in known and cur != i:
+                rest = [known.index(cur)] + [k for k in order if known[k] != cur]
+                if tour_cost(pts, rest, turn_radius=0.15) < 1.15 * tour_cost(
+                        pts, order, turn_radius=0.15):
+                    i = cur
+            self._target = i
             r = self._touch(i, est, t)
             if r == "done":
                 self.touched.add(i)
+                self._touched_at[i] = t
+                self._back_until = t + self.BACK_UP_S
                 return self.step(t, est)
             return r
         if len(tg) == 1:
@@ -353,11 +433,20 @@ class Planner:
             if not est.known[i]:
                 return self._search()
             r = self._touch(i, est, t)
+            if r != "done" and est.velocity is not None:
+                # intercept: aim where the beacon will be when we get there (3 iterations
+                # of t_go = distance / cruise speed)
+                aim = est.mean[i]
+                for _ in range(3):
+                    t_go = math.hypot(*aim) / self.v_cruise
+                    aim = est.mean[i] + est.velocity[i] * t_go
+                r = (math.atan2(aim[1], aim[0]), r[1])
             if r == "done":
                 if sc.task == "moving_beacon":
                     self.touched.add(i)
                 else:
                     self.stage += 1
+                    self._back_until = t + self.BACK_UP_S
                 return self.step(t, est) if not self.finished() else (None, 0.0)
             return r
         a, b = tg
@@ -375,16 +464,29 @@ class Planner:
         normal = np.array([-ab[1], ab[0]]) / max(np.hypot(*ab), 1e-9)
         along = float((-c) @ ab) / max(ab @ ab, 1e-12)      # O' projected on AB, in units of |AB|
         side = float(-c @ normal)                            # O' side of the gate line
-        crossed = (self._gate_prev_x is not None and self._gate_prev_x * side < 0
-                   and abs(along) < 0.5)
-        self._gate_prev_x = side
+        # passed: the midpoint C went from ahead of the axle to behind it while O' was
+        # between the posts (with a little hysteresis against estimate jitter)
+        ahead = float(c[0])
+        crossed = (self._gate_prev_x is not None and self._gate_prev_x > 0.0
+                   and ahead < -0.03 and abs(along) < 0.5)
+        if self._gate_prev_x is None or ahead > 0.0 or crossed:
+            self._gate_prev_x = ahead
         if self.scenario.task == "figure_eight":
             return self._figure_eight(ra, rb, c, normal, side, crossed)
         if crossed:
             self.stage += 1
             self._gate_prev_x = None
             return (None, 0.0) if self.finished() else (0.0, 1.0)
-        return psi_through_gate(ra, rb), 1.0
+        return self._through(ra, rb, c, along), 1.0
+
+    @staticmethod
+    def _through(ra, rb, c, along) -> float:
+        """psi for the gate: the arc of (38)-(39); inside the gate (midpoint within 0.3 m,
+        between the posts) hold the course -- there the arc degenerates and estimate
+        jitter would swing psi around."""
+        if math.hypot(c[0], c[1]) < 0.3 and abs(along) < 0.5 and c[0] > -0.1:
+            return 0.0
+        return psi_through_gate(ra, rb)
 
     def _figure_eight(self, ra, rb, c, normal, side, crossed):
         """Gate, then around one beacon (outside it), back to the near side, gate again,
@@ -396,7 +498,7 @@ class Planner:
             self.loop_side = 1 - self.loop_side if self.passes else 0
             self.passes += 1
         if self.phase == "go":
-            return psi_through_gate(ra, rb), 1.0
+            return self._through(ra, rb, c, float((-c) @ (rb - ra)) / max((rb - ra) @ (rb - ra), 1e-12)), 1.0
         n = normal * self.cross_sign                # points from the near to the far side
         post = rb if self.loop_side == 0 else ra
         out = (post - c) / max(np.hypot(*(post - c)), 1e-9)
