@@ -14,7 +14,7 @@ import sys
 from beaconbot.errors import BeaconbotError
 
 # Order is the order `beaconbot --help` lists them in.
-COMMANDS = ["demo", "run", "validate", "montecarlo", "view"]
+COMMANDS = ["demo", "run", "validate", "montecarlo", "layouts", "view"]
 
 EPILOG = """examples:
   beaconbot demo                      the main job: reference models, validation, an episode
@@ -36,6 +36,9 @@ def build_parser() -> argparse.ArgumentParser:
     for name in COMMANDS:
         module = importlib.import_module(f"beaconbot.commands.{name}")
         p = module.add_parser(sub)
+        # -q also after the command name; SUPPRESS keeps the top-level value otherwise
+        p.add_argument("-q", "--quiet", action="store_true", default=argparse.SUPPRESS,
+                       help="no progress bars or tables; errors still go to stderr")
         p.set_defaults(_run=module.run)
     return parser
 

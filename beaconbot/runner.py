@@ -31,7 +31,7 @@ from beaconbot.estimation import make_batch_filter, prior_from_bearing
 from beaconbot.estimation.moving import MovingBeaconEKF
 from beaconbot.mj import Robot, extract_params
 from beaconbot.scenario import Scenario
-from beaconbot.tasks import Estimates, Planner, Referee
+from beaconbot.tasks import Estimates, Planner, Referee, lower_bound_time
 from beaconbot.world import World, build_world
 
 TRAJECTORY_COLUMNS = ("t", "x", "y", "heading", "v", "omega", "u_left", "u_right",
@@ -58,6 +58,7 @@ class EpisodeRecord:
     wall_time: float = 0.0
     camera_d: float = 0.0
     rejected: dict = field(default_factory=dict)
+    lower_bound: float | None = None              # s, see tasks.lower_bound_time
 
     def summary(self) -> dict:
         r = self.referee
@@ -78,6 +79,10 @@ class EpisodeRecord:
             "measurements": len(self.measurements),
             "rejected_measurements": self.rejected,
             "camera_offset_d": self.camera_d,
+            "lower_bound_time": None if self.lower_bound is None else round(self.lower_bound, 6),
+            "time_over_lower_bound": (None if (time is None or not self.lower_bound)
+                                      or self.scenario.task == "estimate"
+                                      else round(float(time) / self.lower_bound, 4)),
         }
 
 
@@ -133,7 +138,12 @@ def run_episode(scenario: Scenario, *, seed: int | None = None, control: Control
     d = camera_offset(robot)
     cam_cfg = dataclasses.replace(scenario.camera, offset_d=d)
     geom = CameraGeometry(d, cam_cfg.fov_deg)
-    sensor = BearingSensor(cam_cfg, rng, occluder=_RayOccluder(world, robot))
+    detector = None
+    if cam_cfg.mode == "pixels":
+        from beaconbot.pixels import PixelCamera     # needs an OpenGL context (EGL)
+        detector = PixelCamera(world, robot, fov_deg=cam_cfg.fov_deg,
+                               identities=cam_cfg.identities)
+    sensor = BearingSensor(cam_cfg, rng, occluder=_RayOccluder(world, robot), detector=detector)
 
     dt_phys = float(model.opt.timestep)
     nsub = max(1, int(round(1.0 / (cfg.rate_hz * dt_phys))))
@@ -150,7 +160,7 @@ def run_episode(scenario: Scenario, *, seed: int | None = None, control: Control
     wheel_ctl = WheelSpeedController(p, cfg.bandwidth, dt)
     steer = Steering(p, cfg, dt)
     referee = Referee(scenario, world.hull)
-    planner = Planner(scenario, world.hull, geom.half_fov, v_cruise=cfg.v_max)
+    planner = Planner(scenario, world.hull, geom.half_fov, v_cruise=cfg.v_max, camera_d=d)
 
     B = len(scenario.beacons)
     base = np.array([b.pos for b in scenario.beacons], float).reshape(B, 2)
@@ -175,7 +185,9 @@ def run_episode(scenario: Scenario, *, seed: int | None = None, control: Control
     lit_hist = np.zeros((n_steps + 1, B), bool)
     psi_hist = np.full(n_steps + 1, np.nan)
     bw_hist = np.zeros((n_steps + 1 if moving else 1, B, 2))
-    rec = EpisodeRecord(scenario, seed, cfg, traj, referee=referee, camera_d=d)
+    rec = EpisodeRecord(scenario, seed, cfg, traj, referee=referee, camera_d=d,
+                        lower_bound=lower_bound_time(scenario, reach=planner.reach,
+                                                     v_max=cfg.v_max, omega_max=cfg.omega_max))
     rejected: dict[str, int] = {}
 
     q_prev = robot.wheel_angles()
@@ -327,4 +339,6 @@ def run_episode(scenario: Scenario, *, seed: int | None = None, control: Control
     rec.stop_reason = stop_reason
     rec.rejected = rejected
     rec.wall_time = _time.perf_counter() - wall0
+    if detector is not None:
+        detector.close()
     return rec

@@ -32,9 +32,14 @@ import numpy as np
 
 from beaconbot.guidance import psi_through_gate
 from beaconbot.scenario import BEACON_RADIUS, Scenario
-from beaconbot.world import Footprint
+from beaconbot.world import LAMP_RADIUS, Footprint
 
 CONTACT_DISTANCE = 0.02     # m: hull-to-post gap that counts as a touch
+#: m of path charged per radian of heading change when ordering a heap: part of the time a
+#: turn costs (turning in place at omega_max costs v_max/omega_max = 0.175 m/rad; most
+#: turning happens on the move). Small enough that the chosen path stays within 5% of
+#: the shortest order (tests/test_closed_loop.py).
+HEAP_TURN_COST = 0.08
 
 
 # ------------------------------------------------------------------------- referee
@@ -224,9 +229,9 @@ def _all_tour_costs(points: np.ndarray, perms: np.ndarray, turn_radius: float) -
 _PERMS: dict[int, np.ndarray] = {}
 
 
-def plan_order(points: np.ndarray, *, turn_radius: float = 0.0, exact_up_to: int = 7) -> list[int]:
+def plan_order(points: np.ndarray, *, turn_radius: float = 0.0, exact_up_to: int = 8) -> list[int]:
     """Visiting order minimising `tour_cost`: exhaustive for up to `exact_up_to` points
-    (7! = 5040 tours, evaluated at once with numpy), otherwise nearest-neighbour improved
+    (8! = 40320 tours, evaluated at once with numpy in ~30 ms), otherwise nearest-neighbour improved
     by 2-opt and or-opt moves until no move helps. Not nearest-first: the whole tour
     counts."""
     n = len(points)
@@ -300,13 +305,16 @@ class Planner:
     waypoint: int = 0
     _gate_prev_x: float | None = None
     v_cruise: float = 0.7
+    camera_d: float = 0.0
     _back_until: float = -1.0
+    _hold_until: float = -1.0
     _target: int = -1
     _order: list = field(default_factory=list)
     _replan_at: float = -1.0
     _touched_at: dict = field(default_factory=dict)
 
     REPLAN_S = 0.5        # s between heap re-plans (estimates change at the camera rate)
+    LOST_RANGE = 1.0      # m: only a beacon believed this close can have been touched
     LOST_AFTER = 0.6      # s without a bearing while it should be visible: beacon went dark
     SEARCH_PSI = math.radians(80)
 
@@ -333,18 +341,34 @@ class Planner:
         if sc.task in ("estimate", "map"):
             return False
         if sc.task == "heap":
-            return len(self.touched) == len(sc.beacons)
+            return False      # never sure: a lit beacon seen again is not done (see step)
         if sc.task == "figure_eight":
             return False
         return self.stage >= len(sc.stages) if sc.task != "moving_beacon" else bool(self.touched)
 
     def _lost(self, i: int, est: Estimates, t: float) -> bool:
-        """The beacon should be in view but has not been seen for a while: it went dark."""
+        """The beacon should be in the camera's view (camera at x' = -camera_d) but has
+        not been seen for LOST_AFTER: it went dark. Only for beacons seen recently, so a
+        long-unseen estimate that drifted into the view is not taken for a touch."""
         p = est.mean[i]
-        ang = math.atan2(p[1], p[0] + 0.0)
+        cx = p[0] + self.camera_d
         gap = t - est.last_seen[i]
-        return (self.LOST_AFTER < gap < self.LOST_AFTER + 2.0
-                and abs(ang) < 0.8 * self.fov_half and p[0] > 0)
+        if not (self.LOST_AFTER < gap < self.LOST_AFTER + 3.0 and cx > 0
+                and abs(math.atan2(p[1], cx)) < 0.8 * self.fov_half
+                and math.hypot(p[0], p[1]) < self.LOST_RANGE):
+            return False
+        # not if another beacon's lamp (lit or dark) may hide it from the camera
+        a_i, r_i = math.atan2(p[1], cx), math.hypot(cx, p[1])
+        for j in np.flatnonzero(est.known):
+            if j == i:
+                continue
+            q = est.mean[j]
+            qx = q[0] + self.camera_d
+            r_j = math.hypot(qx, q[1])
+            if qx > 0 and r_j < r_i and abs(math.atan2(q[1], qx) - a_i) < math.atan2(
+                    LAMP_RADIUS + 0.05, r_j):
+                return False
+        return True
 
     def _touch(self, i: int, est: Estimates, t: float):
         p = est.mean[i]
@@ -364,6 +388,9 @@ class Planner:
         slow = min(1.0, max(0.35, (dist - self.reach) / 0.5))
         return psi, slow
 
+    HOLD_RANGE = 0.15       # m: inside the gate, hold the course
+    APPROACH_RANGE = 1.3    # m: beyond this a gate is approached via a point before it
+    HOLD_AFTER_GATE = 0.5   # s straight on after a gate (the hull reaches 0.19 m behind O')
     BACK_UP_S = 0.8       # s of reversing after a touch, so the hull clears the beacon
     SEEN_RECENTLY = 0.5   # s
 
@@ -386,9 +413,14 @@ class Planner:
 
     def step(self, t: float, est: Estimates):
         """Returns (psi, v_scale) or (None, 0) to stop; v_scale < 0 reverses."""
+        return self._step(t, est)
+
+    def _step(self, t: float, est: Estimates):
         sc = self.scenario
         if t < self._back_until:
             return 0.0, -0.4
+        if t < self._hold_until:          # just through a gate: let the hull's rear clear it
+            return 0.0, 1.0
         if sc.task in ("beacon", "gates"):
             self._sync_stage(t, est)
         if self.finished():
@@ -401,12 +433,12 @@ class Planner:
                 if est.last_seen[i] > self._touched_at.get(i, -math.inf) + 0.3:
                     self.touched.discard(i)
             known = [i for i in tg if est.known[i]]
-            if not known:
+            if not known:          # nothing left that it knows of: look around
                 return self._search()
             # re-plan the order over the beacons the robot knows of
             pts = est.mean[known]
             if t >= self._replan_at or self._target not in known:
-                self._order = [known[k] for k in plan_order(pts, turn_radius=0.15)]
+                self._order = [known[k] for k in plan_order(pts, turn_radius=HEAP_TURN_COST)]
                 self._replan_at = t + self.REPLAN_S
             order = [known.index(j) for j in self._order if j in known]
             order += [k for k in range(len(known)) if known[k] not in self._order]
@@ -417,8 +449,8 @@ class Planner:
             cur = self._target
             if cur in known and cur != i:
                 rest = [known.index(cur)] + [k for k in order if known[k] != cur]
-                if tour_cost(pts, rest, turn_radius=0.15) < 1.15 * tour_cost(
-                        pts, order, turn_radius=0.15):
+                if tour_cost(pts, rest, turn_radius=HEAP_TURN_COST) < 1.15 * tour_cost(
+                        pts, order, turn_radius=HEAP_TURN_COST):
                     i = cur
             self._target = i
             r = self._touch(i, est, t)
@@ -426,7 +458,7 @@ class Planner:
                 self.touched.add(i)
                 self._touched_at[i] = t
                 self._back_until = t + self.BACK_UP_S
-                return self.step(t, est)
+                return self._step(t, est)
             return r
         if len(tg) == 1:
             i = tg[0]
@@ -447,14 +479,15 @@ class Planner:
                 else:
                     self.stage += 1
                     self._back_until = t + self.BACK_UP_S
-                return self.step(t, est) if not self.finished() else (None, 0.0)
+                return self._step(t, est) if not self.finished() else (None, 0.0)
             return r
         a, b = tg
         if not (est.known[a] and est.known[b]):
             if est.known[a] or est.known[b]:
                 k = a if est.known[a] else b
                 p = est.mean[k]
-                return math.atan2(p[1], p[0]) + 0.5 * math.copysign(1, p[1] or 1.0), 0.3
+                # one post seen: look further the same way for the other, turning in place
+                return math.atan2(p[1], p[0]) + 1.2 * math.copysign(1, p[1] or 1.0), 0.0
             return self._search()
         return self._gate(t, est.mean[a], est.mean[b])
 
@@ -476,16 +509,31 @@ class Planner:
         if crossed:
             self.stage += 1
             self._gate_prev_x = None
+            self._hold_until = t + self.HOLD_AFTER_GATE
             return (None, 0.0) if self.finished() else (0.0, 1.0)
         return self._through(ra, rb, c, along), 1.0
 
     @staticmethod
     def _through(ra, rb, c, along) -> float:
-        """psi for the gate: the arc of (38)-(39); inside the gate (midpoint within 0.3 m,
-        between the posts) hold the course -- there the arc degenerates and estimate
-        jitter would swing psi around."""
-        if math.hypot(c[0], c[1]) < 0.3 and abs(along) < 0.5 and c[0] > -0.1:
+        """psi for the gate.
+
+        - Far away (midpoint beyond APPROACH_RANGE): head for an approach point 0.5 m
+          before the midpoint on the robot's side. Only bearings matter then, and freshly
+          seen posts have poorly known ranges, so the arc through them would be far off.
+        - Near: the paper's arc of (38)-(39) through the midpoint at a right angle.
+        - Inside the gate (midpoint within 0.3 m, between the posts): hold the course;
+          there the arc degenerates and estimate jitter would swing psi around.
+        """
+        dist = math.hypot(c[0], c[1])
+        if dist < Planner.HOLD_RANGE and abs(along) < 0.5 and c[0] > -0.1:
             return 0.0
+        if dist > Planner.APPROACH_RANGE:
+            ab = rb - ra
+            n = np.array([-ab[1], ab[0]]) / max(math.hypot(ab[0], ab[1]), 1e-9)
+            if n @ c < 0:          # make n point from the robot's side through the gate
+                n = -n
+            aim = c - 0.5 * n
+            return math.atan2(aim[1], aim[0])
         return psi_through_gate(ra, rb)
 
     def _figure_eight(self, ra, rb, c, normal, side, crossed):
@@ -512,3 +560,69 @@ class Planner:
                 return psi_through_gate(ra, rb), 1.0
             w = wps[self.waypoint]
         return math.atan2(w[1], w[0]), 1.0
+
+
+# ------------------------------------------------------------------------- lower bound
+def _point_segment(p, a, b):
+    """Closest point of segment a-b to p, and its distance."""
+    ab = b - a
+    u = float(np.clip((p - a) @ ab / max(ab @ ab, 1e-12), 0.0, 1.0))
+    q = a + u * ab
+    return q, float(np.hypot(*(p - q)))
+
+
+def lower_bound_time(sc: Scenario, *, reach: float, v_max: float, omega_max: float) -> float | None:
+    """A lower bound (s) on the task time: the shortest path the axle midpoint must travel,
+    at the robot's top speed v_max, ignoring acceleration limits.
+
+    - touching a beacon needs O' within `reach` of its centre (hull front + post radius);
+    - a gate needs O' on its segment;
+    - heap: the best order (exhaustive up to 8 beacons, else the planner's heuristic,
+      which is then not a strict bound);
+    - figure_eight: each loop round a post is at least a circle of the turning radius
+      v_max / omega_max (or the hull's clearance, whichever is larger).
+    Returns None for tasks without a goal (estimate, map).
+    """
+    start = np.array(sc.robot.start[:2], float)
+    pos = [np.array(b.pos, float) for b in sc.beacons]
+    task = sc.task
+    if task in ("estimate", "map"):
+        return None
+    if task == "heap":
+        pts = np.array(pos) - start
+        c, s_ = math.cos(sc.robot.start[2]), math.sin(sc.robot.start[2])
+        body = np.stack([c * pts[:, 0] + s_ * pts[:, 1], -s_ * pts[:, 0] + c * pts[:, 1]], -1)
+        order = plan_order(body)
+        length, cur = 0.0, np.zeros(2)
+        for k, i in enumerate(order):
+            d = float(np.hypot(*(body[i] - cur)))
+            length += max(0.0, d - (reach if k == 0 else 2 * reach))
+            cur = body[i]
+        return length / v_max
+    if task == "moving_beacon":
+        b = sc.stages[0].beacons[0] if sc.stages else 0
+        p0, vb = pos[b], np.array(sc.beacons[b].velocity, float)
+        # earliest t with |p0 + vb t - start| - reach <= v_max t (bisection)
+        lo, hi = 0.0, sc.duration
+        for _ in range(60):
+            mid = 0.5 * (lo + hi)
+            if np.hypot(*(p0 + vb * mid - start)) - reach <= v_max * mid:
+                hi = mid
+            else:
+                lo = mid
+        return hi
+    length, cur = 0.0, start
+    for st in sc.stages:
+        if len(st.beacons) == 1:
+            p = pos[st.beacons[0]]
+            d = float(np.hypot(*(p - cur)))
+            length += max(0.0, d - reach)
+            cur = p + (cur - p) / max(d, 1e-9) * min(reach, d)
+        else:
+            q, d = _point_segment(cur, pos[st.beacons[0]], pos[st.beacons[1]])
+            length += d
+            cur = q
+    if task == "figure_eight":
+        r_turn = max(v_max / omega_max, 0.0)
+        length += (sc.laps or 1) * 2 * 2 * math.pi * r_turn
+    return length / v_max

@@ -1,0 +1,106 @@
+"""`beaconbot layouts`: success rate of the closed loop over seeded random layouts.
+
+For each task (gates, snake, heap) runs N random layouts (`beaconbot.layouts`, seed = the
+layout's name) and writes `layouts.csv` (one row per episode) and `layouts.md` (rates,
+median time over the lower bound, and every failure with its seed, so it can be re-run
+with `beaconbot layouts --tasks TASK --seeds SEED`)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+from beaconbot.errors import BeaconbotError
+from beaconbot.layouts import TASKS
+
+COLUMNS = ("task", "seed", "success", "time", "lower_bound_time", "time_over_lower_bound",
+           "collisions", "stop_reason", "min_clearance", "n_beacons", "n_stages")
+
+
+def add_parser(sub) -> argparse.ArgumentParser:
+    p = sub.add_parser("layouts", help="success rate over seeded random layouts",
+                       description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter,
+                       epilog="example: beaconbot layouts --n 100 --out out/layouts")
+    p.add_argument("--tasks", default=",".join(TASKS), help="comma-separated, of " + ", ".join(TASKS))
+    p.add_argument("--n", type=int, default=100, help="layouts per task (seeds 0..n-1)")
+    p.add_argument("--seeds", default=None, help="explicit comma-separated seeds instead of --n")
+    p.add_argument("--out", type=Path, default=Path("out/layouts"))
+    p.add_argument("--jobs", type=int, default=min(2, os.cpu_count() or 1), help="worker processes")
+    p.add_argument("--camera", default=None,
+                   help='JSON of [camera] overrides, e.g. \'{"dropout_probability": 0.3}\'')
+    return p
+
+
+def run_one(task: str, seed: int, camera: dict | None = None) -> dict:
+    from beaconbot.layouts import random_layout
+    from beaconbot.runner import run_episode
+    sc = random_layout(task, seed, camera=camera)
+    s = run_episode(sc, filters=()).summary()
+    return {"task": task, "seed": seed, "success": s["success"], "time": s["time"],
+            "lower_bound_time": s["lower_bound_time"],
+            "time_over_lower_bound": s["time_over_lower_bound"], "collisions": s["collisions"],
+            "stop_reason": s["stop_reason"], "min_clearance": s["min_clearance"],
+            "n_beacons": len(sc.beacons), "n_stages": len(sc.stages)}
+
+
+def run(args) -> int:
+    tasks = [t for t in args.tasks.split(",") if t]
+    for t in tasks:
+        if t not in TASKS:
+            raise BeaconbotError(f"--tasks: unknown task {t!r}; choose from {', '.join(TASKS)}")
+    if args.n < 1:
+        raise BeaconbotError(f"--n: must be >= 1, got {args.n}")
+    try:
+        seeds = [int(s) for s in args.seeds.split(",")] if args.seeds else list(range(args.n))
+        camera = json.loads(args.camera) if args.camera else None
+    except ValueError as err:
+        raise BeaconbotError(f"--seeds/--camera: {err}") from None
+    jobs = [(t, s) for t in tasks for s in seeds]
+    rows = []
+    quiet = args.quiet
+    bar = None
+    if not quiet:
+        from tqdm import tqdm
+        bar = tqdm(total=len(jobs), unit="episode")
+    with ProcessPoolExecutor(max_workers=max(1, args.jobs)) as pool:
+        futs = [pool.submit(run_one, t, s, camera) for t, s in jobs]
+        for f in futs:
+            rows.append(f.result())
+            if bar is not None:
+                bar.update(1)
+    if bar is not None:
+        bar.close()
+    args.out.mkdir(parents=True, exist_ok=True)
+    from beaconbot.outputs import atomic_write_text
+    lines = [",".join(COLUMNS)] + [",".join("" if r[c] is None else str(r[c]) for c in COLUMNS)
+                                   for r in rows]
+    atomic_write_text(args.out / "layouts.csv", "\n".join(lines) + "\n")
+    md = [f"# Closed loop over seeded random layouts\n",
+          f"`beaconbot layouts --tasks {','.join(tasks)} "
+          + (f"--seeds {args.seeds}" if args.seeds else f"--n {args.n}")
+          + (f" --camera '{args.camera}'" if args.camera else "") + "`\n",
+          "| task | layouts | succeeded | rate | median time / lower bound | failures (seed: reason) |",
+          "|---|---|---|---|---|---|"]
+    worst = 1.0
+    for t in tasks:
+        rs = [r for r in rows if r["task"] == t]
+        ok = [r for r in rs if r["success"]]
+        ratio = [r["time_over_lower_bound"] for r in ok if r["time_over_lower_bound"]]
+        fails = ", ".join(f"{r['seed']}: {r['stop_reason']}"
+                          + (f", {r['collisions']} collision(s)" if r["collisions"] else "")
+                          for r in rs if not r["success"]) or "none"
+        rate = len(ok) / len(rs)
+        worst = min(worst, rate)
+        md.append(f"| {t} | {len(rs)} | {len(ok)} | {rate:.0%} | "
+                  f"{np.median(ratio) if ratio else float('nan'):.2f} | {fails} |")
+        if not quiet:
+            print(f"{t:6s} {len(ok)}/{len(rs)} succeeded ({rate:.0%}); failures: {fails}")
+    atomic_write_text(args.out / "layouts.md", "\n".join(md) + "\n")
+    if not quiet:
+        print(f"report: {args.out / 'layouts.md'}, {args.out / 'layouts.csv'}")
+    return 0

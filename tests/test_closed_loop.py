@@ -1,0 +1,132 @@
+"""The closed loop on MuJoCo: every shipped task succeeds, runs are reproducible, the
+rules are judged right, and the heap order is near optimal."""
+
+import dataclasses
+import itertools
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from beaconbot.layouts import random_layout
+from beaconbot.outputs import write_episode
+from beaconbot.runner import run_episode
+from beaconbot.scenario import load_scenario
+from beaconbot.tasks import HEAP_TURN_COST, _all_tour_costs, plan_order, tour_cost
+
+SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
+TASK_FILES = ["beacon", "gates", "figure_eight", "snake", "heap", "moving_beacon",
+              "fig10-gate", "fig10-gate-noisy"]
+
+
+@pytest.mark.parametrize("name", TASK_FILES)
+def test_shipped_task_scenario_succeeds_without_collisions(name):
+    sc = load_scenario(SCENARIOS / f"{name}.toml")
+    rec = run_episode(sc, filters=())
+    s = rec.summary()
+    assert s["success"], s
+    assert s["collisions"] == 0
+    assert s["time"] is not None and s["time"] <= sc.duration
+    # the task time can never beat the lower bound
+    assert s["time_over_lower_bound"] is None or s["time_over_lower_bound"] >= 1.0
+    kinds = [e["kind"] for e in s["events"]]
+    if sc.task in ("gates", "snake"):
+        assert kinds.count("gate") == sum(len(st.beacons) == 2 for st in sc.stages)
+    if sc.task == "heap":
+        assert sorted(e["beacons"][0] for e in s["events"] if e["kind"] == "touch") == \
+            list(range(len(sc.beacons)))
+    if sc.task == "figure_eight":
+        assert kinds.count("lap") == sc.laps
+
+
+def test_same_seed_gives_same_bytes(tmp_path):
+    sc = load_scenario(SCENARIOS / "gates.toml")
+    for k in (1, 2):
+        write_episode(run_episode(sc, seed=7), tmp_path / str(k))
+    for f in ("summary.json", "trajectory.csv", "measurements.csv", "estimates.csv"):
+        assert (tmp_path / "1" / f).read_bytes() == (tmp_path / "2" / f).read_bytes(), f
+    other = tmp_path / "3"
+    write_episode(run_episode(sc, seed=8), other)
+    assert (other / "measurements.csv").read_bytes() != (tmp_path / "1" / "measurements.csv").read_bytes()
+
+
+def test_trajectory_columns_and_physics_truth(tmp_path):
+    sc = load_scenario(SCENARIOS / "beacon.toml")
+    rec = run_episode(sc)
+    write_episode(rec, tmp_path)
+    head = (tmp_path / "trajectory.csv").read_text().splitlines()[0]
+    assert head == "t,x,y,heading,v,omega,u_left,u_right,i_left,i_right"
+    tr = rec.traj
+    assert np.all(np.abs(tr[:, 6:8]) <= 12.0 + 1e-9)          # volts inside the supply
+    # v is the derivative of the path (ground truth is consistent with itself)
+    ds = np.hypot(np.diff(tr[:, 1]), np.diff(tr[:, 2]))
+    assert abs(ds.sum() - np.sum(np.abs(tr[1:, 4]) * np.diff(tr[:, 0]))) < 0.02 * ds.sum()
+
+
+@pytest.mark.parametrize("task", ["gates", "snake", "heap"])
+def test_random_layouts_mostly_succeed(task):
+    """A small sample here; `beaconbot layouts --n 100` is the full study (docs/layouts)."""
+    results = [run_episode(random_layout(task, seed), filters=()).summary()
+               for seed in range(100, 108)]
+    fails = [(r["seed"], r["stop_reason"], r["collisions"]) for r in results if not r["success"]]
+    assert len(fails) <= 1, f"{task} failures (seed, reason, collisions): {fails}"
+
+
+def test_heap_order_path_within_5_percent_of_best_order():
+    """Small heaps (up to 8 beacons) are ordered by exhaustive search of length + a turning
+    penalty; the resulting PATH LENGTH must be within 5% of the shortest order's."""
+    rng = np.random.default_rng(3)
+    ratios = []
+    for n in (3, 4, 5, 6, 7, 8):
+        perms = np.array(list(itertools.permutations(range(n))))
+        for _ in range(5):
+            pts = rng.uniform(-2.5, 2.5, size=(n, 2))
+            shortest = float(_all_tour_costs(pts, perms, 0.0).min())
+            order = plan_order(pts, turn_radius=HEAP_TURN_COST)
+            assert sorted(order) == list(range(n))
+            ratios.append(tour_cost(pts, order) / shortest)
+    assert max(ratios) <= 1.05, max(ratios)
+
+
+def test_heap_order_large_heaps_use_local_search():
+    """Above 8 beacons the order comes from nearest-neighbour + 2-opt/or-opt; it is a
+    valid tour no worse than nearest-first."""
+    rng = np.random.default_rng(4)
+    for _ in range(5):
+        pts = rng.uniform(-3, 3, size=(11, 2))
+        order = plan_order(pts, turn_radius=HEAP_TURN_COST)
+        assert sorted(order) == list(range(11))
+        nn, pos, left = [], np.zeros(2), set(range(11))
+        while left:
+            k = min(left, key=lambda j: float(np.hypot(*(pts[j] - pos))))
+            nn.append(k)
+            left.remove(k)
+            pos = pts[k]
+        assert tour_cost(pts, order, turn_radius=HEAP_TURN_COST) <= tour_cost(pts, nn, turn_radius=HEAP_TURN_COST) + 1e-9
+
+
+def test_referee_sees_a_collision_with_a_gate_post():
+    sc = load_scenario(SCENARIOS / "fig10-gate.toml")
+    # move the gate so that its first post sits on the robot's straight path
+    bad = dataclasses.replace(sc, beacons=(dataclasses.replace(sc.beacons[0], pos=(1.2, 0.0)),
+                                           dataclasses.replace(sc.beacons[1], pos=(1.2, 0.8))))
+    s = run_episode(bad, filters=()).summary()
+    # the robot passes the gate, but if it brushed the post the run must not count
+    assert s["success"] == (s["collisions"] == 0 and s["time"] is not None)
+
+
+def test_estimate_task_runs_the_papers_spin_on_mujoco(tmp_path):
+    sc = load_scenario(SCENARIOS / "fig6-spin.toml")
+    rec = run_episode(sc, filters=("paper", "ekf", "ukf", "mpekf"))
+    s = write_episode(rec, tmp_path)
+    assert s["success"] and s["time"] == pytest.approx(sc.duration)
+    om = rec.traj[:, 5]
+    t = rec.traj[:, 0]
+    # the wheel-speed loop makes the robot follow omega = cos(3.5 t) closely
+    mask = t > 0.5
+    assert np.max(np.abs(om[mask] - np.cos(3.5 * t[mask]))) < 0.15
+    assert np.max(np.abs(rec.traj[mask, 4])) < 0.02                # v = 0: turns in place
+    rows = (tmp_path / "estimates.csv").read_text().splitlines()
+    assert rows[0] == "t,beacon,filter,x,y,p11,p12,p22,x_true,y_true"
+    assert {r.split(",")[2] for r in rows[1:]} == {"paper", "ekf", "ukf", "mpekf"}
