@@ -30,7 +30,7 @@ from beaconbot.errors import BeaconbotError
 from beaconbot.estimation import make_batch_filter, prior_from_bearing
 from beaconbot.estimation.moving import MovingBeaconEKF
 from beaconbot.mj import Robot, extract_params
-from beaconbot.scenario import Scenario
+from beaconbot.scenario import Scenario, ScenarioError
 from beaconbot.tasks import Estimates, Planner, Referee, lower_bound_time
 from beaconbot.world import World, build_world
 
@@ -127,7 +127,7 @@ def run_episode(scenario: Scenario, *, seed: int | None = None, control: Control
     """
     import time as _time
     wall0 = _time.perf_counter()
-    cfg = control or ControlConfig()
+    cfg = control or ControlConfig(**scenario.control)
     seed = scenario.seed if seed is None else int(seed)
     rng = np.random.default_rng(seed)
     world = build_world(scenario, scene)
@@ -148,8 +148,9 @@ def run_episode(scenario: Scenario, *, seed: int | None = None, control: Control
     dt_phys = float(model.opt.timestep)
     nsub = max(1, int(round(1.0 / (cfg.rate_hz * dt_phys))))
     if abs(nsub * dt_phys * cfg.rate_hz - 1.0) > 1e-9:
-        raise ValueError(f"control period 1/{cfg.rate_hz:g} s is not a multiple of the "
-                         f"physics timestep {dt_phys:g} s")
+        raise ScenarioError(scenario.path, "control.rate_hz",
+                            f"the control period 1/{cfg.rate_hz:g} s must be a whole multiple "
+                            f"of the physics timestep {dt_phys:g} s (e.g. 50, 100, 200, 250 Hz)")
     dt = nsub * dt_phys
     n_steps = int(math.floor(scenario.duration / dt + 1e-9))
 

@@ -147,6 +147,7 @@ class Scenario:
     stages: tuple[Stage, ...] = ()
     motion: MotionConfig | None = None
     estimate: EstimateConfig | None = None
+    control: dict = field(default_factory=dict)   # [control] overrides of control.ControlConfig
     path: str = "<memory>"
 
 
@@ -257,7 +258,7 @@ def scenario_from_dict(doc: dict, file: str = "<dict>") -> Scenario:
     c = _Checker(file)
     c.table(doc, "(top level)")
     c.keys(doc, "", ("name", "task", "duration", "seed", "laps", "robot", "camera",
-                     "beacons", "stages", "motion", "estimate"))
+                     "beacons", "stages", "motion", "estimate", "control"))
     for required in ("name", "task", "duration"):
         if required not in doc:
             c.fail(required, "missing (required)")
@@ -299,6 +300,7 @@ def scenario_from_dict(doc: dict, file: str = "<dict>") -> Scenario:
     elif task == "estimate":
         estimate = EstimateConfig()
 
+    control = _control(c, doc.get("control", {}))
     _check_overlaps(c, beacons, robot)
     if task == "moving_beacon" and not any(b.velocity != (0.0, 0.0) for b in beacons):
         c.fail("beacons", "task moving_beacon needs a beacon with a non-zero velocity")
@@ -308,7 +310,7 @@ def scenario_from_dict(doc: dict, file: str = "<dict>") -> Scenario:
 
     return Scenario(name=name, task=task, duration=duration, seed=seed, laps=laps,
                     robot=robot, camera=camera, beacons=beacons, stages=stages,
-                    motion=motion, estimate=estimate, path=file)
+                    motion=motion, estimate=estimate, control=control, path=file)
 
 
 def _robot(c: _Checker, t: Any) -> RobotConfig:
@@ -447,6 +449,28 @@ def _estimate(c: _Checker, t: Any) -> EstimateConfig:
         substep_s=c.number(t.get("substep_s", d.substep_s), "estimate.substep_s",
                            positive=True, hi=1.0),
     )
+
+
+#: [control] keys and their ranges; the values override `beaconbot.control.ControlConfig`.
+CONTROL_KEYS = {
+    "rate_hz": (1.0, 1000.0),        # control rate; physics runs at the MJCF timestep
+    "v_max": (0.05, 2.0),            # m/s cruise speed
+    "omega_max": (0.1, 20.0),        # rad/s turn-rate limit
+    "k_psi": (0.1, 50.0),            # 1/s steering gain k of (36)
+    "accel_max": (0.05, 20.0),       # m/s^2
+}
+
+
+def _control(c: _Checker, t: Any) -> dict:
+    t = c.table(t, "control")
+    c.keys(t, "control", tuple(CONTROL_KEYS) + ("filter",))
+    out = {}
+    for k, (lo, hi) in CONTROL_KEYS.items():
+        if k in t:
+            out[k] = c.number(t[k], f"control.{k}", positive=True, lo=lo, hi=hi)
+    if "filter" in t:
+        out["filter"] = c.string(t["filter"], "control.filter", FILTER_NAMES)
+    return out
 
 
 def _check_overlaps(c: _Checker, beacons: tuple[Beacon, ...], robot: RobotConfig):
