@@ -6,11 +6,17 @@ import sys
 from beaconbot.cli import main
 
 
-def test_demo_runs_on_the_shipped_model(tmp_path, capsys):
-    assert main(["demo", "--out", str(tmp_path)]) == 0
+def test_demo_runs_the_main_job(tmp_path, capsys):
+    """README's first command: reference models, validation suite, one episode."""
+    assert main(["demo", "--out", str(tmp_path), "--no-video"]) == 0
     out = capsys.readouterr().out
     assert "from the compiled MJCF" in out and "no wheel inertia" in out
     assert (tmp_path / "reference.png").stat().st_size > 1000
+    assert (tmp_path / "validation" / "report.md").is_file()
+    assert (tmp_path / "validation" / "results.json").is_file()
+    assert (tmp_path / "episode" / "summary.json").is_file()
+    assert (tmp_path / "episode" / "episode.rrd").stat().st_size > 0
+    assert "where things are" in out
 
 
 def test_missing_model_is_one_line_and_status_2(tmp_path):

@@ -1,9 +1,11 @@
-"""`beaconbot demo`: the main job of the Quick start.
+"""`beaconbot demo`: the main job of the Quick start, in three steps.
 
-Reads the robot's parameters from the compiled MJCF, drives the reference models with a
-smooth voltage profile (ramp up, turn, straighten), and prints what the extended
-Appell + motor model and the paper's original model predict, writing a plot. Later stages
-(validation against MuJoCo, a rendered episode) hang off the same command.
+1. The robot's parameters read from the compiled MJCF drive the reference models (the
+   extended Appell + motor model and the paper's original) with a smooth voltage profile.
+2. The validation suite: MuJoCo against the reference models (`beaconbot validate`).
+3. One closed-loop episode (default scenarios/gates.toml) with its rerun recording and an
+   offscreen MP4 (`beaconbot run ... --video`).
+Everything lands in --out (default out/demo); the last lines say where.
 """
 
 from __future__ import annotations
@@ -21,6 +23,9 @@ def add_parser(sub) -> argparse.ArgumentParser:
                        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--out", type=Path, default=Path("out/demo"), help="output folder")
     p.add_argument("--model", type=Path, default=None, help="MJCF scene (default models/scene.xml)")
+    p.add_argument("--scenario", type=Path, default=None,
+                   help="episode to run and render (default scenarios/gates.toml)")
+    p.add_argument("--no-video", action="store_true", help="skip the MP4 (no OpenGL needed)")
     return p
 
 
@@ -60,8 +65,33 @@ def run(args) -> int:
               f"extended one after {res['path_m']:.2f} m of path")
     _plot(res, args.out / "reference.png")
     if not args.quiet:
-        print(f"plot: {args.out / 'reference.png'}")
-    return 0
+        print(f"plot: {args.out / 'reference.png'}\n")
+
+    # 2. validation suite
+    from beaconbot.commands import validate as validate_cmd
+    val_out = args.out / "validation"
+    rc_val = validate_cmd.run(argparse.Namespace(
+        out=val_out, cases=None, model=args.model, case=[], convergence=False,
+        no_plots=False, quiet=args.quiet))
+
+    # 3. one rendered episode
+    from beaconbot.commands import run as run_cmd
+    scenario = args.scenario or (Path(__file__).resolve().parents[2] / "scenarios" / "gates.toml")
+    ep_out = args.out / "episode"
+    if not args.quiet:
+        print(f"\nepisode: {scenario}")
+    rc_run = run_cmd.run(argparse.Namespace(
+        scenario=scenario, out=ep_out, seed=None, video=not args.no_video, model=args.model,
+        quiet=args.quiet))
+    if not args.quiet:
+        print("\nwhere things are:")
+        print(f"  reference-model plot   {args.out / 'reference.png'}")
+        print(f"  validation report      {val_out / 'report.md'} (results.json beside it)")
+        print(f"  episode summary        {ep_out / 'summary.json'}")
+        print(f"  rerun recording        {ep_out / 'episode.rrd'}  (beaconbot view {ep_out / 'episode.rrd'})")
+        if not args.no_video:
+            print(f"  video                  {ep_out / 'episode.mp4'}")
+    return rc_val or rc_run
 
 
 def _plot(res: dict, path: Path) -> None:
