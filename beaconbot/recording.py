@@ -331,7 +331,9 @@ def write_recording(rec, world=None, path="episode.rrd", *, map_rate_hz: float =
     filters = list(dict.fromkeys(e[2] for e in rec.estimates))
     (x0, y0), (x1, y1) = bounds = map_bounds(rec)
     bp = default_blueprint(filters, ((x0 + x1) / 2, (y0 + y1) / 2), max(x1 - x0, y1 - y0))
-    rs = rr.RecordingStream("beaconbot", recording_id=uuid.uuid4())
+    # a recording id derived from the scenario and seed: the same episode, the same id
+    rid = uuid.uuid5(uuid.NAMESPACE_URL, f"beaconbot:{rec.scenario.name}:{rec.seed}")
+    rs = rr.RecordingStream("beaconbot", recording_id=rid)
     rs.set_log_time_enabled(False)       # simulated time is the only timeline
     rs.set_log_tick_enabled(False)
     try:
