@@ -130,3 +130,19 @@ def test_estimate_task_runs_the_papers_spin_on_mujoco(tmp_path):
     rows = (tmp_path / "estimates.csv").read_text().splitlines()
     assert rows[0] == "t,beacon,filter,x,y,p11,p12,p22,x_true,y_true"
     assert {r.split(",")[2] for r in rows[1:]} == {"paper", "ekf", "ukf", "mpekf"}
+
+
+def test_camera_rays_hide_a_beacon_behind_another():
+    """Occlusion by ray casts: with the robot still, a lamp straight behind a nearer one is
+    never measured; move it aside and it is."""
+    from beaconbot.scenario import scenario_from_dict
+    doc = {"name": "occlusion", "task": "estimate", "duration": 2.0,
+           "camera": {"noise_deg": 0.1},
+           "beacons": [{"pos": [1.5, 0.0]}, {"pos": [3.0, 0.0]}],
+           "motion": {"mode": "spin", "v": 0.0, "omega_amplitude": 0.0}}
+    rec = run_episode(scenario_from_dict(doc), filters=())
+    seen = {m[1] for m in rec.measurements}
+    assert seen == {0}
+    doc["beacons"][1]["pos"] = [3.0, 0.6]
+    rec = run_episode(scenario_from_dict(doc), filters=())
+    assert {m[1] for m in rec.measurements} == {0, 1}
