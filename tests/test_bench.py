@@ -1,0 +1,67 @@
+"""beaconbot bench: figures are ratios of references measured in the same run; bench.json
+records the machine. Sizes are tiny; no timed assertions."""
+
+import json
+import math
+
+import pytest
+
+from beaconbot import bench
+from beaconbot.cli import main
+
+
+def test_figures_are_ratios_with_targets():
+    sec = {
+        "physics": dict(steps_per_s=2000.0, timestep_s=0.001, peak_rss_mib=120.0,
+                        baseline_rss_mib=100.0),
+        "geometric": dict(sim_per_wall=60.0, physics_limit_sim_per_wall=150.0, scenario="x",
+                          sim_s=10.0, stop_reason="completed"),
+        "montecarlo": dict(runs_per_s=500.0, target_runs_per_s=10000 / 30, runs=10, scenario="s",
+                           filters=["ukf"], projected_10000_s=20.0, closed_loop_runs_per_s=5.0),
+        "batch": dict(n=8, one_by_one=8, batch_steps_per_s=90.0, bare_batch_steps_per_s=100.0,
+                      one_by_one_steps_per_s=40.0, bare_physics_steps_per_s=50.0),
+    }
+    figs = {f["name"]: f for f in bench.figures(sec)}
+    assert figs["bare_physics"]["ratio"] == pytest.approx(2.0)
+    g = figs["closed_loop_geometric"]
+    assert g["ratio"] == pytest.approx(0.4) and g["meets_target"] is False
+    assert figs["closed_loop_geometric_realtime"]["meets_target"] is True
+    assert figs["montecarlo_estimator"]["meets_target"] is True
+    assert figs["batch_closed_loop_vs_bare_batch"]["ratio"] == pytest.approx(0.9)
+    assert figs["batch_closed_loop_vs_bare_batch"]["meets_target"] is True
+    assert figs["batch_closed_loop_vs_one_by_one"]["meets_target"] is False
+    assert figs["peak_memory_physics"]["ratio"] == pytest.approx(1.2)
+    for f in figs.values():
+        assert f["unit"] and f["reference"]["unit"] and f["reference"]["name"]
+
+
+def test_quick_bench_writes_bench_json(tmp_path):
+    doc = bench.run_bench(tmp_path, quick=True, sections=["physics", "geometric"],
+                          isolate=False)
+    on_disk = json.loads((tmp_path / "bench.json").read_text())
+    assert on_disk["figures"] == json.loads(json.dumps(doc["figures"]))
+    m = on_disk["machine"]
+    assert m["cores"] >= 1 and m["cpu_model"] and m["mujoco"].startswith("4.")
+    assert on_disk["versions"]["numpy"] == m["numpy"]
+    figs = {f["name"]: f for f in on_disk["figures"]}
+    g = on_disk["sections"]["geometric"]
+    assert g["sim_s"] > 0 and g["wall_s"] > 0
+    # the ratio is the figure over its own reference, both stored
+    f = figs["closed_loop_geometric"]
+    assert f["ratio"] == pytest.approx(f["value"] / f["reference"]["value"])
+    assert f["reference"]["value"] == pytest.approx(
+        g["reference"]["steps_per_s"] * g["reference"]["timestep_s"])
+    assert 0 < f["ratio"] < 1.5       # the loop cannot beat bare physics by much
+    assert g["profile"] and all(math.isfinite(p["own_s"]) for p in g["profile"])
+    assert "closed_loop_geometric" in bench.table(on_disk)
+
+
+def test_section_runs_in_its_own_process():
+    out = bench.run_section("physics", bench.BenchConfig.quick())
+    assert out["steps_per_s"] > 0 and out["peak_rss_mib"] >= out["baseline_rss_mib"] > 0
+
+
+def test_bad_section_is_one_line_status_2(tmp_path, capsys):
+    assert main(["bench", "--out", str(tmp_path), "--only", "nope"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "nope" in err[0]
