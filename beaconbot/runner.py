@@ -13,6 +13,15 @@ Every control step (rate `ControlConfig.rate_hz`; physics at the MJCF timestep):
 The robot acts only on its sensors (bearings and wheel encoders). Ground truth is read
 only by the referee and for the record. The record (`EpisodeRecord`) is what every output
 (CSV, JSON, rerun, video) consumes.
+
+Faults (`[faults]`, docs/robustness.md) are injected here: camera blackouts, lamps that die,
+low-friction floor patches (the tyre's friction while its wheel is over a patch), a lower
+motor voltage limit, a seized wheel (a large dry friction on its joint). Their random
+parts draw from their own generator, so adding a fault never shifts the camera's noise.
+With outliers or clutter in the camera, the driving filter gates bearings on their NIS
+(chi2(1) 0.999 = 10.83) and re-acquires a track that rejects GATE_REACQUIRE bearings in a
+row. Memory: the trajectory and the measurement/estimate tables are preallocated (and
+written to once up front), so a long run's memory stays flat.
 """
 
 from __future__ import annotations
@@ -24,7 +33,7 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
-from beaconbot.camera import BearingSensor, CameraGeometry
+from beaconbot.camera import BearingSensor, CameraGeometry, wrap_angle
 from beaconbot.control import ControlConfig, Steering, WheelSpeedController
 from beaconbot.errors import BeaconbotError
 from beaconbot.estimation import make_batch_filter, prior_from_bearing
@@ -38,8 +47,67 @@ TRAJECTORY_COLUMNS = ("t", "x", "y", "heading", "v", "omega", "u_left", "u_right
                       "i_left", "i_right")
 
 
+#: chi2(1) quantile 0.999: a bearing whose innovation^2/S exceeds it is an outlier.
+GATE_NIS = 10.83
+#: this many gated bearings of one beacon in a row: the track is wrong, restart it.
+GATE_REACQUIRE = 5
+#: the robot declares a wheel stuck when its encoder shows < STUCK_FRACTION of the
+#: commanded speed (commanded >= STUCK_MIN_REF rad/s) for STUCK_AFTER s.
+STUCK_FRACTION, STUCK_MIN_REF, STUCK_AFTER = 0.05, 2.0, 1.0
+#: dry friction (N m) on a seized wheel's joint: far above what the motor can give
+STUCK_FRICTION = 100.0
+
+
 class SimulationError(RuntimeError):
     """The physics went unstable (NaN state or a MuJoCo warning)."""
+
+
+class RowTable:
+    """Rows of a fixed width, preallocated in chunks of `chunk` rows (touched up front, so
+    the memory is committed at once), read back as tuples. Column `str_col` (optional)
+    holds an index into `names` and reads back as the name; column `int_col` as an int."""
+
+    def __init__(self, width: int, chunk: int, *, int_col: int = 1, str_col: int | None = None,
+                 names: tuple[str, ...] = ()):
+        self.width, self.chunk = width, max(16, int(chunk))
+        self.int_col, self.str_col, self.names = int_col, str_col, tuple(names)
+        self._index = {n: i for i, n in enumerate(self.names)}
+        self._chunks = [np.full((self.chunk, width), np.nan)]
+        self._n = 0
+
+    def append(self, row) -> None:
+        k, j = divmod(self._n, self.chunk)
+        if k == len(self._chunks):
+            self._chunks.append(np.full((self.chunk, self.width), np.nan))
+        r = list(row)
+        if self.str_col is not None:
+            r[self.str_col] = self._index[r[self.str_col]]
+        self._chunks[k][j] = r
+        self._n += 1
+
+    def __len__(self) -> int:
+        return self._n
+
+    def _row(self, a: np.ndarray) -> tuple:
+        out = [float(v) for v in a]
+        out[self.int_col] = int(a[self.int_col])
+        if self.str_col is not None:
+            out[self.str_col] = self.names[int(a[self.str_col])]
+        return tuple(out)
+
+    def __iter__(self):
+        n = self._n
+        for k, c in enumerate(self._chunks):
+            for j in range(min(self.chunk, n - k * self.chunk)):
+                yield self._row(c[j])
+
+    def __getitem__(self, i: int) -> tuple:
+        if i < 0:
+            i += self._n
+        if not 0 <= i < self._n:
+            raise IndexError(i)
+        k, j = divmod(i, self.chunk)
+        return self._row(self._chunks[k][j])
 
 
 @dataclass
@@ -59,6 +127,33 @@ class EpisodeRecord:
     camera_d: float = 0.0
     rejected: dict = field(default_factory=dict)
     lower_bound: float | None = None              # s, see tasks.lower_bound_time
+    faults: list = field(default_factory=list)    # what was injected and what it did
+    reacquired: int = 0                           # driving-filter tracks restarted
+
+    def failure(self) -> str | None:
+        """Why the task was not finished (None if it was)."""
+        r, sc = self.referee, self.scenario
+        if self.stop_reason not in ("completed", "duration"):
+            return self.stop_reason
+        if r is None:
+            return None
+        if r.collisions:
+            return f"{r.collisions} collision(s) with beacons it was not meant to touch"
+        if r.done or sc.task == "estimate":
+            return None
+        why = "time limit reached"
+        if sc.task in ("beacon", "gates", "snake") and r.stage < len(sc.stages):
+            why += (f" at stage {r.stage} of {len(sc.stages)} "
+                    f"(beacons {list(sc.stages[r.stage].beacons)})")
+        elif sc.task == "heap":
+            why += f" with {int(r.lit.sum())} beacon(s) not touched"
+        elif sc.task == "figure_eight":
+            why += f" after {r.laps} of {sc.laps} laps"
+        dead = [f for f in self.faults if f["kind"] == "beacon_off" and f["happened"]]
+        if dead:
+            why += "; switched off: " + ", ".join(f"beacon {f['beacon']} at t = {f['t']:g} s"
+                                                   for f in dead)
+        return why
 
     def summary(self) -> dict:
         r = self.referee
@@ -75,6 +170,9 @@ class EpisodeRecord:
                               else round(r.min_clearance, 6)),
             "collisions": r.collisions if r else 0,
             "stop_reason": self.stop_reason,
+            "failure": None if success else self.failure(),
+            "faults": self.faults,
+            "tracks_reacquired": self.reacquired,
             "simulated_time": round(t_end, 6),
             "measurements": len(self.measurements),
             "rejected_measurements": self.rejected,
@@ -164,6 +262,37 @@ def run_episode(scenario: Scenario, *, seed: int | None = None, control: Control
     planner = Planner(scenario, world.hull, geom.half_fov, v_cruise=cfg.v_max, camera_d=d)
 
     B = len(scenario.beacons)
+    fl_cfg = scenario.faults
+    frng = np.random.default_rng([seed, 0xFA17])   # faults' own stream
+    blind = list(fl_cfg.drop_bursts)
+    if fl_cfg.drop_burst_rate > 0:
+        tb = 0.0
+        while True:
+            tb += float(frng.exponential(1.0 / fl_cfg.drop_burst_rate))
+            if tb >= scenario.duration:
+                break
+            blind.append((round(tb, 6), fl_cfg.drop_burst_s))
+    blind_arr = np.array(sorted(blind), float).reshape(-1, 2)
+    blind_lost = np.zeros(len(blind_arr), int)
+    off_at = np.full(B, np.inf)
+    for i, tt in fl_cfg.beacon_off:
+        off_at[i] = tt
+    from beaconbot.mj import WHEEL_BODIES, _wheel_geom
+    tyres = [_wheel_geom(model, b, n, world.source)
+             for n, b in zip(WHEEL_BODIES, robot.ids.wheel_bodies)]
+    tyre_mu = [float(model.geom_friction[g, 0]) for g in tyres]
+    patch_time = np.zeros((len(fl_cfg.slip_patches), 2))
+    patch_first = [None] * len(fl_cfg.slip_patches)
+    saturated = 0
+    stuck_dof = (robot.ids.wheel_dofadr[("left", "right").index(fl_cfg.stuck_wheel)]
+                 if fl_cfg.stuck_wheel else None)
+    stuck_applied = False
+    stuck_since = [None, None]      # robot-side: since when each wheel shows no motion
+    robust = scenario.camera.outlier_probability > 0 or scenario.camera.clutter_rate > 0
+    gate_cfg = scenario.estimate.gate_nis if scenario.estimate else None
+    gated_run = np.zeros(B, int)
+    reacquired: list[tuple[int, float]] = []
+    n_large = 0
     base = np.array([b.pos for b in scenario.beacons], float).reshape(B, 2)
     vel = np.array([b.velocity for b in scenario.beacons], float).reshape(B, 2)
     moving = bool(np.any(vel != 0))
@@ -182,7 +311,7 @@ def run_episode(scenario: Scenario, *, seed: int | None = None, control: Control
     track_moving = scenario.task == "moving_beacon"
     moving_filters: dict[int, MovingBeaconEKF] = {}
 
-    traj = np.zeros((n_steps + 1, len(TRAJECTORY_COLUMNS)))
+    traj = np.full((n_steps + 1, len(TRAJECTORY_COLUMNS)), 0.0)   # touched: committed now
     lit_hist = np.zeros((n_steps + 1, B), bool)
     psi_hist = np.full(n_steps + 1, np.nan)
     bw_hist = np.zeros((n_steps + 1 if moving else 1, B, 2))
@@ -190,6 +319,10 @@ def run_episode(scenario: Scenario, *, seed: int | None = None, control: Control
                         lower_bound=lower_bound_time(scenario, reach=planner.reach,
                                                      v_max=cfg.v_max, omega_max=cfg.omega_max))
     rejected: dict[str, int] = {}
+    frames = int(scenario.duration * scenario.camera.rate_hz) + 2
+    per_frame = B + int(math.ceil(3 * scenario.camera.clutter_rate)) + 1
+    rec.measurements = RowTable(4, frames * per_frame)
+    rec.estimates = RowTable(10, frames * B * len(names), str_col=2, names=names)
 
     q_prev = robot.wheel_angles()
     pose = robot.pose()
@@ -203,7 +336,7 @@ def run_episode(scenario: Scenario, *, seed: int | None = None, control: Control
         u = robot.voltages()
         i = robot.currents()
         traj[k] = (t, pose[0], pose[1], pose[2], v, om, u[0], u[1], i[0], i[1])
-        lit_hist[k] = referee.lit
+        lit_hist[k] = shown
         if moving:
             bw_hist[k] = bw
 
@@ -215,7 +348,8 @@ def run_episode(scenario: Scenario, *, seed: int | None = None, control: Control
     bw = base.copy()
     if not moving:
         bw_hist[0] = bw
-    world.set_lit(referee.lit)
+    shown = referee.lit & (off_at > 0.0)        # what the lamps show: the judges' lit, less dead lamps
+    world.set_lit(shown)
     record(0, 0.0)
     for k in range(1, n_steps + 1):
         t_now = (k - 1) * dt      # time of the state the robot senses and acts on
@@ -235,8 +369,17 @@ def run_episode(scenario: Scenario, *, seed: int | None = None, control: Control
         acc_th += th
         odo += (ds * math.cos(odo[2] + 0.5 * th), ds * math.sin(odo[2] + 0.5 * th), th)
         # --- camera
-        lit_ids = np.flatnonzero(referee.lit)
+        lit_ids = np.flatnonzero(shown)
         meas = sensor.step(t_now, body_of(bw[lit_ids]), lit_ids.tolist())
+        if meas and len(blind_arr):          # camera blackouts: frames captured inside are lost
+            keep = []
+            for m in meas:
+                inside = (blind_arr[:, 0] <= m.t) & (m.t < blind_arr[:, 0] + blind_arr[:, 1])
+                if inside.any():
+                    blind_lost[np.argmax(inside)] += 1
+                else:
+                    keep.append(m)
+            meas = keep
         if meas:
             c, s = math.cos(acc_th), math.sin(acc_th)
             Phi = np.array([[c, s], [-s, c]])
@@ -248,6 +391,9 @@ def run_episode(scenario: Scenario, *, seed: int | None = None, control: Control
             truth = body_of(bw)
             for m in meas:
                 rec.measurements.append((m.t, m.beacon, m.bearing, m.bearing_true))
+                if m.beacon >= 0 and abs(float(wrap_angle(m.bearing - m.bearing_true))) > \
+                        6 * cam_cfg.sigma + 1e-3:
+                    n_large += 1
                 i = m.beacon
                 if i < 0:
                     continue
@@ -262,14 +408,29 @@ def run_episode(scenario: Scenario, *, seed: int | None = None, control: Control
                         moving_filters[i].update(t_now, m.bearing, cam_cfg.sigma, odo.copy())
                 for name, fl in bank.items():
                     f = fl[i]
+                    driving = name == cfg.filter
+                    gate = gate_cfg if gate_cfg is not None else (
+                        GATE_NIS if robust and driving else None)
                     if f is None:
                         mean, cov = prior_from_bearing(m.bearing, geom, prior_range, prior_sr,
                                                        prior_sb)
-                        fl[i] = make_batch_filter(name, mean, cov, geom)
+                        fl[i] = make_batch_filter(name, mean, cov, geom, gate_nis=gate)
                         ok = True
                     else:
+                        g0 = f.rejected["gated"]
                         ok = bool(f.update(m.bearing, cam_cfg.sigma)[0])
-                    if name == cfg.filter and ok:
+                        if driving and gate is not None:
+                            gated_run[i] = gated_run[i] + 1 if f.rejected["gated"] > g0 else 0
+                            if gated_run[i] >= GATE_REACQUIRE:   # the track is wrong: restart it
+                                mean, cov = prior_from_bearing(m.bearing, geom, prior_range,
+                                                               prior_sr, prior_sb)
+                                old = f.rejected
+                                fl[i] = make_batch_filter(name, mean, cov, geom, gate_nis=gate)
+                                fl[i].rejected = dict(old)
+                                gated_run[i] = 0
+                                reacquired.append((i, t_now))
+                                ok = True
+                    if driving and ok:
                         last_seen[i] = t_now
                 for name, fl in bank.items():
                     f = fl[i]
@@ -300,23 +461,61 @@ def run_episode(scenario: Scenario, *, seed: int | None = None, control: Control
             w_ref = steer(psi, v_scale)
         w = robot.wheel_speeds()
         u = wheel_ctl(w_ref, w)
+        if fl_cfg.u_max is not None and t_now >= fl_cfg.u_max_t:   # sagging supply
+            uc = np.clip(u, -fl_cfg.u_max, fl_cfg.u_max)
+            saturated += int(np.any(uc != np.asarray(u)))
+            u = uc
         robot.set_voltage(*u)
+        # --- the robot watches its encoders: a wheel that does not turn under full drive
+        if open_loop is None:
+            for j in range(2):
+                if abs(w_ref[j]) >= STUCK_MIN_REF and abs(w[j]) < STUCK_FRACTION * abs(w_ref[j]):
+                    stuck_since[j] = t_now if stuck_since[j] is None else stuck_since[j]
+                else:
+                    stuck_since[j] = None
+            late = [j for j in range(2) if stuck_since[j] is not None
+                    and t_now - stuck_since[j] >= STUCK_AFTER]
+            if late:
+                j = late[0]
+                stop_reason = (f"{('left', 'right')[j]} wheel stuck: its encoder shows no motion "
+                               f"under drive since t = {stuck_since[j]:.2f} s")
+                break
+        # --- faults acting on the physics
+        if stuck_dof is not None and not stuck_applied and t_now >= fl_cfg.stuck_t:
+            model.dof_frictionloss[stuck_dof] = STUCK_FRICTION
+            stuck_applied = True
+        if fl_cfg.slip_patches:
+            for j, g in enumerate(tyres):
+                x, y = robot.data.geom_xpos[g][:2]
+                mu = tyre_mu[j]
+                for kp, patch in enumerate(fl_cfg.slip_patches):
+                    if patch.contains(x, y):
+                        mu = patch.friction
+                        patch_time[kp, j] += dt
+                        if patch_first[kp] is None:
+                            patch_first[kp] = t_now
+                        break
+                model.geom_friction[g, 0] = mu
         # --- physics
         mujoco.mj_step(model, robot.data, nstep=nsub)
         prev_pose = pose
         pose = robot.pose()
-        if not np.all(np.isfinite(robot.data.qpos)) or robot.data.warning[0].number or \
-                robot.data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number:
-            stop_reason = "unstable: NaN or bad acceleration in the physics"
-            k_last = k
-            record(k, t)
+        warn = [mujoco.mjtWarning(i).name for i in range(int(mujoco.mjtWarning.mjNWARNING))
+                if robot.data.warning[i].number]
+        if warn or not (np.all(np.isfinite(robot.data.qpos))
+                        and np.all(np.isfinite(robot.data.qvel))):
+            # the state after this step is garbage: keep the record up to the last good one
+            what = ", ".join(warn) if warn else "non-finite state"
+            stop_reason = (f"unstable: the physics failed between t = {t_now:.3f} s and "
+                           f"{t:.3f} s ({what}); the record stops at the last good state")
             break
         # --- beacons move (mocap), referee judges the new state
         if moving:
             bw = base + vel * t
             robot.data.mocap_pos[world.beacon_mocap, :2] = bw
         referee.update(t, bw, pose, prev_pose)
-        world.set_lit(referee.lit)
+        shown = referee.lit & (off_at > t)
+        world.set_lit(shown)
         record(k, t)
         k_last = k
         if referee.done and scenario.task != "estimate":
@@ -339,6 +538,42 @@ def run_episode(scenario: Scenario, *, seed: int | None = None, control: Control
     rec.beacons_world = bw_hist[:k_last + 1] if moving else bw_hist
     rec.stop_reason = stop_reason
     rec.rejected = rejected
+    t_end = float(rec.traj[-1, 0])
+    fx: list[dict] = []
+    if scenario.camera.dropout_probability > 0:
+        fx.append({"kind": "dropped_frames", "probability": scenario.camera.dropout_probability,
+                   "frames_lost": int(sensor.dropped_frames), "frames": int(sensor.frames)})
+    for (tb, db), n in zip(blind_arr, blind_lost):
+        fx.append({"kind": "drop_burst", "t": round(float(tb), 6), "duration": float(db),
+                   "happened": bool(tb <= t_end), "bearings_lost": int(n)})
+    if robust:
+        fx.append({"kind": "bearing_outliers",
+                   "probability": scenario.camera.outlier_probability,
+                   "clutter_rate": scenario.camera.clutter_rate,
+                   "large_errors_seen": n_large,
+                   "gated_by_driving_filter": int(rejected.get("gated", 0))})
+    if scenario.camera.latency_s > 0:
+        fx.append({"kind": "latency", "latency_s": scenario.camera.latency_s})
+    for i, tt in fl_cfg.beacon_off:
+        fx.append({"kind": "beacon_off", "beacon": int(i), "t": float(tt),
+                   "happened": bool(tt <= t_end)})
+    for kp, patch in enumerate(fl_cfg.slip_patches):
+        fx.append({"kind": "slip_patch", "patch": kp, "friction": patch.friction,
+                   "first_entered": None if patch_first[kp] is None else round(patch_first[kp], 6),
+                   "wheel_time_s": [round(float(v), 6) for v in patch_time[kp]]})
+    if fl_cfg.u_max is not None:
+        fx.append({"kind": "saturation", "u_max": fl_cfg.u_max, "t": fl_cfg.u_max_t,
+                   "clamped_steps": saturated})
+    if fl_cfg.stuck_wheel:
+        fx.append({"kind": "stuck_wheel", "wheel": fl_cfg.stuck_wheel, "t": fl_cfg.stuck_t,
+                   "happened": stuck_applied,
+                   "detected": stop_reason.startswith(f"{fl_cfg.stuck_wheel} wheel stuck")})
+    for i, tt in reacquired:
+        fx.append({"kind": "track_reacquired", "beacon": int(i), "t": round(tt, 6)})
+    if stop_reason.startswith("unstable"):
+        fx.append({"kind": "instability", "t": round(t_end, 6), "detail": stop_reason})
+    rec.faults = fx
+    rec.reacquired = len(reacquired)
     rec.wall_time = _time.perf_counter() - wall0
     if detector is not None:
         detector.close()

@@ -17,11 +17,17 @@ Optional keys added on top of interfaces.md (documented in docs/estimation.md):
 - `[estimate]` (task `estimate` only): `filters`, `prior_sigma_range` (m),
   `prior_sigma_bearing_deg`, `prior_range` (m, nominal range when the prior comes from the
   first bearing), `gate_nis`, `substep_s`.
+- `[faults]` (docs/robustness.md): camera blackouts (`drop_bursts`, `drop_burst_rate`,
+  `drop_burst_s`), `beacon_off`, `slip_patches`, `saturation`, `stuck_wheel`.
+
+Where the TOML text is at hand, an error also gives the line of the offending key
+(` (line N)` at the end; syntax errors carry tomllib's own line and column).
 """
 
 from __future__ import annotations
 
 import math
+import re
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -35,6 +41,15 @@ BEACON_RADIUS = 0.05
 #: Radius (m) of the circle around the axle midpoint that the robot's hull must fit in at
 #: the start: no beacon may be within BEACON_RADIUS + ROBOT_START_RADIUS of the start.
 ROBOT_START_RADIUS = 0.20
+#: Width (m) of the robot across its wheels (the shipped model's hull is 0.23 m wide). A gate
+#: is at least ROBOT_WIDTH + 2 * BEACON_RADIUS between the beacons' centres, or the robot
+#: cannot pass without touching a post.
+ROBOT_WIDTH = 0.24
+MIN_GATE_WIDTH = ROBOT_WIDTH + 2 * BEACON_RADIUS
+#: Side (m) of the largest field a scenario may describe: gates, slip patches and the like
+#: must fit in it (the festival's field is a few metres; 20 m is a generous bound).
+FIELD_SIZE = 20.0
+WHEELS = ("left", "right")
 
 TASKS = ("estimate", "beacon", "gates", "figure_eight", "snake", "heap", "moving_beacon", "map")
 STAGED_TASKS = ("beacon", "gates", "figure_eight", "snake")
@@ -46,14 +61,16 @@ FILTER_NAMES = ("paper", "ekf", "ukf", "mpekf")
 class ScenarioError(BeaconbotError):
     """A scenario file is wrong: which file, which key, and why."""
 
-    def __init__(self, file: str | Path, key: str, reason: str):
+    def __init__(self, file: str | Path, key: str, reason: str, lineno: int | None = None):
         self.file = str(file)
         self.key = key
         self.reason = reason
+        self.lineno = lineno
         super().__init__(self.line())
 
     def line(self) -> str:
-        return f"{self.file}: {self.key}: {self.reason}"
+        where = f" (line {self.lineno})" if self.lineno else ""
+        return f"{self.file}: {self.key}: {self.reason}{where}".replace("\n", " ")
 
 
 @dataclass(frozen=True)
@@ -135,6 +152,40 @@ class EstimateConfig:
 
 
 @dataclass(frozen=True)
+class SlipPatch:
+    """A low-friction rectangle on the floor (world frame, m): tyre friction `friction`
+    while a wheel's contact point is inside [x0, x1] x [y0, y1]."""
+
+    x0: float
+    y0: float
+    x1: float
+    y1: float
+    friction: float
+
+    def contains(self, x: float, y: float) -> bool:
+        return self.x0 <= x <= self.x1 and self.y0 <= y <= self.y1
+
+
+@dataclass(frozen=True)
+class FaultsConfig:
+    """Faults injected into a run (docs/robustness.md). Times in s of simulated time."""
+
+    drop_bursts: tuple[tuple[float, float], ...] = ()   # (start, duration): camera blind
+    drop_burst_rate: float = 0.0      # random blackouts per second (Poisson, seeded)
+    drop_burst_s: float = 1.0         # s, length of each random blackout
+    beacon_off: tuple[tuple[int, float], ...] = ()      # (beacon, t): its lamp dies at t
+    slip_patches: tuple[SlipPatch, ...] = ()
+    u_max: float | None = None        # V, motor voltage limit (a sagging supply) ...
+    u_max_t: float = 0.0              # ... from this time on
+    stuck_wheel: str | None = None    # "left" | "right": the wheel seizes ...
+    stuck_t: float = 0.0              # ... at this time
+
+    @property
+    def any(self) -> bool:
+        return self != FaultsConfig()
+
+
+@dataclass(frozen=True)
 class Scenario:
     name: str
     task: str
@@ -148,6 +199,7 @@ class Scenario:
     motion: MotionConfig | None = None
     estimate: EstimateConfig | None = None
     control: dict = field(default_factory=dict)   # [control] overrides of control.ControlConfig
+    faults: FaultsConfig = field(default_factory=FaultsConfig)
     path: str = "<memory>"
 
 
@@ -250,7 +302,50 @@ def parse_scenario(text: str, file: str = "<string>") -> Scenario:
         doc = tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:
         raise ScenarioError(file, "syntax", str(e)) from None
-    return scenario_from_dict(doc, file)
+    try:
+        return scenario_from_dict(doc, file)
+    except ScenarioError as e:
+        if e.lineno is None and e.file == file:
+            e.lineno = _locate(text, e.key)
+            e.args = (e.line(),)
+        raise
+
+
+_HEADER = re.compile(r"^\s*(\[\[?)\s*([A-Za-z0-9_.\-\s\"']+?)\s*\]\]?\s*(#.*)?$")
+_ASSIGN = re.compile(r"^\s*([A-Za-z0-9_\-]+)\s*=")
+
+
+def _locate(text: str, key: str) -> int | None:
+    """Line number (1-based) of a dotted key such as `beacons[2].pos[1]` or `camera.rate_hz`
+    in TOML text, or of the nearest enclosing key or table that is written out; None if
+    none is (tomllib gives positions only for syntax errors, so this reads the text)."""
+    where: dict[str, int] = {}
+    table, counts = "", {}
+    for n, raw in enumerate(text.splitlines(), 1):
+        h = _HEADER.match(raw)
+        if h:
+            name = h.group(2).strip().replace('"', "").replace("'", "")
+            if h.group(1) == "[[":
+                counts[name] = counts.get(name, -1) + 1
+                table = f"{name}[{counts[name]}]"
+                where.setdefault(name, n)
+            else:
+                table = name
+            where.setdefault(table, n)
+            continue
+        a = _ASSIGN.match(raw)
+        if a:
+            full = f"{table}.{a.group(1)}" if table else a.group(1)
+            where.setdefault(full, n)
+    k = key
+    while k:
+        if k in where:
+            return where[k]
+        cut = max(k.rfind("."), k.rfind("["))
+        if cut <= 0:
+            break
+        k = k[:cut]
+    return None
 
 
 def scenario_from_dict(doc: dict, file: str = "<dict>") -> Scenario:
@@ -258,7 +353,7 @@ def scenario_from_dict(doc: dict, file: str = "<dict>") -> Scenario:
     c = _Checker(file)
     c.table(doc, "(top level)")
     c.keys(doc, "", ("name", "task", "duration", "seed", "laps", "robot", "camera",
-                     "beacons", "stages", "motion", "estimate", "control"))
+                     "beacons", "stages", "motion", "estimate", "control", "faults"))
     for required in ("name", "task", "duration"):
         if required not in doc:
             c.fail(required, "missing (required)")
@@ -301,7 +396,10 @@ def scenario_from_dict(doc: dict, file: str = "<dict>") -> Scenario:
         estimate = EstimateConfig()
 
     control = _control(c, doc.get("control", {}))
+    faults = _faults(c, doc.get("faults", {}), len(beacons), duration)
     _check_overlaps(c, beacons, robot)
+    if task in ("gates", "figure_eight", "snake"):
+        _check_gates(c, beacons, stages)
     if task == "moving_beacon" and not any(b.velocity != (0.0, 0.0) for b in beacons):
         c.fail("beacons", "task moving_beacon needs a beacon with a non-zero velocity")
     if task not in ("moving_beacon",) and any(b.velocity != (0.0, 0.0) for b in beacons):
@@ -310,7 +408,8 @@ def scenario_from_dict(doc: dict, file: str = "<dict>") -> Scenario:
 
     return Scenario(name=name, task=task, duration=duration, seed=seed, laps=laps,
                     robot=robot, camera=camera, beacons=beacons, stages=stages,
-                    motion=motion, estimate=estimate, control=control, path=file)
+                    motion=motion, estimate=estimate, control=control, faults=faults,
+                    path=file)
 
 
 def _robot(c: _Checker, t: Any) -> RobotConfig:
@@ -486,3 +585,96 @@ def _check_overlaps(c: _Checker, beacons: tuple[Beacon, ...], robot: RobotConfig
             if math.hypot(b.pos[0] - a.pos[0], b.pos[1] - a.pos[1]) < 2 * BEACON_RADIUS:
                 c.fail(f"beacons[{i}].pos",
                        f"overlaps beacons[{j}] (centres must be >= {2 * BEACON_RADIUS:.2f} m apart)")
+
+
+def _check_gates(c: _Checker, beacons: tuple[Beacon, ...], stages: tuple[Stage, ...]):
+    for k, st in enumerate(stages):
+        if len(st.beacons) != 2:
+            continue
+        a, b = (beacons[i].pos for i in st.beacons)
+        w = math.hypot(a[0] - b[0], a[1] - b[1])
+        if w < MIN_GATE_WIDTH:
+            c.fail(f"stages[{k}].beacons",
+                   f"gate {list(st.beacons)} is {w:.3f} m wide (between centres): narrower "
+                   f"than the robot can pass; it needs >= {MIN_GATE_WIDTH:.2f} m "
+                   f"(robot {ROBOT_WIDTH} m + 2 x beacon radius {BEACON_RADIUS} m)")
+        if w > FIELD_SIZE:
+            c.fail(f"stages[{k}].beacons",
+                   f"gate {list(st.beacons)} is {w:.1f} m wide: wider than the field "
+                   f"(<= {FIELD_SIZE:g} m)")
+
+
+def _faults(c: _Checker, t: Any, n_beacons: int, duration: float) -> FaultsConfig:
+    t = c.table(t, "faults")
+    c.keys(t, "faults", ("drop_bursts", "drop_burst_rate", "drop_burst_s", "beacon_off",
+                         "slip_patches", "saturation", "stuck_wheel"))
+
+    def entries(key: str, fields: tuple[str, ...]) -> list[tuple[str, dict]]:
+        lst = t.get(key, [])
+        if not isinstance(lst, list):
+            c.fail(f"faults.{key}", f"must be a list of tables, e.g. [{{{fields[0]} = ...}}], "
+                                    f"got {_tname(lst)}")
+        out = []
+        for i, e in enumerate(lst):
+            k = f"faults.{key}[{i}]"
+            e = c.table(e, k)
+            c.keys(e, k, fields)
+            for f in fields:
+                if f not in e:
+                    c.fail(f"{k}.{f}", "missing (required)")
+            out.append((k, e))
+        return out
+
+    def time(v, key):
+        return c.number(v, key, nonneg=True, hi=duration)
+
+    kw: dict[str, Any] = {}
+    bursts = []
+    for k, e in entries("drop_bursts", ("t", "duration")):
+        bursts.append((time(e["t"], f"{k}.t"),
+                       c.number(e["duration"], f"{k}.duration", positive=True, hi=duration)))
+    kw["drop_bursts"] = tuple(bursts)
+    if "drop_burst_rate" in t:
+        kw["drop_burst_rate"] = c.number(t["drop_burst_rate"], "faults.drop_burst_rate",
+                                         nonneg=True, hi=10.0)
+    if "drop_burst_s" in t:
+        kw["drop_burst_s"] = c.number(t["drop_burst_s"], "faults.drop_burst_s", positive=True,
+                                      hi=60.0)
+    off = []
+    for k, e in entries("beacon_off", ("beacon", "t")):
+        i = c.integer(e["beacon"], f"{k}.beacon", lo=0)
+        if i >= n_beacons:
+            c.fail(f"{k}.beacon", f"index {i} out of range: there are {n_beacons} beacons "
+                                  f"(0..{n_beacons - 1})")
+        if any(j == i for j, _ in off):
+            c.fail(f"{k}.beacon", f"beacon {i} is switched off twice")
+        off.append((i, time(e["t"], f"{k}.t")))
+    kw["beacon_off"] = tuple(off)
+    patches = []
+    for k, e in entries("slip_patches", ("min", "max", "friction")):
+        lo = c.vector(e["min"], f"{k}.min", 2)
+        hi = c.vector(e["max"], f"{k}.max", 2)
+        for a in range(2):
+            if not lo[a] < hi[a]:
+                c.fail(f"{k}.max", f"must be > min in x and y, got min {list(lo)} max {list(hi)}")
+            if hi[a] - lo[a] > FIELD_SIZE or max(abs(lo[a]), abs(hi[a])) > 1000.0:
+                c.fail(f"{k}.max", f"the patch must fit in the field (sides <= {FIELD_SIZE:g} m)")
+        mu = c.number(e["friction"], f"{k}.friction", lo=0.0, lo_open=True, hi=2.0)
+        patches.append(SlipPatch(lo[0], lo[1], hi[0], hi[1], mu))
+    kw["slip_patches"] = tuple(patches)
+    if "saturation" in t:
+        s = c.table(t["saturation"], "faults.saturation")
+        c.keys(s, "faults.saturation", ("u_max", "t"))
+        if "u_max" not in s:
+            c.fail("faults.saturation.u_max", "missing (required)")
+        kw["u_max"] = c.number(s["u_max"], "faults.saturation.u_max", lo=0.0, lo_open=True,
+                               hi=24.0)
+        kw["u_max_t"] = time(s.get("t", 0.0), "faults.saturation.t")
+    if "stuck_wheel" in t:
+        s = c.table(t["stuck_wheel"], "faults.stuck_wheel")
+        c.keys(s, "faults.stuck_wheel", ("wheel", "t"))
+        if "wheel" not in s:
+            c.fail("faults.stuck_wheel.wheel", "missing (required)")
+        kw["stuck_wheel"] = c.string(s["wheel"], "faults.stuck_wheel.wheel", WHEELS)
+        kw["stuck_t"] = time(s.get("t", 0.0), "faults.stuck_wheel.t")
+    return FaultsConfig(**kw)
