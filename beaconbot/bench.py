@@ -55,14 +55,15 @@ class BenchConfig:
     mc_reference_episodes: int = 2
     batch_n: int = 256
     batch_one_by_one: int = 256     # how many of the N episodes are also run one by one
-    batch_duration: float | None = None
+    batch_duration: float | None = 2.0     # s of each episode (fig6-spin is 6 s)
+    batch_rounds: int = 2
     threads: int = 0                # Batch threads (0: all CPUs)
 
     @classmethod
     def quick(cls) -> "BenchConfig":
         return cls(physics_steps=10_000, geometric_duration=5.0, pixels_duration=2.0,
                    mc_runs=500, mc_reference_episodes=1, batch_n=16, batch_one_by_one=4,
-                   batch_duration=1.0)
+                   batch_duration=1.0, batch_rounds=1)
 
 
 # --------------------------------------------------------------------------- helpers
@@ -225,7 +226,8 @@ def _section_batch(cfg: BenchConfig) -> dict:
     from beaconbot import batch
 
     return batch.benchmark(ESTIMATE_SCENARIO, n=cfg.batch_n, one_by_one=cfg.batch_one_by_one,
-                           duration=cfg.batch_duration, nthread=cfg.threads)
+                           duration=cfg.batch_duration, nthread=cfg.threads,
+                           rounds=cfg.batch_rounds)
 
 
 SECTIONS = {"physics": _section_physics,
@@ -357,7 +359,9 @@ def figures(sec: dict) -> list[dict]:
                         "steps/s", target=(">=", 0.8)))
         out.append(_fig("batch_closed_loop_vs_one_by_one", b["batch_steps_per_s"], "steps/s",
                         f"the same episodes one by one ({b['one_by_one']} of {b['n']})",
-                        b["one_by_one_steps_per_s"], "steps/s", target=(">=", 3.0)))
+                        b["one_by_one_steps_per_s"], "steps/s", target=(">=", 3.0),
+                        note=f"largest difference batch vs one by one: "
+                             f"{b['max_abs_difference']:.2g}"))
         out.append(_fig("batch_closed_loop_vs_bare_physics", b["batch_steps_per_s"], "steps/s",
                         "bare mj_step, one simulation", b["bare_physics_steps_per_s"],
                         "steps/s"))

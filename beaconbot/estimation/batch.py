@@ -21,6 +21,13 @@ from beaconbot.camera import CameraGeometry, wrap_angle
 from beaconbot.estimation.core import OK, REJECT_REASONS, screen, transition
 
 
+def _apply_phi(phi, x):
+    """Phi x per run: phi (2, 2) shared by all runs or (N, 2, 2) one per run."""
+    if phi.ndim == 3:
+        return np.einsum("nij,nj->ni", phi, x)
+    return np.einsum("...ij,nj->ni", phi, x)
+
+
 def _sym(P):
     return 0.5 * (P + np.swapaxes(P, -1, -2))
 
@@ -113,7 +120,7 @@ class PaperBatch(BatchFilter):
     name = "paper"
 
     def _predict(self, phi, u):
-        self.x = np.einsum("...ij,nj->ni", phi, self.x) + u
+        self.x = _apply_phi(phi, self.x) + u
         self.P = phi @ self.P @ np.swapaxes(phi, -1, -2)
 
     def _hz(self, a, sigma):
@@ -149,7 +156,7 @@ class EKFBatch(BatchFilter):
     name = "ekf"
 
     def _predict(self, phi, u):
-        self.x = np.einsum("...ij,nj->ni", phi, self.x) + u
+        self.x = _apply_phi(phi, self.x) + u
         self.P = phi @ self.P @ np.swapaxes(phi, -1, -2)
 
     def _innovation(self, a, sigma):
@@ -190,7 +197,7 @@ class UKFBatch(BatchFilter):
         self.Wc[0] = self.lam / (n + self.lam) + (1 - alpha ** 2 + beta)
 
     def _predict(self, phi, u):
-        self.x = np.einsum("...ij,nj->ni", phi, self.x) + u
+        self.x = _apply_phi(phi, self.x) + u
         self.P = phi @ self.P @ np.swapaxes(phi, -1, -2)
 
     def sigma_points(self):
