@@ -1,0 +1,162 @@
+"""Multi-beacon tracker from anonymous bearings (issue 7): kinematic runs in numpy, bearings
+from `BearingSensor` with identities off, missed detections and clutter."""
+
+import math
+
+import numpy as np
+import pytest
+
+from beaconbot.camera import BearingSensor, CameraGeometry, world_to_body
+from beaconbot.estimation import transition
+from beaconbot.scenario import CameraConfig
+from beaconbot.track_metrics import gospa, score_tracks
+from beaconbot.tracker import Tracker
+
+D, FOV = 0.1, 60.0
+
+
+def _run(beacons_world, vw, *, T, pd=1.0, clutter=0.0, seed=0, rate=5.0, sub=10, **kw):
+    """Drive the robot with (v, omega)(t) from the origin; return the tracker, the per-frame
+    (confirmed ids, means, truth ids, true body positions) and, per track id, the true
+    origin of every bearing it was given (beacon index, -1 = clutter)."""
+    cfg = CameraConfig(rate_hz=rate, noise_deg=0.5, fov_deg=FOV, identities=False,
+                       detection_probability=pd, clutter_rate=clutter, offset_d=D)
+    sensor = BearingSensor(cfg, np.random.default_rng(seed))
+    tr = Tracker(CameraGeometry(D, FOV), cfg.sigma, **kw)
+    B = np.asarray(beacons_world, float).reshape(-1, 2)
+    pose, t, h = np.zeros(3), 0.0, 1.0 / rate / sub
+    steps, origins = [], {}
+    for k in range(int(round(T * rate)) + 1):
+        if k:
+            Phi, u = np.eye(2), np.zeros(2)
+            for _ in range(sub):
+                v, om = vw(t)
+                P1, u1 = transition(v, om, h)
+                Phi, u = P1 @ Phi, P1 @ u + u1
+                th = om * h
+                if abs(om) > 1e-12:
+                    pose[0] += v / om * (math.sin(pose[2] + th) - math.sin(pose[2]))
+                    pose[1] -= v / om * (math.cos(pose[2] + th) - math.cos(pose[2]))
+                else:
+                    pose[:2] += v * h * np.array([math.cos(pose[2]), math.sin(pose[2])])
+                pose[2] += th
+                t += h
+            tr.predict_transition(Phi, u)
+        body = world_to_body(B, pose)
+        meas = sensor.frame(t, body, list(range(len(B))))
+        assert all(m.beacon == -1 for m in meas)          # anonymous
+        res = tr.update(t, [m.bearing for m in meas])
+        true_b = sensor.geometry.bearing(body)
+        for tid, j in res.assigned.items():
+            bt = meas[j].bearing_true
+            o = -1 if not np.isfinite(bt) else int(np.argmin(np.abs(true_b - bt)))
+            origins.setdefault(tid, []).append(o)
+        ct = tr.confirmed_tracks()
+        steps.append(([c[0] for c in ct], np.array([c[1] for c in ct]).reshape(-1, 2),
+                      list(range(len(B))), body))
+    return tr, steps, origins
+
+
+def test_gospa_by_hand():
+    g = gospa([[0.0, 0.0], [5.0, 5.0]], [[0.3, 0.4], [1.0, 1.0], [9.0, 9.0]], c=1.0, p=2)
+    # one pair at 0.5 m, one false estimate, two missed truths: 0.25 + 0.5 * 3
+    assert g.distance == pytest.approx(math.sqrt(0.25 + 1.5))
+    assert (g.missed, g.false, g.pairs) == (2, 1, [(0, 0)])
+    assert gospa([], [], c=1.0).distance == 0.0
+
+
+def test_score_counts_switches_breaks_and_false_tracks():
+    y = np.array([[0.0, 0.0], [3.0, 0.0]])
+    steps = [([1, 2], y, [0, 1], y), ([2, 1], y, [0, 1], y),      # two switches
+             ([2], y[:1], [0, 1], y),                              # truth 1 lost: a break
+             ([2, 7], np.array([[0.0, 0.0], [20.0, 0.0]]), [0, 1], y)]  # 7 never matches
+    s = score_tracks(steps, c=1.0)
+    assert s.switches == 2 and s.breaks == 1 and s.false_tracks == [7]
+
+
+def test_two_beacons_at_nearly_the_same_bearing_give_two_tracks_without_swap():
+    # 0.56 deg apart at the start (about one sigma), 2.5 m and 5 m away; a gentle arc
+    # opens them up by parallax
+    tr, steps, origins = _run([(2.5, 0.0), (5.0, 0.05)], lambda t: (0.15, 0.04), T=12,
+                              pd=0.9, seed=3)
+    ids, means, _, truth = steps[-1]
+    assert len(ids) == 2
+    late = len(steps) // 3
+    seen = []
+    for tid in ids:
+        o = [x for x in origins[tid] if x >= 0][-(len(steps) - late) // 2:]
+        assert len(set(o)) == 1, f"track {tid} took bearings of both beacons late: {o}"
+        seen.append(o[0])
+    assert sorted(seen) == [0, 1]
+    # once the ranges have converged (last third), the GOSPA pairing never changes
+    s = score_tracks(steps[2 * late:], c=1.0)
+    assert s.switches == 0 and s.breaks == 0
+    assert gospa(means, truth, c=1.0).missed == 0
+
+
+def test_beacon_leaving_and_reentering_the_view_keeps_its_track():
+    # heading swings +-2 rad: the beacon is out of the 60 deg view most of the time
+    vw = lambda t: (0.05, 0.6 * math.cos(0.3 * t))
+    tr, steps, origins = _run([(3.0, 0.2)], vw, T=30, pd=0.9, clutter=0.5, seed=1)
+    in_view = [bool(CameraGeometry(D, FOV).in_fov(s[3][0])) for s in steps]
+    # it really leaves and comes back (several times)
+    changes = sum(a != b for a, b in zip(in_view, in_view[1:]))
+    assert changes >= 4
+    confirmed_ids = {i for s in steps for i in s[0]}
+    assert len(confirmed_ids) == 1                       # one track, never a new one
+    (tid,) = confirmed_ids
+    first = next(k for k, s in enumerate(steps) if s[0])
+    assert all(s[0] == [tid] for s in steps[first:])     # kept while out of view
+    # and it was updated again after coming back into view
+    back = [k for k in range(first + 1, len(steps)) if in_view[k] and not in_view[k - 1]]
+    assert back
+    assert tr.track(tid).last_seen >= back[-1] / 5.0 - 1e-9
+    assert gospa(steps[-1][1], steps[-1][3], c=0.5).distance < 0.2
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_clutter_only_gives_no_confirmed_track(seed):
+    tr, steps, _ = _run([], lambda t: (0.15, 0.12 * math.cos(0.4 * t)), T=60, pd=0.9,
+                        clutter=1.0, seed=seed)
+    assert tr._next_id > 200                         # clutter did start tentative tracks
+    assert all(not s[0] for s in steps)
+    assert score_tracks(steps).false_tracks == []
+
+
+@pytest.mark.parametrize("seed", [0, 3])
+def test_five_beacons_with_misses_and_clutter_are_all_tracked(seed):
+    B = [(3.5, 1.3), (4.5, 0.7), (5.5, 0.0), (4.5, -0.8), (3.5, -1.4)]
+    tr, steps, origins = _run(B, lambda t: (0.15, 0.12 * math.cos(0.4 * t)), T=14, pd=0.9,
+                              clutter=1.0, seed=seed)
+    s = score_tracks(steps, c=1.0)
+    # at the end: every beacon has exactly one confirmed track, no false one
+    assert s.missed[-1] == 0 and s.false[-1] == 0
+    assert len(steps[-1][0]) == 5
+    # GOSPA (c = 1 m, p = 2) over five beacons: per-beacon RMS error under 0.35 m
+    assert s.gospa[-1] < 0.35 * math.sqrt(5)
+    # no track was fed by two different beacons
+    for tid in steps[-1][0]:
+        assert len({x for x in origins[tid] if x >= 0}) == 1
+
+
+def test_tracker_estimates_bind_tracks_to_card_slots_and_free_slots():
+    from beaconbot.tracker_estimates import TrackerEstimates
+    B = np.array([(3.5, 1.3), (4.5, 0.7), (5.5, 0.0), (4.5, -0.8), (3.5, -1.4)])
+    tr, steps, origins = _run(B, lambda t: (0.15, 0.12 * math.cos(0.4 * t)), T=14, pd=0.9,
+                              clutter=1.0, seed=0)
+    # the robot's pose at the end, from the true body positions (odometry without drift)
+    body = steps[-1][3]
+    head = math.atan2(*(B[1] - B[0])[::-1]) - math.atan2(*(body[1] - body[0])[::-1])
+    c, s = math.cos(head), math.sin(head)
+    pos = B[0] - np.array([c * body[0, 0] - s * body[0, 1], s * body[0, 0] + c * body[0, 1]])
+    card = B + np.random.default_rng(5).uniform(-0.2, 0.2, B.shape)   # a rough card
+    ad = TrackerEstimates(5, mode="card", card_world=card, card_sigma=0.3)
+    est = ad.estimates(tr, 14.0, odo=(pos[0], pos[1], head))
+    assert est.known.all()
+    for tid, slot in ad.slot_of.items():
+        assert {x for x in origins[tid] if x >= 0} == {slot}
+    assert np.all(np.linalg.norm(est.mean - body, axis=1) < 0.5)
+    free = TrackerEstimates(5, mode="free")
+    e2 = free.estimates(tr, 14.0)
+    assert e2.known.all() and sorted(free.slot_of.values()) == [0, 1, 2, 3, 4]
+    assert np.isfinite(e2.last_seen).all()
