@@ -78,6 +78,7 @@ class Track:
     misses: int = 0             # consecutive in-view misses
     confirmed_at: float | None = None
     in_view: bool = True        # predicted inside the field of view at the last frame
+    since_hit: int = 0          # frames (any, in view or not) since its last bearing
 
     @property
     def mean(self) -> np.ndarray:
@@ -257,7 +258,10 @@ class Tracker:
                 tr.hits += 1
                 tr.scans += 1
                 tr.misses = 0
-            elif inview[i]:
+                tr.since_hit = 0
+                continue
+            tr.since_hit += 1
+            if inview[i]:
                 tr.scans += 1
                 tr.misses += 1
 

@@ -17,7 +17,8 @@ binds tracks to beacon slots:
   while the track lives and stays inside a looser gate (`keep_gate`), so it does not
   flip-flop with estimate jitter.
 
-`estimates(...)` returns Estimates(mean (B, 2), known (B,), last_seen (B,)), with the means
+`estimates(...)` returns Estimates(mean (B, 2), known (B,), last_seen (B,), missed (B,):
+frames given to the tracker since the track's last bearing), with the means
 moved by the odometry accumulated since the tracker was last propagated (as the runner does
 for its per-beacon filters).
 """
@@ -139,6 +140,7 @@ class TrackerEstimates:
         mean = np.zeros((self.B, 2))
         known = np.zeros(self.B, bool)
         last = np.full(self.B, -np.inf)
+        missed = np.zeros(self.B, int)
         c, s = math.cos(acc_th), math.sin(acc_th)
         u = np.asarray(acc_u, float)
         for tid, m, _ in tracks:
@@ -147,8 +149,10 @@ class TrackerEstimates:
                 continue
             mean[slot] = (c * m[0] + s * m[1] + u[0], -s * m[0] + c * m[1] + u[1])
             known[slot] = True
-            last[slot] = tracker.track(tid).last_seen
-        return Estimates(mean, known, last)
+            tr = tracker.track(tid)
+            last[slot] = tr.last_seen
+            missed[slot] = tr.since_hit
+        return Estimates(mean, known, last, missed=missed)
 
 
 __all__ = ["TrackerEstimates", "pose_compose"]

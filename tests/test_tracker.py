@@ -160,3 +160,15 @@ def test_tracker_estimates_bind_tracks_to_card_slots_and_free_slots():
     e2 = free.estimates(tr, 14.0)
     assert e2.known.all() and sorted(free.slot_of.values()) == [0, 1, 2, 3, 4]
     assert np.isfinite(e2.last_seen).all()
+
+
+def test_missed_frames_are_counted_per_track():
+    tr = Tracker(CameraGeometry(D, FOV), math.radians(0.5), confirm=(2, 2), delete_after=3)
+    for k in range(3):
+        tr.update(0.2 * k, [0.1])
+    (tid, _, _), = tr.confirmed_tracks()
+    tr.update(0.6, [])
+    tr.update(0.8, [-0.4])           # far from the track: a new tentative, a miss for tid
+    assert tr.track(tid).since_hit == 2 and tr.track(tid).misses == 2
+    tr.update(1.0, [])
+    assert tr.track(tid) is None     # deleted after 3 in-view misses
