@@ -59,12 +59,13 @@ class KinematicMotion:
 
 
 def kinematic_motion(sc: Scenario) -> KinematicMotion:
-    """Integrate the scenario's [motion] (mode spin) kinematically on a substep grid."""
+    """Integrate the scenario's [motion] (mode spin) kinematically on a substep grid.
+    (mode active has a motion per run: active.simulate_active.)"""
     if sc.task != "estimate" or sc.motion is None:
         raise BeaconbotError(f"{sc.path}: task: the Monte Carlo needs task = \"estimate\", got {sc.task!r}")
     if sc.motion.mode != "spin":
-        raise BeaconbotError(f"{sc.path}: motion.mode: only \"spin\" is implemented in the "
-                             f"kinematic runner, got {sc.motion.mode!r}")
+        raise BeaconbotError(f"{sc.path}: motion.mode: kinematic_motion is for \"spin\"; "
+                             f"{sc.motion.mode!r} motion is planned per run (active.simulate_active)")
     period = 1.0 / sc.camera.rate_hz
     n_frames = int(math.floor(sc.duration * sc.camera.rate_hz + 1e-9)) + 1
     n_sub = max(1, int(math.ceil(period / sc.estimate.substep_s - 1e-9)))
@@ -99,16 +100,22 @@ def prior_cov(sc: Scenario, s0) -> np.ndarray:
                      sc.estimate.prior_sigma_bearing)
 
 
-def draw_run(sc: Scenario, seed: int, truth: np.ndarray):
-    """One run's random inputs: bearings (K, B) (NaN: none), prior means (B, 2).
+def run_streams(sc: Scenario, seed: int, s0: np.ndarray):
+    """One run's random sources: its camera (a BearingSensor with its own stream) and its
+    prior means (B, 2) drawn around the true initial positions s0 (B, 2).
     Stream layout: SeedSequence(seed).spawn(2) -> (camera, prior)."""
     cam_ss, prior_ss = np.random.SeedSequence(seed).spawn(2)
     sensor = BearingSensor(sc.camera, np.random.default_rng(cam_ss))
+    L = np.linalg.cholesky(prior_cov(sc, s0))
+    n = np.random.default_rng(prior_ss).standard_normal(np.shape(s0))
+    return sensor, s0 + np.einsum("bij,bj->bi", L, n)
+
+
+def draw_run(sc: Scenario, seed: int, truth: np.ndarray):
+    """One run's random inputs: bearings (K, B) (NaN: none), prior means (B, 2)."""
+    sensor, m0 = run_streams(sc, seed, truth[0])
     meas, _ = sensor.measure_sequence(truth)
-    P0 = prior_cov(sc, truth[0])
-    L = np.linalg.cholesky(P0)
-    n = np.random.default_rng(prior_ss).standard_normal(truth.shape[1:])
-    return meas, truth[0] + np.einsum("bij,bj->bi", L, n)
+    return meas, m0
 
 
 @dataclass
@@ -116,7 +123,7 @@ class MonteCarloResult:
     scenario: Scenario
     seeds: list[int]
     times: np.ndarray  # (K,) frame times, s
-    truth: np.ndarray  # (K, B, 2)
+    truth: np.ndarray  # (K, B, 2); with per-run motion (active) the mean over runs
     means: dict = field(default_factory=dict)  # filter -> (N, K, B, 2)
     covs: dict = field(default_factory=dict)  # filter -> (N, K, B, 2, 2)
     crlb_cov: np.ndarray | None = None  # (N, K, B, 2, 2)
@@ -124,32 +131,59 @@ class MonteCarloResult:
     accepted: dict = field(default_factory=dict)
     measured: np.ndarray | None = None  # (N, K, B) bool, a bearing was reported
     elapsed_s: float = 0.0
+    truth_runs: np.ndarray | None = None  # (N, K, B, 2) when every run moves differently
+    motion: object | None = None  # KinematicMotion (shared) or active.ActiveMotion (per run)
+
+    @property
+    def truth_n(self) -> np.ndarray:
+        """Truth broadcastable against means: (N or 1, K, B, 2)."""
+        return self.truth[None] if self.truth_runs is None else self.truth_runs
 
 
 def run_montecarlo(sc: Scenario, runs: int, *, seed: int | None = None,
-                   filters: tuple[str, ...] | None = None) -> MonteCarloResult:
-    """Run `runs` episodes of an estimate scenario, all filters vectorised across runs."""
+                   filters: tuple[str, ...] | None = None,
+                   motion: KinematicMotion | None = None, active=None) -> MonteCarloResult:
+    """Run `runs` episodes of an estimate scenario, all filters vectorised across runs.
+
+    motion: a KinematicMotion to use instead of the scenario's [motion] (shared by all
+    runs; e.g. a baseline built in code). With `motion.mode = "active"` every run's motion
+    comes from the information-seeking planner (active.simulate_active, settings `active`,
+    an active.ActiveConfig or None for the defaults) driven by that run's own estimate; the
+    listed filters then replay each run's own motion and bearings.
+    """
     if runs < 1:
         raise BeaconbotError(f"--runs: must be >= 1, got {runs}")
     t0 = time.perf_counter()
     seed0 = sc.seed if seed is None else seed
     seeds = [seed0 + i for i in range(runs)]
     filters = tuple(filters or sc.estimate.filters)
-    motion = kinematic_motion(sc)
-    truth = truth_body(sc, motion)  # (K, B, 2)
-    K, B = truth.shape[:2]
-    draws = [draw_run(sc, s, truth) for s in seeds]
-    meas = np.stack([d[0] for d in draws])  # (N, K, B)
-    m0 = np.stack([d[1] for d in draws])  # (N, B, 2)
-    P0 = prior_cov(sc, truth[0])  # (B, 2, 2)
-    cam = CameraGeometry(sc.camera.offset_d, sc.camera.fov_deg)
     sigma = sc.camera.sigma
     if not sigma > 0:
         raise BeaconbotError(f"{sc.path}: camera.noise_deg: the filters need noise_deg > 0")
+    per_run = motion is None and sc.motion is not None and sc.motion.mode == "active"
+    if per_run:
+        from beaconbot.active import simulate_active
+
+        sim = simulate_active(sc, seeds, config=active)
+        motion = sim.motion
+        truth_runs, meas, m0, P0 = sim.truth, sim.meas, sim.m0, sim.P0
+        truth = truth_runs.mean(0)
+    else:
+        motion = motion if motion is not None else kinematic_motion(sc)
+        truth = truth_body(sc, motion)  # (K, B, 2)
+        truth_runs = None
+        draws = [draw_run(sc, s, truth) for s in seeds]
+        meas = np.stack([d[0] for d in draws])  # (N, K, B)
+        m0 = np.stack([d[1] for d in draws])  # (N, B, 2)
+        P0 = prior_cov(sc, truth[0])  # (B, 2, 2)
+    K, B = truth.shape[:2]
+    cam = CameraGeometry(sc.camera.offset_d, sc.camera.fov_deg)
     res = MonteCarloResult(scenario=sc, seeds=seeds, times=motion.frame_times, truth=truth,
-                           measured=np.isfinite(meas))
-    # transitions per substep, shared by all runs
+                           measured=np.isfinite(meas), truth_runs=truth_runs, motion=motion)
+    # transitions per substep: (S, 2, 2) shared by all runs, or (N, S, 2, 2) per run
     phis, us = transition(motion.v, motion.omega, motion.dt)
+    if per_run:
+        phis, us = np.swapaxes(phis, 0, 1), np.swapaxes(us, 0, 1)  # (S, N, ...)
     for name in filters:
         means = np.empty((runs, K, B, 2))
         covs = np.empty((runs, K, B, 2, 2))
@@ -174,16 +208,20 @@ def run_montecarlo(sc: Scenario, runs: int, *, seed: int | None = None,
         res.rejected[name], res.accepted[name] = rej, acc
     # CRLB, per run (the measured mask may differ between runs)
     fr = motion.frame_idx
-    phik = np.empty((K, 2, 2))
+    lead = phis.shape[1:-2]  # () shared, (N,) per run
+    phik = np.empty((K,) + lead + (2, 2))
     phik[0] = np.eye(2)
     for k in range(1, K):
-        acc_phi = np.eye(2)
+        acc_phi = np.broadcast_to(np.eye(2), lead + (2, 2))
         for j in range(fr[k - 1], fr[k]):
             acc_phi = phis[j] @ acc_phi
         phik[k] = acc_phi
+    if per_run:
+        phik = np.swapaxes(phik, 0, 1)  # (N, K, 2, 2)
     crlb = np.empty((runs, K, B, 2, 2))
     for b in range(B):
-        crlb[:, :, b] = posterior_crlb(P0[b], phik, truth[:, b], sigma, cam.offset_d,
+        states = truth[:, b] if truth_runs is None else truth_runs[:, :, b]
+        crlb[:, :, b] = posterior_crlb(P0[b], phik, states, sigma, cam.offset_d,
                                        measured=res.measured[:, :, b])
     res.crlb_cov = crlb
     res.elapsed_s = time.perf_counter() - t0
@@ -198,7 +236,7 @@ def statistics(res: MonteCarloResult) -> list[dict]:
     bound_rms = np.sqrt(np.mean(bound ** 2, axis=0))  # (K, B)
     rows = []
     for name, means in res.means.items():
-        err = means - res.truth[None]  # (N, K, B, 2)
+        err = means - res.truth_n  # (N, K, B, 2)
         with np.errstate(invalid="ignore", over="ignore"):
             nees = np.einsum("nkbi,nkbij,nkbj->nkb", err, np.linalg.inv(res.covs[name]), err)
         rmse = np.sqrt(np.mean(np.sum(err ** 2, -1), 0))
@@ -228,14 +266,14 @@ def headline(res: MonteCarloResult, rows: list[dict], *, conv_fraction: float = 
     """The numbers summary.json reports per filter (beacon 0 and the end of the run)."""
     out = {}
     cam = CameraGeometry(res.scenario.camera.offset_d, res.scenario.camera.fov_deg)
-    rng0 = float(cam.camera_range(res.truth[-1, 0]))
+    rng0 = float(np.mean(cam.camera_range(res.truth_n[:, -1, 0])))
     for name in res.means:
         r = [row for row in rows if row["filter"] == name and row["beacon"] == 0]
         rmse = np.array([x["rmse"] for x in r])
         crlb = np.array([x["crlb"] for x in r])
         nees = np.array([x["nees"] for x in r])
         inband = (nees >= r[0]["nees_lo"]) & (nees <= r[0]["nees_hi"])
-        err = res.means[name][:, -1, 0] - res.truth[-1, 0]
+        err = res.means[name][:, -1, 0] - res.truth_n[:, -1, 0]
         est_range = cam.camera_range(res.means[name][:, -1, 0])
         out[name] = dict(
             final_rmse_m=float(rmse[-1]), final_crlb_m=float(crlb[-1]),
