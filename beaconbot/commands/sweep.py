@@ -1,0 +1,57 @@
+"""`beaconbot sweep SPEC [--out DIR] [--workers N] [--ray ADDRESS]`: closed-loop episodes
+over a grid or random sample of scenario parameters (see beaconbot/sweep.py for the SPEC
+format), on a local process pool or a Ray cluster; one table, DIR/sweep.csv, with the
+inputs of every run, and DIR/sweep.json with the wall times."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+from beaconbot.errors import BeaconbotError
+
+
+def add_parser(sub) -> argparse.ArgumentParser:
+    p = sub.add_parser("sweep", help="parameter sweep of closed-loop episodes (sweep.csv)",
+                       description=__doc__,
+                       formatter_class=argparse.RawDescriptionHelpFormatter,
+                       epilog="example: beaconbot sweep scenarios/sweeps/noise.toml --out out/sweep")
+    p.add_argument("spec", type=Path, help="sweep SPEC (TOML)")
+    p.add_argument("--out", type=Path, default=Path("out/sweep"), help="output folder")
+    p.add_argument("--workers", type=int, default=None,
+                   help="local worker processes (default: one per CPU; 1: in this process)")
+    p.add_argument("--ray", metavar="ADDRESS", default=None,
+                   help="run on a Ray cluster (e.g. auto or ray://host:10001); needs ray")
+    return p
+
+
+def run(args) -> int:
+    from beaconbot.sweep import load_spec, run_sweep, write_sweep
+
+    if args.workers is not None and args.workers < 1:
+        raise BeaconbotError(f"--workers: must be >= 1, got {args.workers}")
+    if args.out.exists() and not args.out.is_dir():
+        raise BeaconbotError(f"--out {args.out}: exists and is not a folder")
+    spec = load_spec(args.spec)
+    bar = None
+    progress = None
+    if not args.quiet and sys.stderr.isatty():
+        from tqdm import tqdm
+        bar = tqdm(total=len(spec.points), unit="run", leave=False)
+        progress = lambda: bar.update(1)  # noqa: E731
+    t0 = time.perf_counter()
+    try:
+        results = run_sweep(spec, workers=args.workers, ray_address=args.ray, progress=progress)
+    finally:
+        if bar is not None:
+            bar.close()
+    wall = time.perf_counter() - t0
+    path = write_sweep(spec, results, args.out, wall_s=wall,
+                       backend="ray" if args.ray else f"processes({args.workers or 'cpus'})")
+    if not args.quiet:
+        ok = sum(bool(r["row"].get("success")) for r in results)
+        print(f"{len(results)} runs ({ok} succeeded) of {len(spec.names)} parameters in "
+              f"{wall:.1f} s; wrote {path}")
+    return 0
