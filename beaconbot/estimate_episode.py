@@ -3,7 +3,8 @@
 `write_estimate_outputs(out_dir, records)` writes measurements.csv and estimates.csv in
 the format of interfaces.md from a list of records; the closed-loop (MuJoCo) runner reuses
 it. `run_estimate_scenario(scenario, out_dir, seed)` runs task `estimate` kinematically:
-the robot's motion from montecarlo.kinematic_motion, bearings from camera.BearingSensor,
+the robot's motion from montecarlo.kinematic_motion (mode spin) or from the
+information-seeking planner (mode active, active.simulate_active), bearings from camera.BearingSensor,
 the single-run filters of estimation.filters (filterpy for ekf / ukf) predicting at every
 substep and updating at every frame -- the same loop a closed-loop runner performs.
 """
@@ -113,10 +114,18 @@ def run_estimate_scenario(sc: Scenario, out_dir: str | Path, seed: int | None = 
     time: when that filter's error last entered the 5% band (its convergence time).
     """
     seed = sc.seed if seed is None else seed
-    motion = kinematic_motion(sc)
-    truth = truth_body(sc, motion)  # (K, B, 2)
-    meas, m0 = draw_run(sc, seed, truth)
-    P0 = prior_cov(sc, truth[0])
+    if sc.motion is not None and sc.motion.mode == "active":
+        # the planner drives from its own filter's estimate (active.simulate_active, one
+        # run): the same motion, bearings and prior as run 0 of a Monte Carlo with this seed
+        from beaconbot.active import simulate_active
+
+        sim = simulate_active(sc, [seed])
+        motion, truth, meas, m0, P0 = sim.motion.run(0), sim.truth[0], sim.meas[0], sim.m0[0], sim.P0
+    else:
+        motion = kinematic_motion(sc)
+        truth = truth_body(sc, motion)  # (K, B, 2)
+        meas, m0 = draw_run(sc, seed, truth)
+        P0 = prior_cov(sc, truth[0])
     cam = CameraGeometry(sc.camera.offset_d, sc.camera.fov_deg)
     sigma = sc.camera.sigma
     K, B = truth.shape[:2]
