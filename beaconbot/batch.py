@@ -469,19 +469,29 @@ def stack(results: list[BatchResult]) -> BatchResult:
 
 
 # --------------------------------------------------------------------------- benchmark
-def bare_batch(model: mujoco.MjModel, n: int, control_steps: int, nsub: int,
-               nthread: int = 0) -> dict:
-    """Batch.step of n sims for control_steps x nsub steps at constant voltages: steps/s."""
+def bare_batch(model: mujoco.MjModel, specs: list[EpisodeSpec], ctrl_hist: np.ndarray,
+               nsub: int, nthread: int = 0) -> dict:
+    """Bare Batch.step of the same episodes: the recorded voltages ctrl_hist (N, K, 2)
+    applied open loop from the same start poses, nsub steps per control step: steps/s.
+    The reference of the batch closed loop (the same physics without sensing/control)."""
+    n, K = ctrl_hist.shape[:2]
     sim = mujoco.batch.Batch(model, n, nthread)
-    ctrl = sim.bind("ctrl")
+    qpos, ctrl = sim.bind("qpos"), sim.bind("ctrl")
     ids = check_model(model)
-    ctrl[:, list(ids.motors)] = (4.0, 3.0)
-    sim.step(nstep=nsub)
+    sim.reset()
+    a = ids.root_qadr
+    st = np.array([sp.start for sp in specs], float)
+    qpos[:, a:a + 2] = st[:, :2]
+    qpos[:, a + 3] = np.cos(st[:, 2] / 2)
+    qpos[:, a + 6] = np.sin(st[:, 2] / 2)
+    sim.forward()
+    mot = list(ids.motors)
     t0 = time.perf_counter()
-    for _ in range(control_steps):
+    for k in range(K):
+        ctrl[:, mot] = ctrl_hist[:, k]
         sim.step(nstep=nsub)
     wall = time.perf_counter() - t0
-    steps = n * control_steps * nsub
+    steps = n * K * nsub
     return dict(steps=steps, wall_s=wall, steps_per_s=steps / wall, nthread=sim.nthread)
 
 
@@ -491,7 +501,7 @@ def benchmark(scenario_path, *, n: int = 256, one_by_one: int | None = None,
     them) vs bare Batch stepping vs bare single mj_step; plus the largest difference
     between the batch and the one-by-one results. On a shared machine the three are
     measured in `rounds` interleaved rounds and the best (least disturbed) of each kept."""
-    from beaconbot.bench import bare_physics
+    from beaconbot.bench import replay_physics
     from beaconbot.scenario import load_scenario
 
     sc = load_scenario(scenario_path)
@@ -500,14 +510,15 @@ def benchmark(scenario_path, *, n: int = 256, one_by_one: int | None = None,
     m = n if one_by_one is None else max(1, min(n, one_by_one))
     walls = dict(bare=[], batch=[], one=[], single=[])
     for _ in range(max(1, rounds)):
-        walls["bare"].append(bare_batch(s.model, n, s.n_steps, s.nsub, nthread)["wall_s"])
         t0 = time.perf_counter()
         res = run_batch(sc, specs, _setup_cache=s, nthread=nthread)
         walls["batch"].append(time.perf_counter() - t0)
+        walls["bare"].append(bare_batch(s.model, specs, res.ctrl, s.nsub, nthread)["wall_s"])
         t0 = time.perf_counter()
         refs = [run_reference(sc, sp, _setup_cache=s) for sp in specs[:m]]
         walls["one"].append(time.perf_counter() - t0)
-        single = bare_physics(s.model, max(10_000, s.n_steps * s.nsub), s.nsub)
+        single = replay_physics(s.model, specs[0].start, res.ctrl[0], s.nsub,
+                                max(10_000, s.n_steps * s.nsub))
         walls["single"].append(single["wall_s"] / single["steps"])
     one = stack(refs)
     sub = BatchResult(sc, specs[:m], res.filters, res.times, res.pose[:m], res.ctrl[:m],

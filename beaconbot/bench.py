@@ -121,6 +121,29 @@ def bare_physics(model, steps: int, nsub: int = 10) -> dict:
     return dict(steps=n, wall_s=wall, steps_per_s=n / wall, timestep_s=float(model.opt.timestep))
 
 
+def replay_physics(model, start, voltages, nsub: int, min_steps: int = 0) -> dict:
+    """Bare mj_step of the same trajectory: the recorded voltages (K, 2) applied open loop
+    from the same start, nsub steps each (repeated until min_steps): steps/s. The
+    reference of a closed loop -- the same physics work without sensing and control."""
+    import mujoco
+
+    from beaconbot.mj import Robot
+
+    robot = Robot(model)
+    d = robot.data
+    u = [tuple(map(float, r)) for r in voltages]
+    n, wall = 0, 0.0
+    while n == 0 or n < min_steps:
+        robot.set_pose(*start)
+        t0 = time.perf_counter()
+        for ul, ur in u:
+            robot.set_voltage(ul, ur)
+            mujoco.mj_step(model, d, nstep=nsub)
+        wall += time.perf_counter() - t0
+        n += len(u) * nsub
+    return dict(steps=n, wall_s=wall, steps_per_s=n / wall, timestep_s=float(model.opt.timestep))
+
+
 # --------------------------------------------------------------------------- sections
 def _section_physics(cfg: BenchConfig) -> dict:
     from beaconbot.scenario import load_scenario
@@ -135,17 +158,20 @@ def _closed_loop(sc, cfg_steps: int, *, profile: bool = False) -> dict:
     from beaconbot.runner import run_episode
     from beaconbot.world import build_world
 
-    ref = bare_physics(build_world(sc).model, cfg_steps)
+    model = build_world(sc).model
     ticks = []          # (sim s, wall s) about once per simulated second: the loop alone
     t0 = time.perf_counter()
     rec = run_episode(sc, progress=lambda t: ticks.append((t, time.perf_counter())))
     wall = time.perf_counter() - t0
     sim = float(rec.traj[-1, 0])
+    nsub = int(round((rec.traj[1, 0] - rec.traj[0, 0]) / model.opt.timestep))
+    ref = replay_physics(model, sc.robot.start, rec.traj[1:, 6:8], nsub, cfg_steps)
     limit = ref["steps_per_s"] * ref["timestep_s"]          # simulated s per wall s
     out = dict(reference=ref, sim_s=sim, wall_s=wall, sim_per_wall=sim / wall,
                physics_limit_sim_per_wall=limit, fraction_of_physics=(sim / wall) / limit,
                stop_reason=rec.stop_reason, success=rec.summary()["success"],
-               control_steps=len(rec.traj) - 1)
+               control_steps=len(rec.traj) - 1,
+               constant_voltage_physics=bare_physics(model, cfg_steps, nsub))
     if len(ticks) >= 2:     # without the set-up (world compile, parameters, renderer)
         (s0, w0), (s1, w1) = ticks[0], ticks[-1]
         out["loop_sim_per_wall"] = (s1 - s0) / (w1 - w0)
@@ -321,13 +347,13 @@ def figures(sec: dict) -> list[dict]:
     g = sec.get("geometric", {})
     if "sim_per_wall" in g:
         out.append(_fig("closed_loop_geometric", g["sim_per_wall"], "sim s / wall s",
-                        "bare physics at the same timestep, same process",
+                        "bare mj_step replaying the episode's voltages, same process",
                         g["physics_limit_sim_per_wall"], "sim s / wall s", target=(">=", 0.5),
                         note=f"run_episode({g['scenario']}), {g['sim_s']:.1f} sim s, "
                              f"{g['stop_reason']}"))
         if "loop_sim_per_wall" in g:
             out.append(_fig("closed_loop_geometric_loop_only", g["loop_sim_per_wall"],
-                            "sim s / wall s", "bare physics at the same timestep, same process",
+                            "sim s / wall s", "bare mj_step replaying the episode's voltages, same process",
                             g["physics_limit_sim_per_wall"], "sim s / wall s",
                             note="from the first to the last progress tick: set-up excluded"))
         out.append(_fig("closed_loop_geometric_realtime", g["sim_per_wall"], "sim s / wall s",
@@ -339,7 +365,7 @@ def figures(sec: dict) -> list[dict]:
                         note=f"{px['width']}x{px['height']} at {px['rate_hz']:g} Hz, "
                              f"{px['sim_s']:.1f} sim s"))
         out.append(_fig("closed_loop_pixels", px["sim_per_wall"], "sim s / wall s",
-                        "bare physics at the same timestep, same process",
+                        "bare mj_step replaying the episode's voltages, same process",
                         px["physics_limit_sim_per_wall"], "sim s / wall s"))
     mc = sec.get("montecarlo", {})
     if "runs_per_s" in mc:
@@ -355,7 +381,7 @@ def figures(sec: dict) -> list[dict]:
     b = sec.get("batch", {})
     if "batch_steps_per_s" in b:
         out.append(_fig("batch_closed_loop_vs_bare_batch", b["batch_steps_per_s"], "steps/s",
-                        f"bare Batch.step of {b['n']} sims", b["bare_batch_steps_per_s"],
+                        f"bare Batch.step of the same {b['n']} episodes (recorded voltages)", b["bare_batch_steps_per_s"],
                         "steps/s", target=(">=", 0.8)))
         out.append(_fig("batch_closed_loop_vs_one_by_one", b["batch_steps_per_s"], "steps/s",
                         f"the same episodes one by one ({b['one_by_one']} of {b['n']})",
@@ -363,7 +389,7 @@ def figures(sec: dict) -> list[dict]:
                         note=f"largest difference batch vs one by one: "
                              f"{b['max_abs_difference']:.2g}"))
         out.append(_fig("batch_closed_loop_vs_bare_physics", b["batch_steps_per_s"], "steps/s",
-                        "bare mj_step, one simulation", b["bare_physics_steps_per_s"],
+                        "bare mj_step replaying one episode", b["bare_physics_steps_per_s"],
                         "steps/s"))
     for name in ("physics", "geometric", "pixels", "montecarlo", "batch"):
         s = sec.get(name, {})

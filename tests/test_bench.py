@@ -19,7 +19,8 @@ def test_figures_are_ratios_with_targets():
         "montecarlo": dict(runs_per_s=500.0, target_runs_per_s=10000 / 30, runs=10, scenario="s",
                            filters=["ukf"], projected_10000_s=20.0, closed_loop_runs_per_s=5.0),
         "batch": dict(n=8, one_by_one=8, batch_steps_per_s=90.0, bare_batch_steps_per_s=100.0,
-                      one_by_one_steps_per_s=40.0, bare_physics_steps_per_s=50.0),
+                      one_by_one_steps_per_s=40.0, bare_physics_steps_per_s=50.0,
+                      max_abs_difference=0.0),
     }
     figs = {f["name"]: f for f in bench.figures(sec)}
     assert figs["bare_physics"]["ratio"] == pytest.approx(2.0)
