@@ -513,7 +513,8 @@ def benchmark(scenario_path, *, n: int = 256, one_by_one: int | None = None,
         t0 = time.perf_counter()
         res = run_batch(sc, specs, _setup_cache=s, nthread=nthread)
         walls["batch"].append(time.perf_counter() - t0)
-        walls["bare"].append(bare_batch(s.model, specs, res.ctrl, s.nsub, nthread)["wall_s"])
+        bare = bare_batch(s.model, specs, res.ctrl, s.nsub, nthread)
+        walls["bare"].append(bare["wall_s"])
         t0 = time.perf_counter()
         refs = [run_reference(sc, sp, _setup_cache=s) for sp in specs[:m]]
         walls["one"].append(time.perf_counter() - t0)
@@ -533,7 +534,7 @@ def benchmark(scenario_path, *, n: int = 256, one_by_one: int | None = None,
                 batch_wall_s=wb, batch_steps_per_s=steps_n / wb, batch_episodes_per_s=n / wb,
                 one_by_one_wall_s=w1, one_by_one_steps_per_s=steps_1 / w1,
                 bare_batch_steps_per_s=steps_n / wbare,
-                bare_batch_nthread=mujoco.batch.Batch(s.model, 1, nthread).nthread,
+                bare_batch_nthread=bare["nthread"],
                 bare_physics_steps_per_s=1.0 / min(walls["single"]),
                 max_abs_difference=max_difference(sub, one),
                 final_rmse_m={k: float(np.sqrt(np.mean(res.final_errors(k) ** 2)))
