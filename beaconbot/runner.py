@@ -16,7 +16,7 @@ only by the referee and for the record. The record (`EpisodeRecord`) is what eve
 
 Faults (`[faults]`, docs/robustness.md) are injected here: camera blackouts, lamps that die,
 low-friction floor patches (the tyre's friction while its wheel is over a patch), a lower
-motor voltage limit, a seized wheel (a large dry friction on its joint). Their random
+motor voltage limit, a seized wheel (a huge damping on its joint). Their random
 parts draw from their own generator, so adding a fault never shifts the camera's noise.
 With outliers or clutter in the camera, the driving filter gates bearings on their NIS
 (chi2(1) 0.999 = 10.83) and re-acquires a track that rejects GATE_REACQUIRE bearings in a
@@ -49,13 +49,16 @@ TRAJECTORY_COLUMNS = ("t", "x", "y", "heading", "v", "omega", "u_left", "u_right
 
 #: chi2(1) quantile 0.999: a bearing whose innovation^2/S exceeds it is an outlier.
 GATE_NIS = 10.83
-#: this many gated bearings of one beacon in a row: the track is wrong, restart it.
-GATE_REACQUIRE = 5
+#: this many gated bearings of one beacon in a row: the track is wrong, restart it
+#: (GATE_REACQUIRE_YOUNG while the track has fewer than TRACK_MATURE accepted bearings: a
+#: track started from an outlier is caught fast).
+GATE_REACQUIRE, GATE_REACQUIRE_YOUNG, TRACK_MATURE = 5, 2, 5
 #: the robot declares a wheel stuck when its encoder shows < STUCK_FRACTION of the
 #: commanded speed (commanded >= STUCK_MIN_REF rad/s) for STUCK_AFTER s.
 STUCK_FRACTION, STUCK_MIN_REF, STUCK_AFTER = 0.05, 2.0, 1.0
-#: dry friction (N m) on a seized wheel's joint: far above what the motor can give
-STUCK_FRICTION = 100.0
+#: viscous damping (N m s/rad) on a seized wheel's joint: the motor's 1.1 N m stall torque
+#: turns it at ~0.05 rad/s (implicitfast integrates joint damping implicitly: stable)
+STUCK_DAMPING = 20.0
 
 
 class SimulationError(RuntimeError):
@@ -291,6 +294,23 @@ def run_episode(scenario: Scenario, *, seed: int | None = None, control: Control
     robust = scenario.camera.outlier_probability > 0 or scenario.camera.clutter_rate > 0
     gate_cfg = scenario.estimate.gate_nis if scenario.estimate else None
     gated_run = np.zeros(B, int)
+    missed = np.zeros(B, int)      # frames arrived since each beacon's last accepted bearing
+    # latency: a bearing arrives after the robot moved on; it is applied in the frame the
+    # robot had when the frame was captured (filters moved back, updated, moved forward by
+    # the odometry in between -- exact for the affine, noise-free motion model)
+    odo_hist = np.full((n_steps + 1, 3), 0.0) if scenario.camera.latency_s > 0 else None
+
+    def capture_to_now(t_cap: float):
+        """(Phi, u): body frame at capture time t_cap -> body frame now, from odometry."""
+        j = min(max(int(round(t_cap / dt)), 0), n_steps)
+        xc, yc, thc = odo_hist[j]
+        xn, yn, thn = odo
+        a = thn - thc
+        c_, s_ = math.cos(a), math.sin(a)
+        Phi = np.array([[c_, s_], [-s_, c_]])
+        cn, sn = math.cos(thn), math.sin(thn)
+        dx, dy = xc - xn, yc - yn
+        return Phi, np.array([cn * dx + sn * dy, -sn * dx + cn * dy])
     reacquired: list[tuple[int, float]] = []
     n_large = 0
     base = np.array([b.pos for b in scenario.beacons], float).reshape(B, 2)
@@ -368,9 +388,17 @@ def run_episode(scenario: Scenario, *, seed: int | None = None, control: Control
         acc_u = np.array([c * acc_u[0] + s * acc_u[1], -s * acc_u[0] + c * acc_u[1]]) + u_step
         acc_th += th
         odo += (ds * math.cos(odo[2] + 0.5 * th), ds * math.sin(odo[2] + 0.5 * th), th)
+        if odo_hist is not None:
+            odo_hist[k - 1] = odo
         # --- camera
         lit_ids = np.flatnonzero(shown)
+        f0, d0 = sensor.frames, sensor.dropped_frames
         meas = sensor.step(t_now, body_of(bw[lit_ids]), lit_ids.tolist())
+        arrived = (sensor.frames - f0) - (sensor.dropped_frames - d0)
+        if arrived and len(blind_arr) and np.any((blind_arr[:, 0] <= t_now)
+                                                 & (t_now < blind_arr[:, 0] + blind_arr[:, 1])):
+            arrived = 0                      # blacked out: the robot gets no image
+        missed += arrived
         if meas and len(blind_arr):          # camera blackouts: frames captured inside are lost
             keep = []
             for m in meas:
@@ -406,6 +434,10 @@ def run_episode(scenario: Scenario, *, seed: int | None = None, control: Control
                         moving_filters[i].t = t_now
                     else:
                         moving_filters[i].update(t_now, m.bearing, cam_cfg.sigma, odo.copy())
+                T = Tb = None
+                if odo_hist is not None and t_now - m.t > 1e-9:
+                    T = capture_to_now(m.t)
+                    Tb = (T[0].T, -T[0].T @ T[1])
                 for name, fl in bank.items():
                     f = fl[i]
                     driving = name == cfg.filter
@@ -415,23 +447,33 @@ def run_episode(scenario: Scenario, *, seed: int | None = None, control: Control
                         mean, cov = prior_from_bearing(m.bearing, geom, prior_range, prior_sr,
                                                        prior_sb)
                         fl[i] = make_batch_filter(name, mean, cov, geom, gate_nis=gate)
+                        if T is not None:
+                            fl[i].predict_transition(*T)
                         ok = True
                     else:
                         g0 = f.rejected["gated"]
+                        if Tb is not None:
+                            f.predict_transition(*Tb)
                         ok = bool(f.update(m.bearing, cam_cfg.sigma)[0])
+                        if T is not None:
+                            f.predict_transition(*T)
                         if driving and gate is not None:
                             gated_run[i] = gated_run[i] + 1 if f.rejected["gated"] > g0 else 0
-                            if gated_run[i] >= GATE_REACQUIRE:   # the track is wrong: restart it
+                            young = fl[i].accepted < TRACK_MATURE
+                            if gated_run[i] >= (GATE_REACQUIRE_YOUNG if young else GATE_REACQUIRE):
                                 mean, cov = prior_from_bearing(m.bearing, geom, prior_range,
                                                                prior_sr, prior_sb)
                                 old = f.rejected
                                 fl[i] = make_batch_filter(name, mean, cov, geom, gate_nis=gate)
                                 fl[i].rejected = dict(old)
+                                if T is not None:
+                                    fl[i].predict_transition(*T)
                                 gated_run[i] = 0
                                 reacquired.append((i, t_now))
                                 ok = True
                     if driving and ok:
                         last_seen[i] = t_now
+                        missed[i] = 0
                 for name, fl in bank.items():
                     f = fl[i]
                     mu, P = f.mean[0], f.cov[0]
@@ -451,7 +493,8 @@ def run_episode(scenario: Scenario, *, seed: int | None = None, control: Control
             velocity = np.zeros((B, 2))
             for i, mf in moving_filters.items():
                 means[i], velocity[i] = mf.body_state(t_now, odo)
-        psi, v_scale = planner.step(t_now, Estimates(means, known, last_seen, velocity))
+        psi, v_scale = planner.step(t_now, Estimates(means, known, last_seen, velocity,
+                                                     missed=missed))
         psi_hist[k] = np.nan if psi is None else psi
         # --- control
         if open_loop is not None:          # task "estimate": the scenario's own motion
@@ -482,7 +525,7 @@ def run_episode(scenario: Scenario, *, seed: int | None = None, control: Control
                 break
         # --- faults acting on the physics
         if stuck_dof is not None and not stuck_applied and t_now >= fl_cfg.stuck_t:
-            model.dof_frictionloss[stuck_dof] = STUCK_FRICTION
+            model.dof_damping[stuck_dof] = STUCK_DAMPING
             stuck_applied = True
         if fl_cfg.slip_patches:
             for j, g in enumerate(tyres):

@@ -282,6 +282,9 @@ class Estimates:
     known: np.ndarray
     last_seen: np.ndarray
     velocity: np.ndarray | None = None   # (B, 2) m/s, body axes: moving beacons only
+    #: (B,) frames that ARRIVED since the beacon's last accepted bearing (a dropped frame is
+    #: known to the robot -- no image came -- and is no evidence that a beacon went dark)
+    missed: np.ndarray | None = None
 
 
 @dataclass
@@ -316,6 +319,7 @@ class Planner:
     REPLAN_S = 0.5        # s between heap re-plans (estimates change at the camera rate)
     LOST_RANGE = 1.0      # m: only a beacon believed this close can have been touched
     LOST_AFTER = 0.6      # s without a bearing while it should be visible: beacon went dark
+    LOST_FRAMES = 3       # ... and in at least this many frames that arrived
     SEARCH_PSI = math.radians(80)
 
     @property
@@ -353,6 +357,8 @@ class Planner:
         p = est.mean[i]
         cx = p[0] + self.camera_d
         gap = t - est.last_seen[i]
+        if est.missed is not None and est.missed[i] < self.LOST_FRAMES:
+            return False
         if not (self.LOST_AFTER < gap < self.LOST_AFTER + 3.0 and cx > 0
                 and abs(math.atan2(p[1], cx)) < 0.8 * self.fov_half
                 and math.hypot(p[0], p[1]) < self.LOST_RANGE):
@@ -424,6 +430,10 @@ class Planner:
         if sc.task in ("beacon", "gates"):
             self._sync_stage(t, est)
         if self.finished():
+            if sc.task in ("beacon", "gates"):
+                # believed done, yet the run goes on: a stage was wrongly believed done.
+                # Look around; a lit beacon seen again puts the stage back (_sync_stage).
+                return self._search()
             return None, 0.0
         if sc.task == "estimate":
             return None, 0.0
@@ -511,7 +521,12 @@ class Planner:
             self._gate_prev_x = None
             self._hold_until = t + self.HOLD_AFTER_GATE
             return (None, 0.0) if self.finished() else (0.0, 1.0)
-        return self._through(ra, rb, c, along), 1.0
+        # the last metre: slower, so the posts' ranges (from parallax) settle before the
+        # robot is between them -- and with dropped frames there are fewer bearings a metre
+        near = math.hypot(c[0], c[1]) < self.APPROACH_RANGE
+        return self._through(ra, rb, c, along), (self.GATE_SLOW if near else 1.0)
+
+    GATE_SLOW = 0.6
 
     @staticmethod
     def _through(ra, rb, c, along) -> float:

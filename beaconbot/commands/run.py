@@ -1,10 +1,18 @@
 """`beaconbot run SCENARIO --out DIR [--video] [--seed N]`: one closed-loop episode on
 MuJoCo. Writes summary.json, trajectory.csv, measurements.csv, estimates.csv (and, when
-the outputs modules are present, episode.rrd and with --video episode.mp4)."""
+the outputs modules are present, episode.rrd and with --video episode.mp4).
+
+Ctrl-C (SIGINT) or SIGTERM stops the simulation at the next control step; what was
+simulated is written as usual (summary.json with "stop_reason": "interrupted", a partial
+trajectory.csv, episode.rrd) and the exit status is 130. Every file is written to a
+temporary name and renamed into place, so a second interruption or a crash while writing
+never leaves a half-written file. Only fixed file names are written, inside --out; nothing
+from the scenario file is used as a path."""
 
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
 from pathlib import Path
 
@@ -41,12 +49,37 @@ def run(args) -> int:
         from tqdm import tqdm
         bar = tqdm(total=round(sc.duration), unit="sim s", leave=False)
         progress = lambda t: bar.update(1)  # noqa: E731
-    rec = run_episode(sc, seed=args.seed, scene=args.model, progress=progress,
-                      filters=_filters(sc))
-    if bar is not None:
-        bar.close()
-    summary = write_episode(rec, args.out)
-    media = _write_media(rec, sc, args)
+    caught: list[str] = []
+
+    def on_signal(signum, _frame):
+        caught.append(signal.Signals(signum).name)
+
+    old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    announced: list[bool] = []
+
+    def stop_flag() -> bool:
+        if not announced:      # once, after the first step: the set-up went through
+            announced.append(True)
+            if not args.quiet:
+                print(f"beaconbot: running {sc.name} ({sc.duration:g} s simulated; Ctrl-C "
+                      "stops it and keeps what was simulated)", file=sys.stderr, flush=True)
+        return bool(caught)
+
+    try:
+        rec = run_episode(sc, seed=args.seed, scene=args.model, progress=progress,
+                          filters=_filters(sc), stop_flag=stop_flag)
+        if bar is not None:
+            bar.close()
+        extra = {"interrupted_by": caught[0]} if rec.stop_reason == "interrupted" else None
+        summary = write_episode(rec, args.out, extra_summary=extra)
+        media = _write_media(rec, sc, args)
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+    if rec.stop_reason == "interrupted":
+        print(f"beaconbot: interrupted ({caught[0]}) at t = {summary['simulated_time']:g} s; "
+              f"partial outputs in {args.out}", file=sys.stderr)
+        return 130
     if not args.quiet:
         ok = "succeeded" if summary["success"] else "did NOT succeed"
         t = summary["time"]
