@@ -152,6 +152,23 @@ def run_study(runs: int = 200, seed: int = 1, duration: float = 8.0, config: Act
     return results, timing
 
 
+def horizon_sweep(runs: int = 200, seed: int = 1, duration: float = 8.0,
+                  horizons=(0.4, 0.6, 1.0, 1.6, 2.0)) -> list[dict]:
+    """The planner's median convergence time against its horizon (other settings default)."""
+    sc = load_scenario(ROOT / "scenarios" / "fig6-active.toml")
+    sc = replace(sc, duration=duration, estimate=replace(sc.estimate, filters=(FILTER,)))
+    rows = []
+    for h in horizons:
+        t0 = time.perf_counter()
+        res = run_montecarlo(sc, runs, seed=seed, active=ActiveConfig(horizon_s=h))
+        a = analyse(res)
+        rows.append(dict(horizon_s=h, median_s=a["median_s"], q25_s=a["q25_s"], q75_s=a["q75_s"],
+                         converged_fraction=a["converged_fraction"], rmse_rule_s=a["rmse_rule_s"],
+                         path_length_median_m=float(np.median(path_length(res))),
+                         elapsed_s=time.perf_counter() - t0))
+    return rows
+
+
 def plot(results, out: Path) -> list[str]:
     import matplotlib
 
@@ -223,12 +240,15 @@ def main(argv=None) -> None:
                seeds="run i uses seed 1 + i (same seeds for every motion)",
                rule="per run: first time after which |error| < 5% of the true camera range",
                results=table, elapsed_s=timing)
+    doc["horizon_sweep"] = horizon_sweep(args.runs, duration=args.duration)
     (out / "active-sensing.json").write_text(json.dumps(doc, indent=2) + "\n")
     for label, a in table.items():
         print(f"{label:34s} median {a['median_s']}  IQR {a['q25_s']}-{a['q75_s']}  "
               f"conv {a['converged_fraction']:.2f}  rmse-rule {a['rmse_rule_s']}  "
               f"fixed {a['median_fixed_threshold_s']}  crlb {a['median_crlb_s']}  "
               f"path {a['path_length_median_m']:.2f} m  ({timing[label]:.1f} s)")
+    for r in doc["horizon_sweep"]:
+        print(r)
 
 
 if __name__ == "__main__":
