@@ -246,10 +246,13 @@ def test_slip_patch_lowers_the_tyre_friction_on_it():
     _, rec, s = _run(text)
     p = _fault(s, "slip_patch")[0]
     assert p["first_entered"] is not None and min(p["wheel_time_s"]) > 0
-    # on the patch the tyres slide: far more lateral slip than on the same run without it
-    _, rec0, s0 = _run(GATES)
     assert s["success"] or s["failure"]
-    assert s["events"] != s0["events"] or not np.array_equal(rec.traj, rec0.traj[:len(rec.traj)])
+    # a patch with the tyres' own friction (0.9) changes nothing; the icy one changes the motion
+    _, rec0, _ = _run(GATES)
+    _, rec9, _ = _run(text.replace("friction = 0.02", "friction = 0.9"))
+    assert np.array_equal(rec9.traj, rec0.traj)
+    n = min(len(rec.traj), len(rec0.traj))
+    assert not np.array_equal(rec.traj[:n], rec0.traj[:n])
 
 
 def test_voltage_saturation_clamps_the_motors():
@@ -353,3 +356,35 @@ def test_interrupted_run_leaves_readable_partial_outputs(tmp_path, sig):
     entities = {c.entity_path for c in RrdReader(out / "episode.rrd").stream()}
     assert len(entities) > 3, entities
     assert not [p for p in out.iterdir() if p.name.startswith(".")]   # no temp files left
+
+
+# ------------------------------------------------------------- generated [faults] tables
+from hypothesis import HealthCheck, given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+from beaconbot.scenario import Scenario, ScenarioError, scenario_from_dict  # noqa: E402
+
+_any = st.one_of(st.none(), st.booleans(), st.integers(-3, 12), st.floats(allow_nan=True),
+                 st.text(max_size=4), st.lists(st.floats(-30, 30), max_size=3),
+                 st.dictionaries(st.sampled_from(["t", "beacon", "duration", "wheel", "u_max",
+                                                  "min", "max", "friction", "x"]),
+                                 st.one_of(st.integers(-2, 8), st.floats(-5, 70),
+                                           st.sampled_from(["left", "right", "up"]),
+                                           st.lists(st.floats(-3, 3), max_size=3)), max_size=4))
+_FKEYS = ["drop_bursts", "drop_burst_rate", "drop_burst_s", "beacon_off", "slip_patches",
+          "saturation", "stuck_wheel", "bogus"]
+
+
+@settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.dictionaries(st.sampled_from(_FKEYS),
+                       st.one_of(_any, st.lists(_any, max_size=3)), max_size=5))
+def test_generated_faults_tables_load_or_raise_scenario_error(faults):
+    import tomllib
+    doc = tomllib.loads(GATES)
+    doc["faults"] = faults
+    try:
+        sc = scenario_from_dict(doc, "gen.toml")
+    except ScenarioError as e:
+        assert e.line().startswith("gen.toml: faults")
+    else:
+        assert isinstance(sc, Scenario)
