@@ -182,6 +182,13 @@ class BearingSensor:
         return out
 
     # -- closed loop -------------------------------------------------------------------
+    def due(self, t: float) -> bool:
+        """True if `step(t, ...)` would take a frame or deliver a measurement -- so a
+        closed loop can skip computing the beacons' positions on the other steps."""
+        eps = 1e-9 * max(1.0, abs(t))
+        return t + eps >= self._next_frame or bool(
+            self._queue and self._queue[0].t_arrival <= t + eps)
+
     def step(self, t: float, beacons_body, beacon_ids: Sequence[int] | None = None) -> list[Measurement]:
         """Advance to time t (s): take a frame if one is due, return what has arrived."""
         eps = 1e-9 * max(1.0, abs(t))

@@ -163,6 +163,80 @@ class Robot:
         rng = model.actuator_ctrlrange[self._motors]
         self._ulo = np.where(lim, rng[:, 0], -np.inf)
         self._uhi = np.where(lim, rng[:, 1], np.inf)
+        # scalar addresses for the per-step fast paths
+        self._qa = self.ids.root_qadr
+        self._va = int(model.jnt_dofadr[model.body_jntadr[self.ids.chassis]])
+        self._wq = tuple(int(a) for a in self.ids.wheel_qadr)
+        self._wv = tuple(int(a) for a in self.ids.wheel_dofadr)
+        self._fast = self._chassis_frame_at_axle()
+
+    def _chassis_frame_at_axle(self) -> bool:
+        """True if the chassis frame origin is O' and its x axis is X' (the shipped model):
+        then pose and body velocity come straight from the free joint's qpos/qvel."""
+        d = mujoco.MjData(self.model)
+        mujoco.mj_forward(self.model, d)
+        jl, jr = self.ids.wheel_joints
+        o = 0.5 * (d.xanchor[jl] + d.xanchor[jr])
+        c = d.xpos[self.ids.chassis]
+        R = d.xmat[self.ids.chassis].reshape(3, 3)
+        e_y = d.xanchor[jl] - d.xanchor[jr]
+        return bool(np.linalg.norm((c - o)[:2]) < 1e-9 and abs(R[0, 0] - 1) < 1e-9
+                    and abs(e_y[0]) < 1e-9 and e_y[1] > 0)
+
+    def planar(self) -> tuple[float, float, float, float, float]:
+        """(x, y, phi, v, omega) of O' as plain floats -- the per-control-step fast path.
+
+        For the shipped model the free joint's qpos/qvel give them directly (qvel[0:3]
+        is the world linear velocity of the chassis origin = O', qvel[3:6] the angular
+        velocity in the chassis frame); otherwise falls back to `pose`/`body_velocity`.
+        """
+        if not self._fast:
+            x, y, phi = self.pose()
+            v, om, _ = self.body_velocity()
+            return float(x), float(y), float(phi), float(v), float(om)
+        q, qd, a, b = self.data.qpos, self.data.qvel, self._qa, self._va
+        w, qx, qy, qz = q[a + 3], q[a + 4], q[a + 5], q[a + 6]
+        # heading of the body x axis projected on the floor
+        fx, fy = 1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy + w * qz)
+        phi = math.atan2(fy, fx)
+        n = math.hypot(fx, fy)
+        v = (qd[b] * fx + qd[b + 1] * fy) / n
+        # world z component of the angular velocity: third row of R times omega_local
+        rz0, rz1, rz2 = 2 * (qx * qz - w * qy), 2 * (qy * qz + w * qx), 1 - 2 * (qx * qx + qy * qy)
+        om = rz0 * qd[b + 3] + rz1 * qd[b + 4] + rz2 * qd[b + 5]
+        return float(q[a]), float(q[a + 1]), phi, float(v), float(om)
+
+    def wheel_angles_fast(self) -> tuple[float, float]:
+        """(q_left, q_right) as plain floats (rad)."""
+        q = self.data.qpos
+        return float(q[self._wq[0]]), float(q[self._wq[1]])
+
+    def wheel_speeds_fast(self) -> tuple[float, float]:
+        """(w_left, w_right) as plain floats (rad/s)."""
+        v = self.data.qvel
+        return float(v[self._wv[0]]), float(v[self._wv[1]])
+
+    def instability(self) -> str | None:
+        """None when the state is sound, else what is wrong: the names of the MuJoCo
+        warnings raised, or "non-finite state"."""
+        d = self.data
+        numbers = d.warning.number
+        if numbers.any():
+            return ", ".join(mujoco.mjtWarning(i).name for i, n in enumerate(numbers) if n)
+        # a NaN anywhere reaches the free joint within the step: two scalars suffice
+        if not (math.isfinite(d.qpos[self._qa]) and math.isfinite(d.qvel[self._va])):
+            return "non-finite state"
+        return None
+
+    def drive_state(self) -> tuple[float, float, float, float]:
+        """(u_left, u_right, i_left, i_right): terminal voltages after the ctrlrange clamp
+        (V) and armature currents (A), as plain floats."""
+        ctrl, act = self.data.ctrl, self.data.act
+        m0, m1 = self._motors
+        a0, a1 = self.ids.motor_actadr
+        u0 = min(max(float(ctrl[m0]), self._ulo[0]), self._uhi[0])
+        u1 = min(max(float(ctrl[m1]), self._ulo[1]), self._uhi[1])
+        return u0, u1, float(act[a0]), float(act[a1])
 
     # ---- geometry of the axle
     def axle(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

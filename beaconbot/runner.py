@@ -132,6 +132,7 @@ class EpisodeRecord:
     lower_bound: float | None = None              # s, see tasks.lower_bound_time
     faults: list = field(default_factory=list)    # what was injected and what it did
     reacquired: int = 0                           # driving-filter tracks restarted
+    active: dict | None = None                    # [control] active: what the planner drove
 
     def failure(self) -> str | None:
         """Why the task was not finished (None if it was)."""
@@ -263,6 +264,14 @@ def run_episode(scenario: Scenario, *, seed: int | None = None, control: Control
     steer = Steering(p, cfg, dt)
     referee = Referee(scenario, world.hull)
     planner = Planner(scenario, world.hull, geom.half_fov, v_cruise=cfg.v_max, camera_d=d)
+    active = None
+    if cfg.active != "off" and open_loop is None:   # information-seeking motion (issue 10)
+        from beaconbot.active import Limits
+        from beaconbot.active_control import ActiveDriver
+        active = ActiveDriver(cfg.active, cfg.active_weight, geom=geom, sigma=cam_cfg.sigma,
+                              camera_rate=cam_cfg.rate_hz, dt=dt, wheel_l=p.l, rho=p.rho,
+                              limits=Limits(cfg.v_max, cfg.omega_max, cfg.accel_max,
+                                            cfg.alpha_max), task=scenario.task)
 
     B = len(scenario.beacons)
     fl_cfg = scenario.faults
@@ -344,18 +353,17 @@ def run_episode(scenario: Scenario, *, seed: int | None = None, control: Control
     rec.measurements = RowTable(4, frames * per_frame)
     rec.estimates = RowTable(10, frames * B * len(names), str_col=2, names=names)
 
-    q_prev = robot.wheel_angles()
-    pose = robot.pose()
+    q_prev = robot.wheel_angles_fast()
+    x0, y0, h0, _, _ = robot.planar()
+    pose = np.array([x0, y0, h0])
     prev_pose = pose.copy()
     k_last = 0
     stop_reason = "duration"
     next_progress = 1.0
 
-    def record(k, t):
-        v, om, _ = robot.body_velocity()
-        u = robot.voltages()
-        i = robot.currents()
-        traj[k] = (t, pose[0], pose[1], pose[2], v, om, u[0], u[1], i[0], i[1])
+    def record(k, t, planar=None):
+        x, y, h, v, om = robot.planar() if planar is None else planar
+        traj[k] = (t, x, y, h, v, om) + robot.drive_state()
         lit_hist[k] = shown
         if moving:
             bw_hist[k] = bw
@@ -365,6 +373,8 @@ def run_episode(scenario: Scenario, *, seed: int | None = None, control: Control
         rel = points_world - pose[:2]
         return np.stack([c * rel[:, 0] + s * rel[:, 1], -s * rel[:, 0] + c * rel[:, 1]], -1)
 
+    drv_means = None          # the driving filter's means at its last update (cache)
+    known = np.zeros(B, bool)
     bw = base.copy()
     if not moving:
         bw_hist[0] = bw
@@ -375,7 +385,7 @@ def run_episode(scenario: Scenario, *, seed: int | None = None, control: Control
         t_now = (k - 1) * dt      # time of the state the robot senses and acts on
         t = k * dt                # time after this control step's physics
         # --- sense: encoders -> odometry over the last step (exact arc for the step)
-        q = robot.wheel_angles()
+        q = robot.wheel_angles_fast()
         ds_l, ds_r = p.rho * (q[0] - q_prev[0]), p.rho * (q[1] - q_prev[1])
         q_prev = q
         th = (ds_r - ds_l) / p.l
@@ -383,18 +393,22 @@ def run_episode(scenario: Scenario, *, seed: int | None = None, control: Control
         # body-frame point transition for this step: s <- R(-th) s + u_step
         sinc = math.sin(th) / th if abs(th) > 1e-9 else 1.0
         cosc = (1 - math.cos(th)) / th if abs(th) > 1e-9 else 0.5 * th
-        u_step = np.array([-ds * sinc, ds * cosc])
         c, s = math.cos(th), math.sin(th)
-        acc_u = np.array([c * acc_u[0] + s * acc_u[1], -s * acc_u[0] + c * acc_u[1]]) + u_step
+        a0, a1 = float(acc_u[0]), float(acc_u[1])
+        acc_u[0] = c * a0 + s * a1 - ds * sinc          # in place: no array per step
+        acc_u[1] = -s * a0 + c * a1 + ds * cosc
         acc_th += th
         odo += (ds * math.cos(odo[2] + 0.5 * th), ds * math.sin(odo[2] + 0.5 * th), th)
         if odo_hist is not None:
             odo_hist[k - 1] = odo
         # --- camera
-        lit_ids = np.flatnonzero(shown)
-        f0, d0 = sensor.frames, sensor.dropped_frames
-        meas = sensor.step(t_now, body_of(bw[lit_ids]), lit_ids.tolist())
-        arrived = (sensor.frames - f0) - (sensor.dropped_frames - d0)
+        if sensor.due(t_now):
+            lit_ids = np.flatnonzero(shown)
+            f0, d0 = sensor.frames, sensor.dropped_frames
+            meas = sensor.step(t_now, body_of(bw[lit_ids]), lit_ids.tolist())
+            arrived = (sensor.frames - f0) - (sensor.dropped_frames - d0)
+        else:
+            meas, arrived = [], 0
         if arrived and len(blind_arr) and np.any((blind_arr[:, 0] <= t_now)
                                                  & (t_now < blind_arr[:, 0] + blind_arr[:, 1])):
             arrived = 0                      # blacked out: the robot gets no image
@@ -414,7 +428,7 @@ def run_episode(scenario: Scenario, *, seed: int | None = None, control: Control
             for fl in bank.values():
                 for f in fl:
                     if f is not None:
-                        f.predict_transition(Phi, acc_u)
+                        f.predict_transition(Phi, acc_u.copy())
             acc_th, acc_u = 0.0, np.zeros(2)
             truth = body_of(bw)
             for m in meas:
@@ -480,14 +494,18 @@ def run_episode(scenario: Scenario, *, seed: int | None = None, control: Control
                     rec.estimates.append((t_now, i, name, mu[0], mu[1], P[0, 0], P[0, 1], P[1, 1],
                                           truth[i, 0], truth[i, 1]))
         # --- plan: current estimates = filters' means moved by the pending odometry
-        drv = bank[cfg.filter]
-        known = np.array([f is not None for f in drv], bool)
-        means = np.zeros((B, 2))
-        if known.any():
-            c, s = math.cos(acc_th), math.sin(acc_th)
+        # (the means themselves change only at measurements: cached until then)
+        if meas or drv_means is None:
+            drv = bank[cfg.filter]
+            known = np.array([f is not None for f in drv], bool)
+            drv_means = np.zeros((B, 2))
             for i in np.flatnonzero(known):
-                mu = drv[i].mean[0]
-                means[i] = (c * mu[0] + s * mu[1] + acc_u[0], -s * mu[0] + c * mu[1] + acc_u[1])
+                drv_means[i] = drv[i].mean[0]
+        c, s = math.cos(acc_th), math.sin(acc_th)
+        means = np.empty((B, 2))
+        means[:, 0] = c * drv_means[:, 0] + s * drv_means[:, 1] + acc_u[0]
+        means[:, 1] = -s * drv_means[:, 0] + c * drv_means[:, 1] + acc_u[1]
+        means[~known] = 0.0
         velocity = None
         if track_moving:
             velocity = np.zeros((B, 2))
@@ -501,8 +519,11 @@ def run_episode(scenario: Scenario, *, seed: int | None = None, control: Control
             v_c, om_c = open_loop.v, float(open_loop.omega(t_now))
             w_ref = ((v_c - 0.5 * om_c * p.l) / p.rho, (v_c + 0.5 * om_c * p.l) / p.rho)
         else:
-            w_ref = steer(psi, v_scale)
-        w = robot.wheel_speeds()
+            w_ref = None if active is None else active(t_now, planner, drv, means, known,
+                                                       acc_th, bool(meas), steer)
+            if w_ref is None:
+                w_ref = steer(psi, v_scale)
+        w = robot.wheel_speeds_fast()
         u = wheel_ctl(w_ref, w)
         if fl_cfg.u_max is not None and t_now >= fl_cfg.u_max_t:   # sagging supply
             uc = np.clip(u, -fl_cfg.u_max, fl_cfg.u_max)
@@ -542,13 +563,11 @@ def run_episode(scenario: Scenario, *, seed: int | None = None, control: Control
         # --- physics
         mujoco.mj_step(model, robot.data, nstep=nsub)
         prev_pose = pose
-        pose = robot.pose()
-        warn = [mujoco.mjtWarning(i).name for i in range(int(mujoco.mjtWarning.mjNWARNING))
-                if robot.data.warning[i].number]
-        if warn or not (np.all(np.isfinite(robot.data.qpos))
-                        and np.all(np.isfinite(robot.data.qvel))):
+        planar = robot.planar()
+        pose = np.array(planar[:3])
+        what = robot.instability()
+        if what is not None:
             # the state after this step is garbage: keep the record up to the last good one
-            what = ", ".join(warn) if warn else "non-finite state"
             stop_reason = (f"unstable: the physics failed between t = {t_now:.3f} s and "
                            f"{t:.3f} s ({what}); the record stops at the last good state")
             break
@@ -557,9 +576,11 @@ def run_episode(scenario: Scenario, *, seed: int | None = None, control: Control
             bw = base + vel * t
             robot.data.mocap_pos[world.beacon_mocap, :2] = bw
         referee.update(t, bw, pose, prev_pose)
-        shown = referee.lit & (off_at > t)
-        world.set_lit(shown)
-        record(k, t)
+        new_shown = referee.lit & (off_at > t)
+        if not np.array_equal(new_shown, shown):
+            world.set_lit(new_shown)
+        shown = new_shown
+        record(k, t, planar)
         k_last = k
         if referee.done and scenario.task != "estimate":
             stop_reason = "completed"
@@ -617,6 +638,7 @@ def run_episode(scenario: Scenario, *, seed: int | None = None, control: Control
         fx.append({"kind": "instability", "t": round(t_end, 6), "detail": stop_reason})
     rec.faults = fx
     rec.reacquired = len(reacquired)
+    rec.active = None if active is None else active.stats()
     rec.wall_time = _time.perf_counter() - wall0
     if detector is not None:
         detector.close()

@@ -75,6 +75,7 @@ class Referee:
         self.touched = np.zeros(self.n, bool)
         self.in_contact = np.zeros(self.n, bool)
         self.legit = np.zeros(self.n, bool)    # in contact since a goal touch: not a collision
+        self._hull_reach = math.hypot(max(-hull.x_min, hull.x_max), hull.half_width)
         self.min_clearance = math.inf          # to beacons it was not meant to touch
         self.streak = 0                        # figure_eight: passes in one direction in a row
         self._cross_dir = 0.0
@@ -126,6 +127,9 @@ class Referee:
         """One step: beacons_world (B, 2) true positions, pose/prev_pose (x, y, phi) of O'."""
         if self.done or self.n == 0:
             return
+        if self._all_far(beacons_world, pose):
+            self._check_gate(t, beacons_world, pose, prev_pose)
+            return
         c, s = math.cos(pose[2]), math.sin(pose[2])
         rel = beacons_world - pose[:2]
         body = np.stack([c * rel[:, 0] + s * rel[:, 1], -s * rel[:, 0] + c * rel[:, 1]], -1)
@@ -157,11 +161,34 @@ class Referee:
                     self._next_stage(t)
             elif task not in ("estimate", "map") and not self.touched[i]:
                 self.events.append(Event(t, "collision", [int(i)]))
-        # gates
+        self._check_gate(t, beacons_world, pose, prev_pose)
+
+    def _all_far(self, beacons_world, pose) -> bool:
+        """Fast path (plain floats): True when no beacon can be within contact of the hull
+        and none can lower min_clearance -- then the exact footprint test is skipped.
+        Lower bound of the clearance: distance to O' minus the hull's reach from O' minus
+        the post radius."""
+        if self.in_contact.any():
+            return False
+        reach = self._hull_reach
+        x, y = float(pose[0]), float(pose[1])
+        floor = max(self.min_clearance, 2 * CONTACT_DISTANCE)
+        for bx, by in beacons_world.tolist():
+            if math.hypot(bx - x, by - y) - reach - BEACON_RADIUS <= floor:
+                return False
+        return True
+
+    def _check_gate(self, t, beacons_world, pose, prev_pose) -> None:
+        task = self.sc.task
         if task in ("gates", "figure_eight", "snake") and self.stage < len(self.sc.stages):
             st = self.sc.stages[self.stage].beacons
             if len(st) == 2:
                 a, b = beacons_world[st[0]], beacons_world[st[1]]
+                # only near the gate can the step cross it
+                half = 0.5 * math.hypot(b[0] - a[0], b[1] - a[1])
+                cx, cy = 0.5 * (a[0] + b[0]), 0.5 * (a[1] + b[1])
+                if math.hypot(pose[0] - cx, pose[1] - cy) > half + 0.5:
+                    return
                 if _segment_cross(prev_pose[:2], pose[:2], a, b):
                     self._gate(t, list(st), pose[:2] - prev_pose[:2], a, b)
 
@@ -502,18 +529,22 @@ class Planner:
         return self._gate(t, est.mean[a], est.mean[b])
 
     def _gate(self, t, ra, rb):
-        c = 0.5 * (ra + rb)
-        ab = rb - ra
-        normal = np.array([-ab[1], ab[0]]) / max(np.hypot(*ab), 1e-9)
-        along = float((-c) @ ab) / max(ab @ ab, 1e-12)      # O' projected on AB, in units of |AB|
-        side = float(-c @ normal)                            # O' side of the gate line
+        # plain-float geometry: this runs every control step
+        ax, ay, bx, by = float(ra[0]), float(ra[1]), float(rb[0]), float(rb[1])
+        cx, cy = 0.5 * (ax + bx), 0.5 * (ay + by)
+        abx, aby = bx - ax, by - ay
+        ab2 = max(abx * abx + aby * aby, 1e-12)
+        along = -(cx * abx + cy * aby) / ab2                 # O' projected on AB, in |AB|
+        side = -(cx * -aby + cy * abx) / math.sqrt(ab2)       # O' side of the gate line
         # passed: the midpoint C went from ahead of the axle to behind it while O' was
         # between the posts (with a little hysteresis against estimate jitter)
-        ahead = float(c[0])
+        ahead = cx
         crossed = (self._gate_prev_x is not None and self._gate_prev_x > 0.0
                    and ahead < -0.03 and abs(along) < 0.5)
         if self._gate_prev_x is None or ahead > 0.0 or crossed:
             self._gate_prev_x = ahead
+        c = np.array([cx, cy])
+        normal = np.array([-aby, abx]) / math.sqrt(ab2)
         if self.scenario.task == "figure_eight":
             return self._figure_eight(ra, rb, c, normal, side, crossed)
         if crossed:
@@ -539,16 +570,17 @@ class Planner:
         - Inside the gate (midpoint within 0.3 m, between the posts): hold the course;
           there the arc degenerates and estimate jitter would swing psi around.
         """
-        dist = math.hypot(c[0], c[1])
-        if dist < Planner.HOLD_RANGE and abs(along) < 0.5 and c[0] > -0.1:
+        cx, cy = float(c[0]), float(c[1])
+        dist = math.hypot(cx, cy)
+        if dist < Planner.HOLD_RANGE and abs(along) < 0.5 and cx > -0.1:
             return 0.0
         if dist > Planner.APPROACH_RANGE:
-            ab = rb - ra
-            n = np.array([-ab[1], ab[0]]) / max(math.hypot(ab[0], ab[1]), 1e-9)
-            if n @ c < 0:          # make n point from the robot's side through the gate
-                n = -n
-            aim = c - 0.5 * n
-            return math.atan2(aim[1], aim[0])
+            abx, aby = float(rb[0] - ra[0]), float(rb[1] - ra[1])
+            nn = max(math.hypot(abx, aby), 1e-9)
+            nx, ny = -aby / nn, abx / nn
+            if nx * cx + ny * cy < 0:   # make n point from the robot's side through the gate
+                nx, ny = -nx, -ny
+            return math.atan2(cy - 0.5 * ny, cx - 0.5 * nx)
         return psi_through_gate(ra, rb)
 
     def _figure_eight(self, ra, rb, c, normal, side, crossed):
