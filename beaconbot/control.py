@@ -41,6 +41,8 @@ class ControlConfig:
     turn_in_place_deg: float = 60.0  # |psi| above this: slow down to turn (v -> 0)
     bandwidth: float = 30.0         # rad/s, wheel-speed loop bandwidth (sets Kp)
     filter: str = "mpekf"           # which estimator drives the robot (modified polar EKF)
+    active: str = "off"             # active sensing: off | look | blend (active_control.py)
+    active_weight: float = 10.0     # blend: nats per metre of progress toward the target
 
 
 class WheelSpeedController:

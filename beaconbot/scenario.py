@@ -557,18 +557,25 @@ CONTROL_KEYS = {
     "omega_max": (0.1, 20.0),        # rad/s turn-rate limit
     "k_psi": (0.1, 50.0),            # 1/s steering gain k of (36)
     "accel_max": (0.05, 20.0),       # m/s^2
+    "active_weight": (0.01, 1000.0),  # nats/m: blend mode's goal weight (active_control.py)
 }
+#: [control] active: information-seeking motion in the closed loop (beaconbot.active_control)
+ACTIVE_MODES = ("off", "look", "blend")
 
 
 def _control(c: _Checker, t: Any) -> dict:
     t = c.table(t, "control")
-    c.keys(t, "control", tuple(CONTROL_KEYS) + ("filter",))
+    c.keys(t, "control", tuple(CONTROL_KEYS) + ("filter", "active"))
     out = {}
     for k, (lo, hi) in CONTROL_KEYS.items():
         if k in t:
             out[k] = c.number(t[k], f"control.{k}", positive=True, lo=lo, hi=hi)
     if "filter" in t:
         out["filter"] = c.string(t["filter"], "control.filter", FILTER_NAMES)
+    if "active" in t:
+        mode = c.string(t["active"], "control.active", ACTIVE_MODES)
+        if mode != "off":          # "off" is the default: the same scenario as no key
+            out["active"] = mode
     return out
 
 
