@@ -197,3 +197,87 @@ def test_active_converges_at_least_twice_as_fast_as_the_spin():
         rel = err / CameraGeometry(0.2).camera_range(truth)
         med[name] = np.median(per_run_convergence(res.times, rel))
     assert np.isfinite(med["active"]) and med["active"] * 2.0 <= med["spin"]
+
+
+# -- the closed-loop hook: [control] active = "off" | "look" | "blend" (MuJoCo) ---------
+
+def _short_heap(active=None, **control):
+    from beaconbot.scenario import scenario_from_dict
+
+    doc = {"name": "heap-active", "task": "heap", "duration": 40.0, "seed": 3,
+           "robot": {"start": [0.0, 0.0, 0.0]},
+           "camera": {"rate_hz": 5.0, "noise_deg": 0.5, "fov_deg": 90.0, "mode": "geometric"},
+           "beacons": [{"pos": [1.6, 0.4]}, {"pos": [2.4, -0.9]}, {"pos": [0.9, 1.4]}]}
+    if active is not None or control:
+        doc["control"] = dict(control, **({} if active is None else {"active": active}))
+    return scenario_from_dict(doc, file="<test heap>")
+
+
+def test_off_is_byte_identical_to_no_active_key(tmp_path):
+    from beaconbot.outputs import write_episode
+    from beaconbot.runner import run_episode
+
+    none, off = _short_heap(), _short_heap("off")
+    assert off.control == none.control
+    recs = {}
+    for name, sc in (("none", none), ("off", off)):
+        recs[name] = run_episode(sc, filters=())
+        write_episode(recs[name], tmp_path / name)
+    assert recs["off"].active is None and recs["none"].active is None
+    for f in ("summary.json", "trajectory.csv", "measurements.csv", "estimates.csv"):
+        assert (tmp_path / "off" / f).read_bytes() == (tmp_path / "none" / f).read_bytes(), f
+
+
+def test_blend_mode_runs_a_heap_on_mujoco(tmp_path):
+    from beaconbot.runner import run_episode
+
+    off = run_episode(_short_heap(), filters=())
+    rec = run_episode(_short_heap("blend", active_weight=10.0), filters=())
+    s = rec.summary()
+    assert s["success"] and s["collisions"] == 0, s
+    assert sorted(e["beacons"][0] for e in s["events"] if e["kind"] == "touch") == [0, 1, 2]
+    # the planner really drove (and made the motion differ from the guidance-only run)
+    assert rec.active["mode"] == "blend" and rec.active["weight"] == 10.0
+    assert rec.active["driven_s"] >= 0.5 and rec.active["plans"] >= 3
+    n = min(len(rec.traj), len(off.traj))
+    assert np.abs(rec.traj[:n, 1:3] - off.traj[:n, 1:3]).max() > 0.05
+    # executed body velocities stay near the limits (0.7 m/s, 4 rad/s), with the same
+    # physical overshoot slack the guidance-only run needs (it reaches ~0.74, ~4.26)
+    assert np.abs(rec.traj[:, 4]).max() <= 0.7 * 1.1 and np.abs(rec.traj[:, 5]).max() <= 4.0 * 1.1
+
+
+def test_look_mode_hands_over_once_the_target_range_is_localised():
+    """look: the planner drives until the target's range std (driving filter) < 5% of its
+    range, then the guidance; every handover is either that or the time cap."""
+    from beaconbot.active_control import LOOK_CAP_S
+    from beaconbot.runner import run_episode
+
+    rec = run_episode(_short_heap("look"), filters=())
+    assert rec.summary()["success"]
+    hand = rec.active["handovers"]
+    assert hand and all(why in ("converged", "time cap") for _, _, why in hand)
+    assert any(why == "converged" for _, _, why in hand)
+    assert 0.0 < rec.active["driven_s"] <= LOOK_CAP_S * len(hand) + 0.2
+    # at a "converged" handover the recorded driving-filter estimate of that target has a
+    # range std below 5% of its range (the last estimate row at or before the handover)
+    est = [e for e in rec.estimates if e[2] == "mpekf"]
+    for t, (i,), why in hand:
+        if why != "converged":
+            continue
+        row = [e for e in est if e[1] == i and e[0] <= t + 1e-9][-1]
+        x, y, p11, p12, p22 = row[3:8]
+        cx = x + rec.camera_d
+        r = math.hypot(cx, y)
+        u = np.array([cx, y]) / r
+        P = np.array([[p11, p12], [p12, p22]])
+        assert math.sqrt(u @ P @ u) < 0.05 * r * 1.3      # odometry since the row moved it a bit
+
+
+def test_active_control_keys_are_validated():
+    from beaconbot.scenario import ScenarioError
+
+    assert _short_heap("blend", active_weight=20.0).control == {"active": "blend", "active_weight": 20.0}
+    with pytest.raises(ScenarioError, match="control.active"):
+        _short_heap("sometimes")
+    with pytest.raises(ScenarioError, match="control.active_weight"):
+        _short_heap("blend", active_weight=-1.0)
