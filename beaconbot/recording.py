@@ -148,16 +148,20 @@ def crlb_series(estimates, traj: np.ndarray, sigma: float, d: float) -> dict:
 
 
 # --------------------------------------------------------------------------- blueprint
-def default_blueprint(filters, map_centre, map_size) -> rrb.Blueprint:
-    """Map on the left (top-down eye), time series stacked on the right."""
+def default_blueprint(filters, map_centre, map_size, *, camera: bool = False) -> rrb.Blueprint:
+    """Map on the left (top-down eye), time series stacked on the right; with camera=True
+    (pixels mode) the onboard image above the map."""
     cx, cy = map_centre
     height = max(2.0, 1.1 * map_size)
     eye = rrb.EyeControls3D(position=[cx, cy - 1e-3, height], look_target=[cx, cy, 0.0],
                             eye_up=[0.0, 1.0, 0.0])
+    map_view = rrb.Spatial3DView(origin="world", name="map (top-down)", eye_controls=eye,
+                                 line_grid=False)
+    left = (rrb.Vertical(rrb.Spatial2DView(origin="camera", name="onboard camera"), map_view,
+                         row_shares=[1, 2]) if camera else map_view)
     return rrb.Blueprint(
         rrb.Horizontal(
-            rrb.Spatial3DView(origin="world", name="map (top-down)", eye_controls=eye,
-                              line_grid=False),
+            left,
             rrb.Vertical(
                 rrb.TimeSeriesView(origin="errors", name="estimation error (m) vs CRLB"),
                 rrb.TimeSeriesView(origin="signals/psi", name="heading error psi (rad)"),
@@ -165,6 +169,7 @@ def default_blueprint(filters, map_centre, map_size) -> rrb.Blueprint:
                                    name="v (m/s), omega (rad/s)"),
                 rrb.TimeSeriesView(origin="signals/voltage", name="motor voltage (V)"),
                 rrb.TimeSeriesView(origin="signals/current", name="motor current (A)"),
+                rrb.TimeSeriesView(origin="signals/wheel", name="wheel speed (rad/s)"),
             ),
             column_shares=[3, 2],
         ),
@@ -305,6 +310,17 @@ def _log_time_series(rs, rec, filters):
     for side, cu, ci, col in (("left", 6, 8, (40, 120, 230)), ("right", 7, 9, (230, 60, 60))):
         _series(rs, f"signals/voltage/{side}", t, traj[:, cu], color=col, name=f"u {side}")
         _series(rs, f"signals/current/{side}", t, traj[:, ci], color=col, name=f"i {side}")
+    wheels = getattr(rec, "wheels", None)
+    if wheels is not None and len(wheels) == len(t):
+        for j, (side, col) in enumerate((("left", (40, 120, 230)), ("right", (230, 60, 60)))):
+            _series(rs, f"signals/wheel/{side}", t, wheels[:, j], color=col, name=f"w {side}")
+
+
+def _log_camera_images(rs, rec):
+    """Pixels mode: the onboard image of every camera frame (JPEG-compressed)."""
+    for t, img in getattr(rec, "images", []):
+        rs.set_time(TIMELINE, duration=float(t))
+        rs.log("camera", rr.Image(img).compress(jpeg_quality=80))
 
 
 def map_bounds(rec, margin: float = 0.5):
@@ -330,7 +346,8 @@ def write_recording(rec, world=None, path="episode.rrd", *, map_rate_hz: float =
     tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
     filters = list(dict.fromkeys(e[2] for e in rec.estimates))
     (x0, y0), (x1, y1) = bounds = map_bounds(rec)
-    bp = default_blueprint(filters, ((x0 + x1) / 2, (y0 + y1) / 2), max(x1 - x0, y1 - y0))
+    bp = default_blueprint(filters, ((x0 + x1) / 2, (y0 + y1) / 2), max(x1 - x0, y1 - y0),
+                           camera=bool(getattr(rec, "images", None)))
     # a recording id derived from the scenario and seed: the same episode, the same id
     rid = uuid.uuid5(uuid.NAMESPACE_URL, f"beaconbot:{rec.scenario.name}:{rec.seed}")
     rs = rr.RecordingStream("beaconbot", recording_id=rid)
@@ -346,6 +363,7 @@ def write_recording(rec, world=None, path="episode.rrd", *, map_rate_hz: float =
         _log_rays(rs, rec)
         _log_estimates(rs, rec, filters)
         _log_time_series(rs, rec, filters)
+        _log_camera_images(rs, rec)
         rs.flush()
     finally:
         rs.disconnect()

@@ -161,3 +161,22 @@ def test_view_command_checks_the_file(rrd, tmp_path, capsys):
     assert main(["view", str(rrd), "--print-command"]) == 0
     out = capsys.readouterr().out.split()
     assert out[-1] == str(rrd) and "rerun" in out[0]
+
+
+def test_wheel_speeds_are_logged(rrd):
+    ents = recording.read_entities(rrd)
+    assert "/signals/wheel/left" in ents and "/signals/wheel/right" in ents
+
+
+def test_pixels_mode_logs_the_onboard_image(tmp_path):
+    from beaconbot import video
+    if not video.gl_available():
+        pytest.skip("no OpenGL context (EGL) on this machine")
+    sc = load_scenario(ROOT / "scenarios" / "fig10-gate.toml")
+    sc = dataclasses.replace(sc, duration=1.5,
+                             camera=dataclasses.replace(sc.camera, mode="pixels"))
+    rec = run_episode(sc, filters=())
+    assert len(rec.images) >= 7                   # 5 Hz over 1.5 s
+    assert rec.images[0][1].shape == (120, 160, 3)
+    path = recording.write_recording(rec, None, tmp_path / "px.rrd")
+    assert "/camera" in recording.read_entities(path)
