@@ -133,6 +133,8 @@ class EpisodeRecord:
     faults: list = field(default_factory=list)    # what was injected and what it did
     reacquired: int = 0                           # driving-filter tracks restarted
     active: dict | None = None                    # [control] active: what the planner drove
+    wheels: np.ndarray | None = None              # (K, 2) wheel joint speeds (rad/s), left/right
+    images: list = field(default_factory=list)    # pixels mode: (t, (H, W, 3) uint8) per frame
 
     def failure(self) -> str | None:
         """Why the task was not finished (None if it was)."""
@@ -343,6 +345,7 @@ def run_episode(scenario: Scenario, *, seed: int | None = None, control: Control
     traj = np.full((n_steps + 1, len(TRAJECTORY_COLUMNS)), 0.0)   # touched: committed now
     lit_hist = np.zeros((n_steps + 1, B), bool)
     psi_hist = np.full(n_steps + 1, np.nan)
+    wheel_hist = np.zeros((n_steps + 1, 2))
     bw_hist = np.zeros((n_steps + 1 if moving else 1, B, 2))
     rec = EpisodeRecord(scenario, seed, cfg, traj, referee=referee, camera_d=d,
                         lower_bound=lower_bound_time(scenario, reach=planner.reach,
@@ -364,6 +367,7 @@ def run_episode(scenario: Scenario, *, seed: int | None = None, control: Control
     def record(k, t, planar=None):
         x, y, h, v, om = robot.planar() if planar is None else planar
         traj[k] = (t, x, y, h, v, om) + robot.drive_state()
+        wheel_hist[k] = robot.wheel_speeds_fast()
         lit_hist[k] = shown
         if moving:
             bw_hist[k] = bw
@@ -407,6 +411,8 @@ def run_episode(scenario: Scenario, *, seed: int | None = None, control: Control
             f0, d0 = sensor.frames, sensor.dropped_frames
             meas = sensor.step(t_now, body_of(bw[lit_ids]), lit_ids.tolist())
             arrived = (sensor.frames - f0) - (sensor.dropped_frames - d0)
+            if detector is not None and sensor.frames > f0:     # keep the onboard picture
+                rec.images.append((t_now, detector.last_image.copy()))
         else:
             meas, arrived = [], 0
         if arrived and len(blind_arr) and np.any((blind_arr[:, 0] <= t_now)
@@ -599,6 +605,7 @@ def run_episode(scenario: Scenario, *, seed: int | None = None, control: Control
     rec.traj = traj[:k_last + 1]
     rec.lit = lit_hist[:k_last + 1]
     rec.psi = psi_hist[:k_last + 1]
+    rec.wheels = wheel_hist[:k_last + 1]
     rec.beacons_world = bw_hist[:k_last + 1] if moving else bw_hist
     rec.stop_reason = stop_reason
     rec.rejected = rejected
