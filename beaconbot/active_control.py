@@ -23,9 +23,13 @@ set to it, so its rate limiter continues smoothly at the handover. The plan is r
 every camera frame (or when the frame interval's worth of it is used up).
 
 Safety: besides the planner's own distance constraint on the target beacons (0.30 m axle
-to beacon), every other known beacon (gate posts, other heap beacons, dark ones) must stay
-0.30 m away along the plan; if no candidate keeps that, the one keeping the most distance
-is taken.
+to beacon), in `beacon` and `gates` every other known beacon (gate posts, other stages)
+must stay 0.30 m away along the plan -- touching those is a collision. In `heap` nothing
+else is an obstacle, as for the guidance: touching a lit beacon is a touch, brushing a dark
+one is allowed. A candidate is also feasible when it never gets closer than the robot
+already is (so a robot inside the distance can leave); if none is, the one keeping the
+most distance is taken. Each target is driven by the planner for at most LOOK_CAP_S
+(look) or BLEND_CAP_S (blend) in all; then the guidance takes it.
 
 Not handled (guidance only): `snake`, `figure_eight`, `moving_beacon`, `estimate`.
 """
@@ -44,6 +48,9 @@ MODES = ("off", "look", "blend")
 REL_RANGE_STD = 0.05
 #: s: the longest "look" per target
 LOOK_CAP_S = 3.0
+#: s: the longest the blend drives one target (a myopic plan can stall, e.g. pinned by a
+#: beacon inside the safety distance); then the guidance takes that target
+BLEND_CAP_S = 4.0
 #: m, axle to goal: closer than this the guidance drives (touch / gate passage)
 HANDOVER_RANGE = 0.8
 #: tasks the hook drives
@@ -78,7 +85,7 @@ class ActiveDriver:
         self._v = self._w = None                     # current plan (S,)
         self._j = 0
         self._key = None
-        self._look_start: dict = {}
+        self._driven: dict = {}                # target -> control steps driven
         self._done: set = set()
         self.steps = 0                               # control steps driven by the planner
         self.plans = 0
@@ -138,13 +145,16 @@ class ActiveDriver:
         conv = all(r > 0 and sd < REL_RANGE_STD * r
                    for r, sd in (range_std(mt[k], covs[k], self.d) for k in range(len(tg))))
         goal = self._goal(means, tg)
+        if tg in self._done:
+            return self._release(t, tg, "done")
+        used = self._driven.get(tg, 0) * self.dt       # s this target was driven
+        if used >= (LOOK_CAP_S if self.mode == "look" else BLEND_CAP_S) - 1e-9:
+            self._done.add(tg)
+            return self._release(t, tg, "time cap")
         if self.mode == "look":
-            if tg in self._done:
-                return self._release(t, tg, "looked")
-            start = self._look_start.setdefault(tg, t)
-            if conv or t - start >= LOOK_CAP_S:
+            if conv:
                 self._done.add(tg)
-                return self._release(t, tg, "converged" if conv else "time cap")
+                return self._release(t, tg, "converged")
         else:
             if conv:
                 return self._release(t, tg, "converged")
@@ -155,6 +165,7 @@ class ActiveDriver:
         v, w = float(self._v[self._j]), float(self._w[self._j])
         self._j += 1
         self.steps += 1
+        self._driven[tg] = self._driven.get(tg, 0) + 1
         steer.v, steer.omega = v, w
         half = 0.5 * w * self.l
         return (v - half) / self.rho, (v + half) / self.rho
@@ -163,14 +174,18 @@ class ActiveDriver:
         pl = self.planner
         ev = pl.evaluate(np.array([steer.v]), np.array([steer.omega]), mt[None], covs[None],
                          goal=None if self.mode == "look" else goal[None])
-        ok = ev["min_dist"][0] >= pl.cfg.safe_distance
-        others = [i for i in np.flatnonzero(known) if i not in tg]
+        safe = pl.cfg.safe_distance
+        d_now = min(math.hypot(m[0], m[1]) for m in mt)
         dist = ev["min_dist"][0].copy()
+        ok = dist >= min(safe, d_now - 1e-3)
+        others = ([] if self.task == "heap" else
+                  [i for i in np.flatnonzero(known) if i not in tg])
         if others:
             _, px, py = rollout(ev["v"][0], ev["omega"][0], pl.dt)      # (C, S)
             ob = means[others]
             d_ob = np.hypot(px[..., None] - ob[:, 0], py[..., None] - ob[:, 1]).min((-1, -2))
-            ok &= d_ob >= pl.cfg.safe_distance
+            ob_now = float(np.hypot(ob[:, 0], ob[:, 1]).min())
+            ok &= d_ob >= min(safe, ob_now - 1e-3)
             dist = np.minimum(dist, d_ob)
         score = np.where(ok, ev["score"][0], -np.inf)
         idx = int(np.argmax(score)) if ok.any() else int(np.argmax(dist))
