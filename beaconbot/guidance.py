@@ -7,6 +7,8 @@ MuJoCo, no estimator. Angles in rad, positions in m.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 
@@ -23,14 +25,17 @@ def gate_circle_centre(r_a, r_b, *, eps: float = 1e-9):
     straight segment O'C; see `psi_through_gate`).
 
     lambda = ((r_A - r_B)^2 / 4 - r_B^2) / (r_A^2 - r_B^2),  r_O = lambda r_A + (1-lambda) r_B.
+    Plain float arithmetic (this runs every control step); returns a (2,) array.
     """
-    r_a, r_b = np.asarray(r_a, float), np.asarray(r_b, float)
-    den = r_a @ r_a - r_b @ r_b
-    scale = max(r_a @ r_a, r_b @ r_b, 1e-300)
-    if abs(den) <= eps * scale:
+    ax, ay = float(r_a[0]), float(r_a[1])
+    bx, by = float(r_b[0]), float(r_b[1])
+    a2, b2 = ax * ax + ay * ay, bx * bx + by * by
+    den = a2 - b2
+    if abs(den) <= eps * max(a2, b2, 1e-300):
         return None
-    lam = (0.25 * (r_a - r_b) @ (r_a - r_b) - r_b @ r_b) / den
-    return lam * r_a + (1.0 - lam) * r_b
+    dx, dy = ax - bx, ay - by
+    lam = (0.25 * (dx * dx + dy * dy) - b2) / den
+    return np.array([lam * ax + (1.0 - lam) * bx, lam * ay + (1.0 - lam) * by])
 
 
 def gate_direction_vector(r_a, r_b):
@@ -55,14 +60,14 @@ def psi_through_gate(r_a, r_b) -> float:
       towards C, never a division by zero.
     Returns psi in (-pi, pi].
     """
-    r_a, r_b = np.asarray(r_a, float), np.asarray(r_b, float)
-    c = 0.5 * (r_a + r_b)
+    cx = 0.5 * (float(r_a[0]) + float(r_b[0]))
+    cy = 0.5 * (float(r_a[1]) + float(r_b[1]))
     r_o = gate_circle_centre(r_a, r_b)
     if r_o is None:
-        return float(np.arctan2(c[1], c[0]))
+        return math.atan2(cy, cx)
     # Tangent at O': perpendicular to r_O. Choose the sign whose direction has a positive
     # component towards C along the circle: t . c > 0 (C lies ahead along the arc from O').
-    t = np.array([-r_o[1], r_o[0]])
-    if t @ c < 0:
-        t = -t
-    return float(np.arctan2(t[1], t[0]))
+    tx, ty = -float(r_o[1]), float(r_o[0])
+    if tx * cx + ty * cy < 0:
+        tx, ty = -tx, -ty
+    return math.atan2(ty, tx)

@@ -383,6 +383,7 @@ def run_episode(scenario: Scenario, *, seed: int | None = None, control: Control
     if not moving:
         bw_hist[0] = bw
     shown = referee.lit & (off_at > 0.0)        # what the lamps show: the judges' lit, less dead lamps
+    n_events, next_off = 0, float(off_at.min()) if B else math.inf
     world.set_lit(shown)
     record(0, 0.0)
     for k in range(1, n_steps + 1):
@@ -582,10 +583,14 @@ def run_episode(scenario: Scenario, *, seed: int | None = None, control: Control
             bw = base + vel * t
             robot.data.mocap_pos[world.beacon_mocap, :2] = bw
         referee.update(t, bw, pose, prev_pose)
-        new_shown = referee.lit & (off_at > t)
-        if not np.array_equal(new_shown, shown):
-            world.set_lit(new_shown)
-        shown = new_shown
+        # the lamps change only with a referee event or a dead lamp's time
+        if len(referee.events) != n_events or t >= next_off:
+            n_events = len(referee.events)
+            next_off = float(off_at[off_at > t].min()) if np.any(off_at > t) else math.inf
+            new_shown = referee.lit & (off_at > t)
+            if not np.array_equal(new_shown, shown):
+                world.set_lit(new_shown)
+            shown = new_shown
         record(k, t, planar)
         k_last = k
         if referee.done and scenario.task != "estimate":

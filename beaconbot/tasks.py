@@ -74,6 +74,7 @@ class Referee:
         self.finished_at: float | None = None
         self.touched = np.zeros(self.n, bool)
         self.in_contact = np.zeros(self.n, bool)
+        self._any_contact = False
         self.legit = np.zeros(self.n, bool)    # in contact since a goal touch: not a collision
         self._hull_reach = math.hypot(max(-hull.x_min, hull.x_max), hull.half_width)
         self.min_clearance = math.inf          # to beacons it was not meant to touch
@@ -138,6 +139,7 @@ class Referee:
         new = contact & ~self.in_contact
         # leave contact only with some margin, so one graze is one event
         self.in_contact = contact | (self.in_contact & (clearance <= 2 * CONTACT_DISTANCE))
+        self._any_contact = bool(self.in_contact.any())
         self.legit &= self.in_contact
         goal = self.meant_to_touch()
         # Brushing a beacon that a goal touch already put out is not a collision (it is
@@ -168,7 +170,7 @@ class Referee:
         and none can lower min_clearance -- then the exact footprint test is skipped.
         Lower bound of the clearance: distance to O' minus the hull's reach from O' minus
         the post radius."""
-        if self.in_contact.any():
+        if self._any_contact:
             return False
         reach = self._hull_reach
         x, y = float(pose[0]), float(pose[1])
@@ -183,12 +185,18 @@ class Referee:
         if task in ("gates", "figure_eight", "snake") and self.stage < len(self.sc.stages):
             st = self.sc.stages[self.stage].beacons
             if len(st) == 2:
-                a, b = beacons_world[st[0]], beacons_world[st[1]]
+                (ax, ay), (bx, by) = beacons_world[st[0]].tolist(), beacons_world[st[1]].tolist()
+                px, py, qx, qy = float(pose[0]), float(pose[1]), float(prev_pose[0]), float(prev_pose[1])
                 # only near the gate can the step cross it
-                half = 0.5 * math.hypot(b[0] - a[0], b[1] - a[1])
-                cx, cy = 0.5 * (a[0] + b[0]), 0.5 * (a[1] + b[1])
-                if math.hypot(pose[0] - cx, pose[1] - cy) > half + 0.5:
+                half = 0.5 * math.hypot(bx - ax, by - ay)
+                if math.hypot(px - 0.5 * (ax + bx), py - 0.5 * (ay + by)) > half + 0.5:
                     return
+                # the step must change sides of the line AB before the full test
+                s0 = (bx - ax) * (qy - ay) - (by - ay) * (qx - ax)
+                s1 = (bx - ax) * (py - ay) - (by - ay) * (px - ax)
+                if s0 * s1 > 0:
+                    return
+                a, b = beacons_world[st[0]], beacons_world[st[1]]
                 if _segment_cross(prev_pose[:2], pose[:2], a, b):
                     self._gate(t, list(st), pose[:2] - prev_pose[:2], a, b)
 
@@ -543,8 +551,8 @@ class Planner:
                    and ahead < -0.03 and abs(along) < 0.5)
         if self._gate_prev_x is None or ahead > 0.0 or crossed:
             self._gate_prev_x = ahead
-        c = np.array([cx, cy])
-        normal = np.array([-aby, abx]) / math.sqrt(ab2)
+        c = (cx, cy)
+        normal = (-aby / math.sqrt(ab2), abx / math.sqrt(ab2))
         if self.scenario.task == "figure_eight":
             return self._figure_eight(ra, rb, c, normal, side, crossed)
         if crossed:
@@ -592,12 +600,18 @@ class Planner:
             self.phase, self.waypoint = "loop", 0
             self.loop_side = 1 - self.loop_side if self.passes else 0
             self.passes += 1
+        cx, cy = float(c[0]), float(c[1])
         if self.phase == "go":
-            return self._through(ra, rb, c, float((-c) @ (rb - ra)) / max((rb - ra) @ (rb - ra), 1e-12)), 1.0
-        n = normal * self.cross_sign                # points from the near to the far side
-        post = rb if self.loop_side == 0 else ra
-        out = (post - c) / max(np.hypot(*(post - c)), 1e-9)
-        wps = [post + 0.45 * out + 0.35 * n, post + 0.55 * out - 0.55 * n]
+            abx, aby = float(rb[0] - ra[0]), float(rb[1] - ra[1])
+            along = -(cx * abx + cy * aby) / max(abx * abx + aby * aby, 1e-12)
+            return self._through(ra, rb, c, along), 1.0
+        nx, ny = float(normal[0]) * self.cross_sign, float(normal[1]) * self.cross_sign
+        px, py = (float(rb[0]), float(rb[1])) if self.loop_side == 0 else (float(ra[0]), float(ra[1]))
+        on = max(math.hypot(px - cx, py - cy), 1e-9)
+        ox, oy = (px - cx) / on, (py - cy) / on
+        # waypoints: outside the post on the far side, then outside it on the near side
+        wps = [(px + 0.45 * ox + 0.35 * nx, py + 0.45 * oy + 0.35 * ny),
+               (px + 0.55 * ox - 0.55 * nx, py + 0.55 * oy - 0.55 * ny)]
         w = wps[self.waypoint]
         if math.hypot(*w) < 0.2:
             self.waypoint += 1
