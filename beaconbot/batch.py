@@ -47,7 +47,7 @@ from beaconbot.camera import BearingSensor, CameraGeometry
 from beaconbot.control import ControlConfig, WheelSpeedController
 from beaconbot.errors import BeaconbotError
 from beaconbot.estimation import make_batch_filter, prior_from_bearing
-from beaconbot.estimation.core import polar_cov
+from beaconbot.estimation.core import compose_step, encoder_step, polar_cov
 from beaconbot.mj import Robot, check_model, extract_params
 from beaconbot.scenario import Scenario, ScenarioError
 from beaconbot.world import build_world
@@ -232,15 +232,9 @@ def run_reference(sc: Scenario, spec: EpisodeSpec, *, duration: float | None = N
     for k in range(1, s.n_steps + 1):
         t_now = (k - 1) * s.dt
         q = robot.wheel_angles()
-        ds_l, ds_r = p.rho * (q[0] - q_prev[0]), p.rho * (q[1] - q_prev[1])
+        th, ds, ux, uy = encoder_step(p.rho * (q[0] - q_prev[0]), p.rho * (q[1] - q_prev[1]), p.l)
         q_prev = q
-        th = (ds_r - ds_l) / p.l
-        ds = 0.5 * (ds_r + ds_l)
-        sinc = math.sin(th) / th if abs(th) > 1e-9 else 1.0
-        cosc = (1 - math.cos(th)) / th if abs(th) > 1e-9 else 0.5 * th
-        c, sn = math.cos(th), math.sin(th)
-        acc_u = np.array([c * acc_u[0] + sn * acc_u[1] - ds * sinc,
-                          -sn * acc_u[0] + c * acc_u[1] + ds * cosc])
+        acc_u = np.array(compose_step(float(acc_u[0]), float(acc_u[1]), th, ux, uy))
         acc_th += th
         meas = sensor.step(t_now, _body(beacons, *pose), ids)
         if s.arrive[k]:

@@ -50,7 +50,7 @@ centroid); the renderer draws with reflections and shadows off (the floor's refl
 would be a second, mirrored red blob).
 
 OpenGL: one context, one MjrContext, one MjvScene, created once and reused. The context
-comes from `beaconbot.video._gl_context` (MuJoCo's MUJOCO_GL backend, with the same
+comes from `beaconbot.video.offscreen_context` (MuJoCo's MUJOCO_GL backend, with the same
 headless EGL fallback as the video) rather than `mujoco.Renderer`, whose backend is fixed
 at import and has no such fallback. Raises `beaconbot.video.RenderError` when no context
 can be made.
@@ -67,7 +67,7 @@ from scipy import ndimage
 
 from beaconbot.errors import BeaconbotError
 from beaconbot.mj import Robot
-from beaconbot.video import RenderError, _gl_context
+from beaconbot.video import RenderError, offscreen_context
 from beaconbot.world import LAMP_RADIUS, World
 
 #: 8-connectivity for the blob labelling.
@@ -140,17 +140,8 @@ class PixelCamera:
         self.f = (height / 2.0) / math.tan(math.radians(self.fovy_deg) / 2.0)
         self.cx, self.cy = width / 2.0, height / 2.0
 
-        gl = model.vis.global_
-        gl.offwidth, gl.offheight = max(gl.offwidth, width), max(gl.offheight, height)
-        try:
-            self._gl = _gl_context(gl.offwidth, gl.offheight)
-            self._gl.make_current()
-            self._ctx = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_100)
-        except Exception as err:   # no GL: MuJoCo and PyOpenGL raise plain exceptions
-            raise RenderError(f"cannot render offscreen ({type(err).__name__}: "
-                              f"{' '.join(str(err).split())}); set MUJOCO_GL=egl on a "
-                              "headless machine") from None
-        mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self._ctx)
+        self._gl, self._ctx = offscreen_context(model, width, height,
+                                                mujoco.mjtFontScale.mjFONTSCALE_100)
         self._opt, self._pert = mujoco.MjvOption(), mujoco.MjvPerturb()
         self._scene = mujoco.MjvScene(model, 1000)
         self._scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = False

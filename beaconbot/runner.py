@@ -37,6 +37,7 @@ from beaconbot.camera import BearingSensor, CameraGeometry, wrap_angle
 from beaconbot.control import ControlConfig, Steering, WheelSpeedController
 from beaconbot.errors import BeaconbotError
 from beaconbot.estimation import make_batch_filter, prior_from_bearing
+from beaconbot.estimation.core import compose_step, encoder_step
 from beaconbot.estimation.moving import MovingBeaconEKF
 from beaconbot.mj import Robot, extract_params
 from beaconbot.scenario import Scenario, ScenarioError
@@ -391,17 +392,10 @@ def run_episode(scenario: Scenario, *, seed: int | None = None, control: Control
         t = k * dt                # time after this control step's physics
         # --- sense: encoders -> odometry over the last step (exact arc for the step)
         q = robot.wheel_angles_fast()
-        ds_l, ds_r = p.rho * (q[0] - q_prev[0]), p.rho * (q[1] - q_prev[1])
+        th, ds, ux, uy = encoder_step(p.rho * (q[0] - q_prev[0]), p.rho * (q[1] - q_prev[1]), p.l)
         q_prev = q
-        th = (ds_r - ds_l) / p.l
-        ds = 0.5 * (ds_r + ds_l)
-        # body-frame point transition for this step: s <- R(-th) s + u_step
-        sinc = math.sin(th) / th if abs(th) > 1e-9 else 1.0
-        cosc = (1 - math.cos(th)) / th if abs(th) > 1e-9 else 0.5 * th
-        c, s = math.cos(th), math.sin(th)
-        a0, a1 = float(acc_u[0]), float(acc_u[1])
-        acc_u[0] = c * a0 + s * a1 - ds * sinc          # in place: no array per step
-        acc_u[1] = -s * a0 + c * a1 + ds * cosc
+        # body-frame point transition accumulated since the filters were propagated
+        acc_u[0], acc_u[1] = compose_step(float(acc_u[0]), float(acc_u[1]), th, ux, uy)
         acc_th += th
         odo += (ds * math.cos(odo[2] + 0.5 * th), ds * math.sin(odo[2] + 0.5 * th), th)
         if odo_hist is not None:

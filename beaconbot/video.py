@@ -87,6 +87,24 @@ def _gl_context(width: int, height: int):
     return mujoco.GLContext(width, height)
 
 
+
+def offscreen_context(model, width: int, height: int, font_scale):
+    """(gl, MjrContext) for offscreen rendering of `model` at width x height: grows the
+    model's offscreen buffer if needed, makes the context current and binds the offscreen
+    framebuffer. Raises RenderError with one clear line when no OpenGL is available."""
+    vis = model.vis.global_
+    vis.offwidth, vis.offheight = max(vis.offwidth, width), max(vis.offheight, height)
+    try:
+        gl = _gl_context(vis.offwidth, vis.offheight)
+        gl.make_current()
+        ctx = mujoco.MjrContext(model, font_scale)
+    except Exception as err:   # no GL: MuJoCo and PyOpenGL raise plain exceptions
+        raise RenderError(f"cannot render offscreen ({type(err).__name__}: "
+                          f"{' '.join(str(err).split())}); set MUJOCO_GL=egl on a "
+                          "headless machine") from None
+    mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, ctx)
+    return gl, ctx
+
 def gl_available() -> bool:
     """True if an offscreen context can be made and MuJoCo can render into it."""
     try:
@@ -117,18 +135,9 @@ class _Replay:
             raise ValueError(f"size must be at least 64x48 pixels, got {width}x{height}")
         self.rec, self.world, self.w, self.h = rec, world, width, height
         model = self.model = world.model
-        gl = model.vis.global_
-        gl.offwidth, gl.offheight = max(gl.offwidth, width), max(gl.offheight, height)
         model.vis.quality.shadowsize = min(int(model.vis.quality.shadowsize), SHADOW_SIZE)
-        try:
-            self.gl = _gl_context(gl.offwidth, gl.offheight)
-            self.gl.make_current()
-            self.ctx = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_150)
-        except Exception as err:   # no GL: MuJoCo and PyOpenGL raise plain exceptions
-            raise RenderError(f"cannot render offscreen ({type(err).__name__}: "
-                              f"{' '.join(str(err).split())}); set MUJOCO_GL=egl on a "
-                              "headless machine") from None
-        mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self.ctx)
+        self.gl, self.ctx = offscreen_context(model, width, height,
+                                              mujoco.mjtFontScale.mjFONTSCALE_150)
         self.robot = Robot(model)
         self.opt, self.pert = mujoco.MjvOption(), mujoco.MjvPerturb()
         flags = mujoco.mjtRndFlag

@@ -18,6 +18,8 @@ a rotation, so p11 + p22 is invariant between measurements, as the paper notes a
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from beaconbot.camera import CameraGeometry, wrap_angle
@@ -41,6 +43,29 @@ def transition(v, omega, dt):
     ux = -v * dt * np.sinc(th / np.pi)
     uy = v * dt * (th / 2.0) * np.sinc(th / (2.0 * np.pi)) ** 2
     return phi, np.stack([ux, uy], -1)
+
+
+def encoder_step(ds_l: float, ds_r: float, track: float):
+    """One encoder step as the body-frame transition of a fixed point (plain floats).
+
+    ds_l, ds_r: distances rolled by the left and right wheel (m, rho * angle change);
+    track: l (m). The robot moved along an arc: heading change th = (ds_r - ds_l) / l,
+    path ds = (ds_r + ds_l) / 2, so a point fixed in the world moves in the body frame by
+    s <- R(-th) s + (ux, uy) with ux = -ds sin(th)/th, uy = ds (1 - cos th)/th -- the exact
+    transition of (25) for the step. Returns (th, ds, ux, uy).
+    """
+    th = (ds_r - ds_l) / track
+    ds = 0.5 * (ds_r + ds_l)
+    sinc = math.sin(th) / th if abs(th) > 1e-9 else 1.0
+    cosc = (1 - math.cos(th)) / th if abs(th) > 1e-9 else 0.5 * th
+    return th, ds, -ds * sinc, ds * cosc
+
+
+def compose_step(u0: float, u1: float, th: float, ux: float, uy: float):
+    """Accumulated translation after one more step: u <- R(-th) u + (ux, uy) (floats);
+    the accumulated rotation is the sum of the th's."""
+    c, s = math.cos(th), math.sin(th)
+    return c * u0 + s * u1 + ux, -s * u0 + c * u1 + uy
 
 
 def screen(bearing, camera: CameraGeometry, present=None) -> np.ndarray:
@@ -85,5 +110,5 @@ def polar_cov(alpha, rng, sigma_range, sigma_bearing):
     return rot @ d @ np.swapaxes(rot, -1, -2)
 
 
-__all__ = ["transition", "screen", "prior_from_bearing", "polar_cov", "REJECT_REASONS",
+__all__ = ["transition", "encoder_step", "compose_step", "screen", "prior_from_bearing", "polar_cov", "REJECT_REASONS",
            "wrap_angle", "OK"]
