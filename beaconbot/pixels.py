@@ -67,7 +67,7 @@ from scipy import ndimage
 
 from beaconbot.errors import BeaconbotError
 from beaconbot.mj import Robot
-from beaconbot.video import RenderError, offscreen_context
+from beaconbot.video import offscreen_context
 from beaconbot.world import LAMP_RADIUS, World
 
 #: 8-connectivity for the blob labelling.
