@@ -336,6 +336,25 @@ def run_episode(scenario: Scenario, *, seed: int | None = None, control: Control
     prior_sb = est_cfg.prior_sigma_bearing if est_cfg else math.radians(3.0)
     bank: dict[str, list] = {n: [None] * B for n in names}   # filter name -> per beacon
     last_seen = np.full(B, -np.inf)
+    # identities off (heap only for now): a multi-beacon tracker on anonymous bearings
+    # feeds the planner through track -> beacon-slot binding (beaconbot.tracker_estimates)
+    tracker = slots = None
+    if not cam_cfg.identities:
+        if scenario.task != "heap":
+            raise ScenarioError(scenario.path, "camera.identities",
+                                "identities = false is available for task heap only so far")
+        from beaconbot.tracker import Tracker
+        from beaconbot.tracker_estimates import TrackerEstimates
+        tracker = Tracker(geom, cam_cfg.sigma,
+                          filter=cfg.filter if cfg.filter in Tracker.FILTERS else "mpekf",
+                          prior_range=prior_range, prior_sigma_range=prior_sr,
+                          p_detect=min(max(cam_cfg.detection_probability, 0.05), 0.99),
+                          clutter_density=max(cam_cfg.clutter_rate, 0.1) / (2 * geom.half_fov))
+        slots = TrackerEstimates.for_scenario(scenario)
+        # search slowly enough that a beacon stays in view for the M-of-N confirmation
+        # (about N frames, twice over): omega = fov * rate / (2 (N + 2))
+        search_omega = 2 * geom.half_fov * cam_cfg.rate_hz / (2 * (tracker.confirm[1] + 2))
+        planner.SEARCH_PSI = min(planner.SEARCH_PSI, search_omega / cfg.k_psi)
     # odometry accumulated since the filters were last propagated: s <- R(-th) s + u
     acc_th, acc_u = 0.0, np.zeros(2)
     # the robot's own dead-reckoned pose (odometry frame = start pose), for moving beacons
@@ -423,13 +442,20 @@ def run_episode(scenario: Scenario, *, seed: int | None = None, control: Control
                 else:
                     keep.append(m)
             meas = keep
-        if meas:
+        if meas or (tracker is not None and arrived):
             c, s = math.cos(acc_th), math.sin(acc_th)
             Phi = np.array([[c, s], [-s, c]])
             for fl in bank.values():
                 for f in fl:
                     if f is not None:
                         f.predict_transition(Phi, acc_u.copy())
+            if tracker is not None:
+                tracker.predict_transition(Phi, acc_u.copy())
+                by_t: dict[float, list] = {}
+                for m in meas:
+                    by_t.setdefault(m.t, []).append(m.bearing)
+                for tf in sorted(by_t) or [t_now]:
+                    tracker.update(tf, by_t.get(tf, []))
             acc_th, acc_u = 0.0, np.zeros(2)
             truth = body_of(bw)
             for m in meas:
@@ -512,8 +538,17 @@ def run_episode(scenario: Scenario, *, seed: int | None = None, control: Control
             velocity = np.zeros((B, 2))
             for i, mf in moving_filters.items():
                 means[i], velocity[i] = mf.body_state(t_now, odo)
-        psi, v_scale = planner.step(t_now, Estimates(means, known, last_seen, velocity,
-                                                     missed=missed))
+        if tracker is not None:
+            est = slots.estimates(tracker, t_now, acc_th=acc_th, acc_u=acc_u, odo=odo)
+        else:
+            est = Estimates(means, known, last_seen, velocity, missed=missed)
+        psi, v_scale = planner.step(t_now, est)
+        if tracker is not None and planner.touched:
+            # a beacon believed put out: drop its track (see Tracker.drop)
+            for tid, slot in list(slots.slot_of.items()):
+                if slot in planner.touched and planner._touched_at.get(slot, -1.0) >= \
+                        est.last_seen[slot]:
+                    tracker.drop(tid)
         psi_hist[k] = np.nan if psi is None else psi
         # --- control
         if open_loop is not None:          # task "estimate": the scenario's own motion

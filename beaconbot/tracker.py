@@ -309,6 +309,14 @@ class Tracker:
         return res
 
     # ------------------------------------------------------------------ output
+    def drop(self, track_id: int) -> bool:
+        """Forget a track (e.g. its beacon was touched and put out: a dead track close to
+        the camera has a huge predicted bearing spread and would otherwise keep gating
+        and absorbing other beacons' bearings). Returns whether it existed."""
+        n = len(self.tracks)
+        self.tracks = [tr for tr in self.tracks if tr.id != track_id]
+        return len(self.tracks) < n
+
     def confirmed_tracks(self) -> list[tuple[int, np.ndarray, np.ndarray]]:
         """[(id, mean (2,) m, cov (2, 2) m^2)] of the confirmed tracks, body frame."""
         return [(tr.id, tr.mean.copy(), tr.cov.copy()) for tr in self.tracks if tr.confirmed]

@@ -17,7 +17,7 @@ from beaconbot.tasks import HEAP_TURN_COST, _all_tour_costs, plan_order, tour_co
 
 SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
 TASK_FILES = ["beacon", "gates", "figure_eight", "snake", "heap", "moving_beacon",
-              "fig10-gate", "fig10-gate-noisy"]
+              "fig10-gate", "fig10-gate-noisy", "heap-anonymous"]
 
 
 @pytest.mark.parametrize("name", TASK_FILES)
@@ -146,3 +146,20 @@ def test_camera_rays_hide_a_beacon_behind_another():
     doc["beacons"][1]["pos"] = [3.0, 0.6]
     rec = run_episode(scenario_from_dict(doc), filters=())
     assert {m[1] for m in rec.measurements} == {0, 1}
+
+
+def test_identities_off_is_refused_clearly_where_not_supported_yet():
+    from beaconbot.scenario import ScenarioError
+    sc = load_scenario(SCENARIOS / "snake.toml")
+    sc = dataclasses.replace(sc, camera=dataclasses.replace(sc.camera, identities=False))
+    with pytest.raises(ScenarioError, match="camera.identities"):
+        run_episode(sc)
+
+
+def test_anonymous_heap_tracks_every_beacon_without_ids():
+    """Identities off: the measurements carry no beacon index, yet every beacon is touched."""
+    sc = load_scenario(SCENARIOS / "heap-anonymous.toml")
+    rec = run_episode(sc, filters=())
+    assert all(m[1] == -1 for m in rec.measurements)
+    s = rec.summary()
+    assert s["success"] and s["collisions"] == 0
