@@ -62,7 +62,12 @@ def psi_through_gate(r_a, r_b) -> float:
     """
     cx = 0.5 * (float(r_a[0]) + float(r_b[0]))
     cy = 0.5 * (float(r_a[1]) + float(r_b[1]))
-    r_o = gate_circle_centre(r_a, r_b)
+    return psi_on_arc(gate_circle_centre(r_a, r_b), cx, cy)
+
+
+def psi_on_arc(r_o, cx: float, cy: float) -> float:
+    """(39): heading error along the circle of centre r_o through O' towards C = (cx, cy);
+    r_o None (degenerate, r_A^2 = r_B^2) means the straight segment O'C."""
     if r_o is None:
         return math.atan2(cy, cx)
     # Tangent at O': perpendicular to r_O. Choose the sign whose direction has a positive

@@ -228,6 +228,26 @@ class Robot:
             return "non-finite state"
         return None
 
+    def tyre_friction_use(self) -> tuple[float, float]:
+        """(left, right): |tangential| / (mu * normal) of each tyre's floor contact -- the
+        share of the friction budget in use (1 = sliding); NaN when the tyre is off the
+        floor. Loops over the current contacts: call it at a modest rate."""
+        if not hasattr(self, "_tyres"):
+            self._tyres = {int(_wheel_geom(self.model, b, nm, "<model>")): k
+                           for k, (nm, b) in enumerate(zip(WHEEL_BODIES, self.ids.wheel_bodies))}
+            self._f6 = np.zeros(6)
+        out = [math.nan, math.nan]
+        d = self.data
+        for c in range(d.ncon):
+            con = d.contact[c]
+            w = self._tyres.get(int(con.geom1), self._tyres.get(int(con.geom2)))
+            if w is None:
+                continue
+            mujoco.mj_contactForce(self.model, d, c, self._f6)
+            if self._f6[0] > 0:
+                out[w] = math.hypot(self._f6[1], self._f6[2]) / (con.friction[0] * self._f6[0])
+        return out[0], out[1]
+
     def drive_state(self) -> tuple[float, float, float, float]:
         """(u_left, u_right, i_left, i_right): terminal voltages after the ctrlrange clamp
         (V) and armature currents (A), as plain floats."""

@@ -170,6 +170,8 @@ def default_blueprint(filters, map_centre, map_size, *, camera: bool = False) ->
                 rrb.TimeSeriesView(origin="signals/voltage", name="motor voltage (V)"),
                 rrb.TimeSeriesView(origin="signals/current", name="motor current (A)"),
                 rrb.TimeSeriesView(origin="signals/wheel", name="wheel speed (rad/s)"),
+                rrb.TimeSeriesView(origin="signals/traction",
+                                   name="traction: friction use |F_t|/(mu F_n)"),
             ),
             column_shares=[3, 2],
         ),
@@ -230,6 +232,15 @@ def _log_map_over_time(rs, rec, rows):
         rs.log("world/robot", rr.Transform3D(translation=[x, y, 0.0],
                                              rotation=rr.RotationAxisAngle(axis=[0, 0, 1],
                                                                            radians=phi)))
+        plan = getattr(rec, "plan", None)
+        if plan is not None and len(plan) == len(traj):
+            pts = plan_polyline(plan[k])
+            if pts is None:
+                rs.log("world/robot/plan", rr.Clear(recursive=False))
+            else:
+                rs.log("world/robot/plan", rr.LineStrips3D(
+                    [np.column_stack([pts, np.full(len(pts), 0.01)])], colors=[PLAN_COLOR],
+                    radii=[0.008]))
         if B:
             lit = tuple(bool(v) for v in rec.lit[k])
             if moving or lit != prev_lit:
@@ -239,6 +250,26 @@ def _log_map_over_time(rs, rec, rows):
                     colors=[LIT_COLOR if v else DARK_COLOR for v in lit],
                     labels=[str(i) for i in range(B)], show_labels=True))
                 prev_lit = lit
+
+
+PLAN_COLOR = (250, 200, 40)
+
+
+def plan_polyline(plan, n: int = 24):
+    """Body-frame points (m) of the guidance geometry of one step (see Planner.step):
+    the segment O' -> aim point, or the arc of (38) from O' round centre O to the gate
+    midpoint C (the minor arc, the one the robot follows); None if there is no plan."""
+    kind = plan[0]
+    if not np.isfinite(kind):
+        return None
+    if int(kind) == 1:
+        return np.array([[0.0, 0.0], [plan[1], plan[2]]])
+    ox, oy, cx, cy = plan[1:5]
+    r = math.hypot(ox, oy)
+    a0 = math.atan2(-oy, -ox)
+    da = (math.atan2(cy - oy, cx - ox) - a0 + math.pi) % (2 * math.pi) - math.pi
+    a = a0 + np.linspace(0.0, da, n)
+    return np.column_stack([ox + r * np.cos(a), oy + r * np.sin(a)])
 
 
 def _log_rays(rs, rec):
@@ -314,6 +345,16 @@ def _log_time_series(rs, rec, filters):
     if wheels is not None and len(wheels) == len(t):
         for j, (side, col) in enumerate((("left", (40, 120, 230)), ("right", (230, 60, 60)))):
             _series(rs, f"signals/wheel/{side}", t, wheels[:, j], color=col, name=f"w {side}")
+    _log_traction(rs, rec, t)
+
+
+def _log_traction(rs, rec, t):
+    tr = getattr(rec, "traction", None)
+    if tr is None or len(tr) != len(t):
+        return
+    for j, (side, col) in enumerate((("left", (40, 120, 230)), ("right", (230, 60, 60)))):
+        ok = np.isfinite(tr[:, j])
+        _series(rs, f"signals/traction/{side}", t[ok], tr[ok, j], color=col, name=f"{side} tyre")
 
 
 def _log_camera_images(rs, rec):

@@ -136,6 +136,8 @@ class EpisodeRecord:
     active: dict | None = None                    # [control] active: what the planner drove
     wheels: np.ndarray | None = None              # (K, 2) wheel joint speeds (rad/s), left/right
     images: list = field(default_factory=list)    # pixels mode: (t, (H, W, 3) uint8) per frame
+    plan: np.ndarray | None = None                # (K, 5) guidance geometry, see Planner.step
+    traction: np.ndarray | None = None            # (K, 2) tyre friction use (NaN: not sampled)
 
     def failure(self) -> str | None:
         """Why the task was not finished (None if it was)."""
@@ -366,6 +368,8 @@ def run_episode(scenario: Scenario, *, seed: int | None = None, control: Control
     lit_hist = np.zeros((n_steps + 1, B), bool)
     psi_hist = np.full(n_steps + 1, np.nan)
     wheel_hist = np.zeros((n_steps + 1, 2))
+    plan_hist = np.full((n_steps + 1, 5), np.nan)   # planner.plan per step (body frame)
+    traction_hist = np.full((n_steps + 1, 2), np.nan)  # tyre friction use, every 5th step
     bw_hist = np.zeros((n_steps + 1 if moving else 1, B, 2))
     rec = EpisodeRecord(scenario, seed, cfg, traj, referee=referee, camera_d=d,
                         lower_bound=lower_bound_time(scenario, reach=planner.reach,
@@ -388,6 +392,8 @@ def run_episode(scenario: Scenario, *, seed: int | None = None, control: Control
         x, y, h, v, om = robot.planar() if planar is None else planar
         traj[k] = (t, x, y, h, v, om) + robot.drive_state()
         wheel_hist[k] = robot.wheel_speeds_fast()
+        if k % 5 == 0:
+            traction_hist[k] = robot.tyre_friction_use()
         lit_hist[k] = shown
         if moving:
             bw_hist[k] = bw
@@ -550,6 +556,8 @@ def run_episode(scenario: Scenario, *, seed: int | None = None, control: Control
                         est.last_seen[slot]:
                     tracker.drop(tid)
         psi_hist[k] = np.nan if psi is None else psi
+        if planner.plan is not None:
+            plan_hist[k] = planner.plan
         # --- control
         if open_loop is not None:          # task "estimate": the scenario's own motion
             v_c, om_c = open_loop.v, float(open_loop.omega(t_now))
@@ -640,6 +648,8 @@ def run_episode(scenario: Scenario, *, seed: int | None = None, control: Control
     rec.lit = lit_hist[:k_last + 1]
     rec.psi = psi_hist[:k_last + 1]
     rec.wheels = wheel_hist[:k_last + 1]
+    rec.plan = plan_hist[:k_last + 1]
+    rec.traction = traction_hist[:k_last + 1]
     rec.beacons_world = bw_hist[:k_last + 1] if moving else bw_hist
     rec.stop_reason = stop_reason
     rec.rejected = rejected

@@ -30,7 +30,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from beaconbot.guidance import psi_through_gate
+from beaconbot.guidance import gate_circle_centre, psi_on_arc, psi_through_gate
 from beaconbot.scenario import BEACON_RADIUS, Scenario
 from beaconbot.world import LAMP_RADIUS, Footprint
 
@@ -347,6 +347,7 @@ class Planner:
     _back_until: float = -1.0
     _hold_until: float = -1.0
     _target: int = -1
+    plan: tuple | None = None
     _order: list = field(default_factory=list)
     _replan_at: float = -1.0
     _touched_at: dict = field(default_factory=dict)
@@ -425,6 +426,7 @@ class Planner:
         # (it collapsed towards the camera in tests, stopping the robot short).
         if self._lost(i, est, t):
             return "done"
+        self.plan = (1, float(p[0]), float(p[1]), math.nan, math.nan)
         psi = math.atan2(p[1], p[0])
         slow = min(1.0, max(0.35, (dist - self.reach) / 0.5))
         return psi, slow
@@ -453,7 +455,12 @@ class Planner:
                 return
 
     def step(self, t: float, est: Estimates):
-        """Returns (psi, v_scale) or (None, 0) to stop; v_scale < 0 reverses."""
+        """Returns (psi, v_scale) or (None, 0) to stop; v_scale < 0 reverses.
+
+        After the call `plan` holds the guidance geometry used, in the body frame, for the
+        logs: (1, x, y, nan, nan) a point aimed at, (2, x_O, y_O, x_C, y_C) the arc of (38)
+        round centre O to the gate midpoint C, or None."""
+        self.plan = None
         return self._step(t, est)
 
     def _step(self, t: float, est: Estimates):
@@ -563,12 +570,12 @@ class Planner:
         # the last metre: slower, so the posts' ranges (from parallax) settle before the
         # robot is between them -- and with dropped frames there are fewer bearings a metre
         near = math.hypot(c[0], c[1]) < self.APPROACH_RANGE
-        return self._through(ra, rb, c, along), (self.GATE_SLOW if near else 1.0)
+        return self._through(ra, rb, c, along, self), (self.GATE_SLOW if near else 1.0)
 
     GATE_SLOW = 0.6
 
     @staticmethod
-    def _through(ra, rb, c, along) -> float:
+    def _through(ra, rb, c, along, planner=None) -> float:
         """psi for the gate.
 
         - Far away (midpoint beyond APPROACH_RANGE): head for an approach point 0.5 m
@@ -581,6 +588,8 @@ class Planner:
         cx, cy = float(c[0]), float(c[1])
         dist = math.hypot(cx, cy)
         if dist < Planner.HOLD_RANGE and abs(along) < 0.5 and cx > -0.1:
+            if planner is not None:
+                planner.plan = (1, cx, cy, math.nan, math.nan)
             return 0.0
         if dist > Planner.APPROACH_RANGE:
             abx, aby = float(rb[0] - ra[0]), float(rb[1] - ra[1])
@@ -588,8 +597,14 @@ class Planner:
             nx, ny = -aby / nn, abx / nn
             if nx * cx + ny * cy < 0:   # make n point from the robot's side through the gate
                 nx, ny = -nx, -ny
+            if planner is not None:
+                planner.plan = (1, cx - 0.5 * nx, cy - 0.5 * ny, math.nan, math.nan)
             return math.atan2(cy - 0.5 * ny, cx - 0.5 * nx)
-        return psi_through_gate(ra, rb)
+        r_o = gate_circle_centre(ra, rb)
+        if planner is not None:
+            planner.plan = ((1, cx, cy, math.nan, math.nan) if r_o is None
+                            else (2, float(r_o[0]), float(r_o[1]), cx, cy))
+        return psi_on_arc(r_o, cx, cy)
 
     def _figure_eight(self, ra, rb, c, normal, side, crossed):
         """Gate, then around one beacon (outside it), back to the near side, gate again,
@@ -604,7 +619,7 @@ class Planner:
         if self.phase == "go":
             abx, aby = float(rb[0] - ra[0]), float(rb[1] - ra[1])
             along = -(cx * abx + cy * aby) / max(abx * abx + aby * aby, 1e-12)
-            return self._through(ra, rb, c, along), 1.0
+            return self._through(ra, rb, c, along, self), 1.0
         nx, ny = float(normal[0]) * self.cross_sign, float(normal[1]) * self.cross_sign
         px, py = (float(rb[0]), float(rb[1])) if self.loop_side == 0 else (float(ra[0]), float(ra[1]))
         on = max(math.hypot(px - cx, py - cy), 1e-9)
@@ -620,6 +635,7 @@ class Planner:
                 self._gate_prev_x = None
                 return psi_through_gate(ra, rb), 1.0
             w = wps[self.waypoint]
+        self.plan = (1, w[0], w[1], math.nan, math.nan)
         return math.atan2(w[1], w[0]), 1.0
 
 

@@ -180,3 +180,25 @@ def test_pixels_mode_logs_the_onboard_image(tmp_path):
     assert rec.images[0][1].shape == (120, 160, 3)
     path = recording.write_recording(rec, None, tmp_path / "px.rrd")
     assert "/camera" in recording.read_entities(path)
+
+
+def test_planned_path_is_drawn_in_the_robot_frame(episode, rrd):
+    rec, _ = episode
+    assert "/world/robot/plan" in recording.read_entities(rrd)
+    arcs = rec.plan[rec.plan[:, 0] == 2]
+    assert len(arcs)                    # the gate was entered along the arc of (38)
+    pts = recording.plan_polyline(arcs[0])
+    # the arc starts at O' and ends at the gate midpoint C, on the circle round O
+    np.testing.assert_allclose(pts[0], [0.0, 0.0], atol=1e-9)
+    np.testing.assert_allclose(pts[-1], arcs[0][3:5], atol=1e-9)
+    r = np.hypot(pts[:, 0] - arcs[0][1], pts[:, 1] - arcs[0][2])
+    np.testing.assert_allclose(r, r[0], rtol=1e-9)
+
+
+def test_traction_budget_is_sampled_and_logged(episode, rrd):
+    rec, _ = episode
+    tr = rec.traction[np.isfinite(rec.traction[:, 0])]
+    assert len(tr) >= len(rec.traction) // 6
+    # a gentle closed loop stays well inside the friction cone: no sliding
+    assert 0.0 < tr.max() < 1.0
+    assert "/signals/traction/left" in recording.read_entities(rrd)
