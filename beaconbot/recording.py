@@ -454,3 +454,73 @@ def viewer_command(path) -> list[str]:
         return [str(exe), str(path)]
     found = shutil.which("rerun")
     return [found, str(path)] if found else [sys.executable, "-m", "rerun", str(path)]
+
+
+# --------------------------------------------------------------------------- validation
+MODEL_COLORS = {"mujoco": (20, 20, 20), "extended": (40, 120, 230), "paper": (230, 60, 60),
+                "kinematic": (40, 170, 80)}
+
+
+def write_validation_recording(res, path, *, rate_hz: float = 100.0) -> Path:
+    """The validation suite as a rerun recording: per case, MuJoCo against the extended,
+    the paper's and the kinematic reference overlaid -- paths on a top-down map (static,
+    one entity per case and model) and, on the `sim_time` timeline, v, omega, the motor
+    currents and the position error of each reference. `res` is a
+    `beaconbot.validate.SuiteResult`. Written under a temporary name, then renamed."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
+    names = [r.case.name for r in res.results]
+    bp = rrb.Blueprint(rrb.Horizontal(
+        rrb.Spatial3DView(origin="cases", name="paths: MuJoCo vs references", line_grid=False),
+        rrb.Vertical(
+            rrb.TimeSeriesView(contents=[f"cases/{n}/v/**" for n in names], name="v (m/s)"),
+            rrb.TimeSeriesView(contents=[f"cases/{n}/omega/**" for n in names],
+                               name="omega (rad/s)"),
+            rrb.TimeSeriesView(contents=[f"cases/{n}/position_error/**" for n in names],
+                               name="position error vs MuJoCo (m)"),
+            rrb.TimeSeriesView(contents=[f"cases/{n}/current/**" for n in names],
+                               name="motor current (A)"),
+        ), column_shares=[3, 2]), collapse_panels=False)
+    rid = uuid.uuid5(uuid.NAMESPACE_URL, "beaconbot:validation:" + ",".join(names))
+    rs = rr.RecordingStream("beaconbot-validation", recording_id=rid)
+    rs.set_log_time_enabled(False)
+    rs.set_log_tick_enabled(False)
+    try:
+        rs.save(tmp, default_blueprint=bp)
+        for k, r in enumerate(res.results):
+            s = r.series
+            t = s["t"]
+            stride = max(1, int(round(1.0 / (rate_hz * max(float(t[1] - t[0]), 1e-9)))))
+            idx = np.arange(0, len(t), stride)
+            mjt, ref, kin = s["mj"], s["ref"], s["kin"]
+            poses = {"mujoco": mjt.pose, "extended": ref["extended"].s[:3],
+                     "paper": ref["paper"].s[:3], "kinematic": kin}
+            y_off = 0.0          # paths of different cases drawn side by side
+            for model, pose in poses.items():
+                xy = np.column_stack([pose[0, idx], pose[1, idx] + y_off, np.zeros(len(idx))])
+                rs.log(f"cases/{r.case.name}/paths/{model}",
+                       rr.LineStrips3D([xy], colors=[MODEL_COLORS[model]], radii=[0.004]),
+                       static=True)
+            tt = t[idx]
+            series = {"v": {"mujoco": mjt.v, "extended": ref["extended"].v,
+                            "paper": ref["paper"].v},
+                      "omega": {"mujoco": mjt.omega, "extended": ref["extended"].omega,
+                                "paper": ref["paper"].omega},
+                      "current": {"mujoco": mjt.current[0], "extended": ref["extended"].current[0],
+                                  "paper": ref["paper"].current[0]}}
+            for what, per in series.items():
+                for model, vals in per.items():
+                    _series(rs, f"cases/{r.case.name}/{what}/{model}", tt,
+                            np.asarray(vals)[idx], color=MODEL_COLORS[model],
+                            name=f"{r.case.name} {model}")
+            for model in ("extended", "paper", "kinematic"):
+                pose = poses[model]
+                err = np.hypot(pose[0, idx] - mjt.pose[0, idx], pose[1, idx] - mjt.pose[1, idx])
+                _series(rs, f"cases/{r.case.name}/position_error/{model}", tt, err,
+                        color=MODEL_COLORS[model], name=f"{r.case.name} {model}")
+        rs.flush()
+    finally:
+        rs.disconnect()
+    os.replace(tmp, path)
+    return path

@@ -202,3 +202,13 @@ def test_traction_budget_is_sampled_and_logged(episode, rrd):
     # a gentle closed loop stays well inside the friction cone: no sliding
     assert 0.0 < tr.max() < 1.0
     assert "/signals/traction/left" in recording.read_entities(rrd)
+
+
+def test_validation_runs_get_a_recording(tmp_path):
+    from beaconbot import validate
+    res = validate.run_suite(only=["turn"], out_dir=None, plots=False)
+    path = recording.write_validation_recording(res, tmp_path / "validation.rrd")
+    ents = recording.read_entities(path)
+    for model in ("mujoco", "extended", "paper", "kinematic"):
+        assert f"/cases/turn/paths/{model}" in ents
+    assert "sim_time" in ents["/cases/turn/position_error/paper"]

@@ -41,6 +41,8 @@ def run(args) -> int:
                              only=args.case, convergence=args.convergence,
                              plots=not args.no_plots,
                              progress=None if quiet else (lambda s: print(s, flush=True)))
+    from beaconbot.recording import write_validation_recording
+    rrd = write_validation_recording(res, out / "validation.rrd")
     if not quiet:
         sm = validate.summary(res)
         e = sm["extended"]
@@ -48,7 +50,7 @@ def run(args) -> int:
               f"of path, heading {e['heading_max_deg']:.3f} deg, v {100 * e['v_frac']:.2f} %, "
               f"omega {100 * e['omega_frac']:.2f} % of peak")
         print(f"{'PASS' if res.passed else 'FAIL'}: {len(res.results)} cases in "
-              f"{res.runtime_s:.1f} s; report {out / 'report.md'}")
+              f"{res.runtime_s:.1f} s; report {out / 'report.md'}; recording {rrd}")
     if not res.passed:
         print("beaconbot validate: cases missed their tolerance: "
               + ", ".join(sm_failed(res)), file=sys.stderr)
