@@ -87,6 +87,7 @@ def run(args) -> int:
         print("\nwhere things are:")
         print(f"  reference-model plot   {args.out / 'reference.png'}")
         print(f"  validation report      {val_out / 'report.md'} (results.json beside it)")
+        print(f"  validation recording   {val_out / 'validation.rrd'}")
         print(f"  episode summary        {ep_out / 'summary.json'}")
         print(f"  rerun recording        {ep_out / 'episode.rrd'}  (beaconbot view {ep_out / 'episode.rrd'})")
         if not args.no_video:
