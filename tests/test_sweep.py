@@ -93,3 +93,17 @@ def test_ray_missing_is_a_clear_error(tmp_path):
     spec = sweep.load_spec(_spec(tmp_path, GRID))
     with pytest.raises(sweep.SweepError, match="ray is not installed"):
         sweep.run_sweep(spec, ray_address="auto")
+
+
+def test_ray_local_instance_gives_the_process_pool_table(tmp_path):
+    """The optional Ray path (`beaconbot sweep SPEC --ray local`) on a local instance:
+    the same table as the process pool. Skipped where ray is not installed
+    (pip install -e '.[ray]')."""
+    ray = pytest.importorskip("ray")
+    spec = sweep.load_spec(_spec(tmp_path, GRID))
+    pool = sweep.table_csv([r["row"] for r in sweep.run_sweep(spec, workers=2)])
+    try:
+        ray_table = sweep.table_csv([r["row"] for r in sweep.run_sweep(spec, ray_address="local")])
+    finally:
+        ray.shutdown()
+    assert ray_table == pool
