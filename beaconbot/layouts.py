@@ -13,7 +13,7 @@ import numpy as np
 
 from beaconbot.scenario import Scenario, scenario_from_dict
 
-TASKS = ("gates", "snake", "heap")
+TASKS = ("gates", "snake", "heap", "map")
 
 
 def _far_enough(p, pts, dmin):
@@ -68,10 +68,20 @@ def _heap(rng) -> dict:
     return {"beacons": beacons, "stages": [], "duration": 20.0 + 12.0 * n}
 
 
+def _map(rng) -> dict:
+    """Twelve beacons in a 6 m x 6 m arena around the start (the map task's arena)."""
+    beacons = []
+    while len(beacons) < 12:
+        p = rng.uniform([-3.0, -3.0], [3.0, 3.0])
+        if np.hypot(*p) > 0.7 and _far_enough(p, beacons, 0.6):
+            beacons.append(p)
+    return {"beacons": beacons, "stages": [], "duration": 120.0}
+
+
 def random_layout(task: str, seed: int, *, camera: dict | None = None) -> Scenario:
-    """A random scenario of `task` (gates | snake | heap) drawn from `seed`."""
+    """A random scenario of `task` (gates | snake | heap | map) drawn from `seed`."""
     rng = np.random.default_rng([seed, TASKS.index(task)])
-    lay = {"gates": _gates, "snake": _snake, "heap": _heap}[task](rng)
+    lay = {"gates": _gates, "snake": _snake, "heap": _heap, "map": _map}[task](rng)
     doc = {
         "name": f"{task}-random-{seed}", "task": task, "duration": lay["duration"],
         "seed": int(seed),

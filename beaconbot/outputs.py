@@ -42,6 +42,10 @@ def write_episode(rec: EpisodeRecord, out: Path, *, extra_summary: dict | None =
     records += [EstimateRecord(*e) for e in rec.estimates]
     records.sort(key=lambda r: r.t)   # stable: measurements before estimates at equal t
     write_estimate_outputs(out, records)
+    if rec.map_rows is not None:          # task map: the world-frame beacon map
+        lines = ["beacon,x,y,p11,p12,p22"] + [",".join([str(r[0])] + [repr(v) for v in r[1:]])
+                                            for r in rec.map_rows]
+        atomic_write_text(out / "map.csv", "\n".join(lines) + "\n")
     summary = rec.summary()
     if extra_summary:
         summary.update(extra_summary)

@@ -137,7 +137,27 @@ class EpisodeRecord:
     wheels: np.ndarray | None = None              # (K, 2) wheel joint speeds (rad/s), left/right
     images: list = field(default_factory=list)    # pixels mode: (t, (H, W, 3) uint8) per frame
     plan: np.ndarray | None = None                # (K, 5) guidance geometry, see Planner.step
+    map_rows: list | None = None                  # task map: (beacon, x, y, p11, p12, p22) world
+    map_time: float | None = None                 # task map: when the robot called it mapped
     traction: np.ndarray | None = None            # (K, 2) tyre friction use (NaN: not sampled)
+
+    MAP_TOLERANCE = 0.10      # m: task map succeeds when the median error is within this
+
+    def map_quality(self) -> dict | None:
+        """Task map, scored against the truth: how many beacons are in the map, their
+        median and largest world-position error (m); complete = all mapped and the median
+        error within MAP_TOLERANCE."""
+        if self.scenario.task != "map" or self.map_rows is None:
+            return None
+        truth = np.array([b.pos for b in self.scenario.beacons], float)
+        err = [float(np.hypot(x - truth[i, 0], y - truth[i, 1]))
+               for i, x, y, *_ in self.map_rows]
+        med = float(np.median(err)) if err else None
+        return {"beacons": len(truth), "mapped": len(err),
+                "median_error": None if med is None else round(med, 6),
+                "max_error": round(max(err), 6) if err else None,
+                "complete": bool(len(err) == len(truth) and med is not None
+                                 and med <= self.MAP_TOLERANCE)}
 
     def failure(self) -> str | None:
         """Why the task was not finished (None if it was)."""
@@ -150,6 +170,12 @@ class EpisodeRecord:
             return f"{r.collisions} collision(s) with beacons it was not meant to touch"
         if r.done or sc.task == "estimate":
             return None
+        mq = self.map_quality()
+        if mq is not None:
+            if mq["complete"]:
+                return None
+            return (f"map incomplete: {mq['mapped']} of {mq['beacons']} beacons mapped, median "
+                    f"error {mq['median_error']} m (tolerance {self.MAP_TOLERANCE} m)")
         why = "time limit reached"
         if sc.task in ("beacon", "gates", "snake") and r.stage < len(sc.stages):
             why += (f" at stage {r.stage} of {len(sc.stages)} "
@@ -166,12 +192,18 @@ class EpisodeRecord:
 
     def summary(self) -> dict:
         r = self.referee
-        success = bool(r is not None and (r.done or self.scenario.task == "estimate")
+        mapped = self.map_quality()
+        success = bool(r is not None and (r.done or self.scenario.task == "estimate"
+                                          or (mapped is not None and mapped["complete"]))
                        and r.collisions == 0 and self.stop_reason in ("completed", "duration"))
         t_end = float(self.traj[-1, 0]) if len(self.traj) else 0.0
         time = r.finished_at if (r is not None and r.done) else (
             t_end if self.scenario.task == "estimate" else None)
-        return {
+        if mapped is not None:
+            time = self.map_time if (success and self.map_time is not None) else (
+                t_end if success else None)
+        extra = {} if mapped is None else {"map": mapped}
+        return extra | {
             "scenario": self.scenario.name, "task": self.scenario.task, "seed": self.seed,
             "success": success, "time": None if time is None else round(float(time), 6),
             "events": [e.as_dict() for e in (r.events if r else [])],
@@ -213,6 +245,30 @@ class _RayOccluder:
                                  self._geomid)
             out.append(dist < 0 or self._geomid[0] == g or dist >= 1.0 - 1e-6)
         return np.array(out, bool)
+
+
+def _world_map(filters, acc_th, acc_u, odo, start) -> list:
+    """Task map: each beacon's estimate (the driving filter, body frame, moved by the
+    pending odometry) placed in the world with the robot's dead-reckoned pose (start pose
+    composed with wheel odometry; its drift is not in the covariance)."""
+    x0, y0, h0 = start
+    c0, s0 = math.cos(h0), math.sin(h0)
+    px, py = x0 + c0 * odo[0] - s0 * odo[1], y0 + s0 * odo[0] + c0 * odo[1]
+    ph = h0 + odo[2]
+    c, s = math.cos(acc_th), math.sin(acc_th)
+    Phi = np.array([[c, s], [-s, c]])
+    R = np.array([[math.cos(ph), -math.sin(ph)], [math.sin(ph), math.cos(ph)]])
+    rows = []
+    for i, f in enumerate(filters):
+        if f is None:
+            continue
+        mb = Phi @ f.mean[0] + np.asarray(acc_u, float)
+        Pb = Phi @ f.cov[0] @ Phi.T
+        mw = np.array([px, py]) + R @ mb
+        Pw = R @ Pb @ R.T
+        rows.append((i, float(mw[0]), float(mw[1]), float(Pw[0, 0]), float(Pw[0, 1]),
+                     float(Pw[1, 1])))
+    return rows
 
 
 def camera_offset(robot: Robot) -> float:
@@ -547,7 +603,13 @@ def run_episode(scenario: Scenario, *, seed: int | None = None, control: Control
         if tracker is not None:
             est = slots.estimates(tracker, t_now, acc_th=acc_th, acc_u=acc_u, odo=odo)
         else:
-            est = Estimates(means, known, last_seen, velocity, missed=missed)
+            covs = None
+            if scenario.task == "map":      # the explorer needs the uncertainties too
+                Phi_p = np.array([[c, s], [-s, c]])
+                covs = np.zeros((B, 2, 2))
+                for i in np.flatnonzero(known):
+                    covs[i] = Phi_p @ drv[i].cov[0] @ Phi_p.T
+            est = Estimates(means, known, last_seen, velocity, missed=missed, cov=covs)
         psi, v_scale = planner.step(t_now, est)
         if tracker is not None and planner.touched:
             # a beacon believed put out: drop its track (see Tracker.drop)
@@ -633,6 +695,10 @@ def run_episode(scenario: Scenario, *, seed: int | None = None, control: Control
         if referee.done and scenario.task != "estimate":
             stop_reason = "completed"
             break
+        if planner.map_done:
+            stop_reason = "completed"
+            rec.map_time = t
+            break
         if progress is not None and t >= next_progress:
             progress(t)
             next_progress += 1.0
@@ -649,6 +715,8 @@ def run_episode(scenario: Scenario, *, seed: int | None = None, control: Control
     rec.psi = psi_hist[:k_last + 1]
     rec.wheels = wheel_hist[:k_last + 1]
     rec.plan = plan_hist[:k_last + 1]
+    if scenario.task == "map":
+        rec.map_rows = _world_map(bank[cfg.filter], acc_th, acc_u, odo, scenario.robot.start)
     rec.traction = traction_hist[:k_last + 1]
     rec.beacons_world = bw_hist[:k_last + 1] if moving else bw_hist
     rec.stop_reason = stop_reason

@@ -17,7 +17,7 @@ from beaconbot.tasks import HEAP_TURN_COST, _all_tour_costs, plan_order, tour_co
 
 SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
 TASK_FILES = ["beacon", "gates", "figure_eight", "snake", "heap", "moving_beacon",
-              "fig10-gate", "fig10-gate-noisy", "heap-anonymous"]
+              "fig10-gate", "fig10-gate-noisy", "heap-anonymous", "map"]
 
 
 @pytest.mark.parametrize("name", TASK_FILES)
@@ -163,3 +163,21 @@ def test_anonymous_heap_tracks_every_beacon_without_ids():
     assert all(m[1] == -1 for m in rec.measurements)
     s = rec.summary()
     assert s["success"] and s["collisions"] == 0
+
+
+def test_map_task_writes_a_world_map_within_10_cm(tmp_path):
+    sc = load_scenario(SCENARIOS / "map.toml")
+    rec = run_episode(sc, filters=())
+    s = write_episode(rec, tmp_path)
+    assert s["success"] and s["collisions"] == 0 and s["time"] <= 120.0
+    rows = (tmp_path / "map.csv").read_text().splitlines()
+    assert rows[0] == "beacon,x,y,p11,p12,p22" and len(rows) == 1 + len(sc.beacons)
+    truth = np.array([b.pos for b in sc.beacons])
+    err = [math.hypot(float(r.split(",")[1]) - truth[int(r.split(",")[0]), 0],
+                      float(r.split(",")[2]) - truth[int(r.split(",")[0]), 1]) for r in rows[1:]]
+    assert np.median(err) <= 0.10
+    assert s["map"]["mapped"] == len(sc.beacons)
+    # the covariance is a covariance: symmetric positive definite, small once mapped
+    for r in rows[1:]:
+        p11, p12, p22 = (float(v) for v in r.split(",")[3:])
+        assert p11 > 0 and p22 > 0 and p11 * p22 > p12 * p12

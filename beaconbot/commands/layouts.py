@@ -26,7 +26,8 @@ def add_parser(sub) -> argparse.ArgumentParser:
     p = sub.add_parser("layouts", help="success rate over seeded random layouts",
                        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter,
                        epilog="example: beaconbot layouts --n 100 --out out/layouts")
-    p.add_argument("--tasks", default=",".join(TASKS), help="comma-separated, of " + ", ".join(TASKS))
+    p.add_argument("--tasks", default="gates,snake,heap",
+                   help="comma-separated, of " + ", ".join(TASKS) + " (default gates,snake,heap)")
     p.add_argument("--n", type=int, default=100, help="layouts per task (seeds 0..n-1)")
     p.add_argument("--seeds", default=None, help="explicit comma-separated seeds instead of --n")
     p.add_argument("--out", type=Path, default=Path("out/layouts"))
