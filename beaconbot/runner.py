@@ -33,7 +33,7 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
-from beaconbot.camera import BearingSensor, CameraGeometry, wrap_angle
+from beaconbot.camera import BearingSensor, CameraGeometry, world_to_body, wrap_angle
 from beaconbot.control import ControlConfig, Steering, WheelSpeedController
 from beaconbot.errors import BeaconbotError
 from beaconbot.estimation import make_batch_filter, prior_from_bearing
@@ -251,10 +251,8 @@ def _world_map(filters, acc_th, acc_u, odo, start) -> list:
     """Task map: each beacon's estimate (the driving filter, body frame, moved by the
     pending odometry) placed in the world with the robot's dead-reckoned pose (start pose
     composed with wheel odometry; its drift is not in the covariance)."""
-    x0, y0, h0 = start
-    c0, s0 = math.cos(h0), math.sin(h0)
-    px, py = x0 + c0 * odo[0] - s0 * odo[1], y0 + s0 * odo[0] + c0 * odo[1]
-    ph = h0 + odo[2]
+    from beaconbot.tracker_estimates import pose_compose
+    px, py, ph = pose_compose(start, odo)
     c, s = math.cos(acc_th), math.sin(acc_th)
     Phi = np.array([[c, s], [-s, c]])
     R = np.array([[math.cos(ph), -math.sin(ph)], [math.sin(ph), math.cos(ph)]])
@@ -454,11 +452,6 @@ def run_episode(scenario: Scenario, *, seed: int | None = None, control: Control
         if moving:
             bw_hist[k] = bw
 
-    def body_of(points_world):
-        c, s = math.cos(pose[2]), math.sin(pose[2])
-        rel = points_world - pose[:2]
-        return np.stack([c * rel[:, 0] + s * rel[:, 1], -s * rel[:, 0] + c * rel[:, 1]], -1)
-
     drv_means = None          # the driving filter's means at its last update (cache)
     known = np.zeros(B, bool)
     bw = base.copy()
@@ -485,7 +478,7 @@ def run_episode(scenario: Scenario, *, seed: int | None = None, control: Control
         if sensor.due(t_now):
             lit_ids = np.flatnonzero(shown)
             f0, d0 = sensor.frames, sensor.dropped_frames
-            meas = sensor.step(t_now, body_of(bw[lit_ids]), lit_ids.tolist())
+            meas = sensor.step(t_now, world_to_body(bw[lit_ids], pose), lit_ids.tolist())
             arrived = (sensor.frames - f0) - (sensor.dropped_frames - d0)
             if detector is not None and sensor.frames > f0:     # keep the onboard picture
                 rec.images.append((t_now, detector.last_image.copy()))
@@ -519,7 +512,7 @@ def run_episode(scenario: Scenario, *, seed: int | None = None, control: Control
                 for tf in sorted(by_t) or [t_now]:
                     tracker.update(tf, by_t.get(tf, []))
             acc_th, acc_u = 0.0, np.zeros(2)
-            truth = body_of(bw)
+            truth = world_to_body(bw, pose)
             for m in meas:
                 rec.measurements.append((m.t, m.beacon, m.bearing, m.bearing_true))
                 if m.beacon >= 0 and abs(float(wrap_angle(m.bearing - m.bearing_true))) > \
