@@ -396,9 +396,9 @@ def run_episode(scenario: Scenario, *, seed: int | None = None, control: Control
     # feeds the planner through track -> beacon-slot binding (beaconbot.tracker_estimates)
     tracker = slots = None
     if not cam_cfg.identities:
-        if scenario.task != "heap":
+        if scenario.task not in ("heap", "snake"):
             raise ScenarioError(scenario.path, "camera.identities",
-                                "identities = false is available for task heap only so far")
+                                "identities = false is available for tasks heap and snake only")
         from beaconbot.tracker import Tracker
         from beaconbot.tracker_estimates import TrackerEstimates
         tracker = Tracker(geom, cam_cfg.sigma,
@@ -406,7 +406,7 @@ def run_episode(scenario: Scenario, *, seed: int | None = None, control: Control
                           prior_range=prior_range, prior_sigma_range=prior_sr,
                           p_detect=min(max(cam_cfg.detection_probability, 0.05), 0.99),
                           clutter_density=max(cam_cfg.clutter_rate, 0.1) / (2 * geom.half_fov))
-        slots = TrackerEstimates.for_scenario(scenario)
+        slots = TrackerEstimates.for_scenario(scenario, camera_d=d, fov_half=geom.half_fov)
         # search slowly enough that a beacon stays in view for the M-of-N confirmation
         # (about N frames, twice over): omega = fov * rate / (2 (N + 2))
         search_omega = 2 * geom.half_fov * cam_cfg.rate_hz / (2 * (tracker.confirm[1] + 2))
@@ -594,7 +594,8 @@ def run_episode(scenario: Scenario, *, seed: int | None = None, control: Control
             for i, mf in moving_filters.items():
                 means[i], velocity[i] = mf.body_state(t_now, odo)
         if tracker is not None:
-            est = slots.estimates(tracker, t_now, acc_th=acc_th, acc_u=acc_u, odo=odo)
+            est = slots.estimates(tracker, t_now, acc_th=acc_th, acc_u=acc_u, odo=odo,
+                                  stage=planner.stage)
         else:
             covs = None
             if scenario.task == "map":      # the explorer needs the uncertainties too

@@ -321,6 +321,15 @@ class Estimates:
     #: known to the robot -- no image came -- and is no evidence that a beacon went dark)
     missed: np.ndarray | None = None
     cov: np.ndarray | None = None        # (B, 2, 2) m^2, body frame: task map only
+    #: (K, 2) m, body frame: confirmed tracks bound to no beacon yet (anonymous snake)
+    others: np.ndarray | None = None
+    #: rad, body frame: the course direction (anonymous snake: the heading held when the
+    #: current gate's stage began, by odometry)
+    course: float | None = None
+    #: (2,) m, body frame: a point to bring into view (where a lone post's partner may be)
+    look: np.ndarray | None = None
+    #: (K, 2) m, body frame: every confirmed track, whatever its role (anonymous snake)
+    obstacles: np.ndarray | None = None
 
 
 @dataclass
@@ -539,6 +548,8 @@ class Planner:
                 return self._step(t, est) if not self.finished() else (None, 0.0)
             return r
         a, b = tg
+        if est.others is not None and not (est.known[a] and est.known[b]):
+            return self._explore(t, est)
         if not (est.known[a] and est.known[b]):
             if est.known[a] or est.known[b]:
                 k = a if est.known[a] else b
@@ -578,6 +589,58 @@ class Planner:
         return self._through(ra, rb, c, along, self), (self.GATE_SLOW if near else 1.0)
 
     GATE_SLOW = 0.6
+    EXPLORE_SPEED = 0.45   # speed scale while the next gate is not yet resolved
+    EXPLORE_MARGIN = 0.1   # m: clearance kept from a track's line of sight while exploring
+    EXPLORE_NEAR = 0.5     # m: a track's range is taken as at least this (clearance angle)
+    EXPLORE_MAX_TURN = math.radians(70)   # rad: farthest off the course direction
+    EXPLORE_WEAVE = 0.4    # rad: heading swing either side of the course direction
+    EXPLORE_PERIOD = 3.0   # s: period of the weave
+    #: m: a post this close to O' may be hit by the hull's rear corners (0.23 m from O')
+    #: when the robot turns: then it does not
+    SWING_RADIUS = 0.36
+
+    def _explore(self, t: float, est: Estimates):
+        """Anonymous snake, next gate not yet resolved (its posts' ranges are still poor):
+        drive on slowly along the course direction -- the heading held when the stage
+        began (the start heading for the first gate, the heading through the last gate
+        after that) -- turned aside just enough to keep every track's line of sight clear
+        by the hull's half width plus EXPLORE_MARGIN at the track's estimated range (at
+        least EXPLORE_NEAR). Moving across the posts' lines of sight gives the parallax
+        their ranges need; turning in place would give none, and driving straight at posts
+        ahead little, so the wanted heading weaves EXPLORE_WEAVE either side of the course
+        direction (a square wave of period EXPLORE_PERIOD). Needs est.course."""
+        if est.course is None:
+            return self._search()
+        obs = est.obstacles if est.obstacles is not None else np.zeros((0, 2))
+        if len(obs) and np.hypot(obs[:, 0], obs[:, 1]).min() < self.SWING_RADIUS:
+            # a post beside the hull: turning would swing the rear into it; drive on straight
+            self.plan = (1, 1.0, 0.0, math.nan, math.nan)
+            return 0.0, self.EXPLORE_SPEED
+        if est.look is not None:
+            # a lone post close by, its partner not in sight: turn in place to look where
+            # the partner would be (bring that point well inside the view)
+            brg = math.atan2(est.look[1], est.look[0] + self.camera_d)
+            self.plan = (1, float(est.look[0]), float(est.look[1]), math.nan, math.nan)
+            return brg, 0.0
+        rel = est.course
+        pts = obs
+        brg = np.arctan2(pts[:, 1], pts[:, 0]) - rel            # course-relative bearings
+        rng = np.maximum(np.hypot(pts[:, 0], pts[:, 1]), self.EXPLORE_NEAR)
+        half = np.arctan2(self.hull.half_width + BEACON_RADIUS + self.EXPLORE_MARGIN, rng)
+        ahead = np.abs(brg) < math.pi / 2
+        lo, hi = (brg - half)[ahead], (brg + half)[ahead]
+        best = None
+        want = self.EXPLORE_WEAVE * (1.0 if (t / self.EXPLORE_PERIOD) % 1.0 < 0.5 else -1.0)
+        for x in [want, *lo.tolist(), *hi.tolist()]:
+            if abs(x) > self.EXPLORE_MAX_TURN or np.any((lo < x - 1e-9) & (x + 1e-9 < hi)):
+                continue
+            if best is None or abs(x - want) < abs(best - want):
+                best = x
+        if best is None:
+            return self._search()
+        psi = _wrap(best + rel)
+        self.plan = (1, math.cos(psi), math.sin(psi), math.nan, math.nan)
+        return psi, self.EXPLORE_SPEED
 
     @staticmethod
     def _through(ra, rb, c, along, planner=None) -> float:
@@ -713,6 +776,11 @@ class Planner:
 
 
 # ------------------------------------------------------------------------- lower bound
+def _wrap(a: float) -> float:
+    """Angle wrapped to [-pi, pi)."""
+    return (a + math.pi) % (2 * math.pi) - math.pi
+
+
 def _point_segment(p, a, b):
     """Closest point of segment a-b to p, and its distance."""
     ab = b - a

@@ -11,7 +11,8 @@ The camera reports bearings without beacon identities, with missed detections an
    when it comes back into view.
 2. **Gate.** For track i and bearing j the innovation nu_ij = wrap(alpha_j - alpha_hat_i)
    has variance S_i (the filter's own); a pair is admissible when the normalised innovation
-   squared NIS_ij = nu_ij^2 / S_i <= `gate` (chi^2_1 at 0.99 = 6.63).
+   squared NIS_ij = nu_ij^2 / S_i <= `gate` (chi^2_1 at 0.99 = 6.63) and the track's
+   predicted bearing alpha_hat_i lies inside the field of view (within `assign_margin`).
 3. **Assign (global nearest neighbour).** One `scipy.optimize.linear_sum_assignment` over
    the square matrix (rows: T tracks + D "new/clutter" dummies, columns: D bearings + T
    "miss" dummies), with costs that are -2 log of the likelihood of each hypothesis:
@@ -115,9 +116,14 @@ class Tracker:
     edge_margin (rad): a track is "in view" when its predicted bearing is inside the fov by
     min(2 sqrt(S), edge_margin) -- near the edge a miss may be the beacon just outside.
     max_range (m): optional; confirmed tracks estimated farther than this are dropped.
+    assign_margin (rad): a track takes bearings only while its predicted bearing lies
+    within this of the field of view.
     init_exclusion: no new track starts from a bearing whose NIS with a confirmed track
     that got no bearing in this frame is below this (default 15.1 = chi^2_1 at 0.9999);
-    0 switches it off.
+    0 switches it off. Only tracks predicted in view with a predicted bearing spread
+    sqrt(S) below `exclusion_max_sd` (rad) exclude: a long-unseen track whose bearing spread
+    has grown to tens of degrees (a post passed close by) would otherwise stop every new
+    beacon in a wide sector from being tracked.
     """
 
     FILTERS = ("mpekf", "ekf", "ukf")
@@ -128,7 +134,9 @@ class Tracker:
                  prior_sigma_range: float = 1.5, prior_sigma_bearing: float | None = None,
                  p_detect: float = 0.9, clutter_density: float | None = None,
                  cost: str = "loglik", edge_margin: float = math.radians(3.0),
-                 max_range: float | None = None, init_exclusion: float = 15.1):
+                 max_range: float | None = None, init_exclusion: float = 15.1,
+                 exclusion_max_sd: float = math.radians(3.0),
+                 assign_margin: float = math.radians(20.0)):
         if filter not in self.FILTERS:
             raise ValueError(f"tracker filter must be one of {self.FILTERS}, got {filter!r}")
         if not sigma > 0:
@@ -159,6 +167,8 @@ class Tracker:
         self.edge_margin = float(edge_margin)
         self.max_range = max_range
         self.init_exclusion = float(init_exclusion)
+        self.exclusion_max_sd = float(exclusion_max_sd)
+        self.assign_margin = float(assign_margin)
         self._prev: list[Track] = []
         self.tracks: list[Track] = []
         self._next_id = 0
@@ -230,7 +240,11 @@ class Tracker:
         if T and D:
             nu = wrap_angle(a[None, :] - ahat[:, None])           # (T, D)
             nis = nu * nu / S[:, None]
-            gated = nis <= self.gate
+            # only a track predicted inside the view (within assign_margin) can take a
+            # bearing: a long-unseen track beside the robot has a bearing spread of tens of
+            # degrees, and its wide gate would let it capture another beacon's bearings
+            gated = (nis <= self.gate) & (np.abs(ahat) <= self.camera.half_fov
+                                          + self.assign_margin)[:, None]
             if gated.any():
                 if self.cost == "loglik":
                     pair = nis + np.log(2 * np.pi * S)[:, None] - 2 * math.log(self.p_detect)
@@ -291,7 +305,8 @@ class Tracker:
         # outside the gate (1 % of them are), and a duplicate track would compete with it
         taken = set(assign.values())
         if T and D and self.init_exclusion > 0:
-            lone = [i for i, tr in enumerate(self._prev) if tr.confirmed and i not in assign]
+            lone = [i for i, tr in enumerate(self._prev) if tr.confirmed and i not in assign
+                    and inview[i] and S[i] < self.exclusion_max_sd ** 2]
             if lone:
                 nu = wrap_angle(a[None, :] - ahat[lone, None])
                 near = (nu * nu / S[lone, None] <= self.init_exclusion).any(0)

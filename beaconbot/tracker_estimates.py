@@ -8,8 +8,13 @@ binds tracks to beacon slots:
   a free slot -- never-used slots first, then the one freed longest ago -- and keeps it for
   its whole life; a deleted track frees its slot. More confirmed tracks than slots: the
   extra (youngest) ones are not shown.
-- `snake`/`gates`/... (beacons in a given order): tracks are matched to the course card by
-  geometry. The card gives nominal world positions of the beacons (`card_world`, m) and
+- `snake` (gates in a given order, every post lit): "gates" mode, see `_bind_gates`. The
+  robot knows how many gates the course has and the competition's gate geometry (a gate
+  is two posts GATE_WIDTH apart; posts of different gates are farther apart than that),
+  not where the posts are. The current stage's two slots are bound to the pair of
+  confirmed tracks ahead that looks most like the next gate.
+- "card" mode (not used by the runner: our scenarios' card positions ARE the true ones):
+  tracks are matched to the course card by geometry. The card gives nominal world positions of the beacons (`card_world`, m) and
   their uncertainty `card_sigma` (m); with the robot's odometry pose (start pose composed
   with dead reckoning) they are moved into the body frame and matched to the confirmed
   tracks with `linear_sum_assignment` on the squared Mahalanobis distance under
@@ -33,6 +38,13 @@ from scipy.optimize import linear_sum_assignment
 from beaconbot.tasks import Estimates
 
 CHI2_2_99 = 9.21
+#: m: the separation of a gate's two posts that "gates" mode accepts. Competition gates are
+#: 0.7-1.0 m wide and posts of different gates are at least 1.3 m apart (beaconbot.layouts);
+#: the window leaves room for estimate error on both sides.
+GATE_WIDTH = (0.55, 1.2)
+#: m: only tracks this well localised (largest standard deviation of the position) are
+#: paired into a gate; a fresh track's range is anything along its line of sight
+PAIR_SIGMA = 0.25
 
 
 def pose_compose(start, odo) -> np.ndarray:
@@ -52,9 +64,12 @@ class TrackerEstimates:
 
     def __init__(self, n_beacons: int, *, mode: str = "free", card_world=None,
                  start=(0.0, 0.0, 0.0), card_sigma: float = 0.3, gate: float = CHI2_2_99,
-                 keep_gate: float = 4 * CHI2_2_99):
-        if mode not in ("free", "card"):
-            raise ValueError(f"mode must be 'free' or 'card', got {mode!r}")
+                 keep_gate: float = 4 * CHI2_2_99, stages=None, camera_d: float = 0.0,
+                 fov_half: float = math.pi / 4):
+        if mode not in ("free", "card", "gates"):
+            raise ValueError(f"mode must be 'free', 'card' or 'gates', got {mode!r}")
+        if mode == "gates" and not stages:
+            raise ValueError("mode 'gates' needs stages (the slots of each gate, in order)")
         if mode == "card" and card_world is None:
             raise ValueError("mode 'card' needs card_world (nominal beacon positions)")
         self.B = int(n_beacons)
@@ -67,14 +82,36 @@ class TrackerEstimates:
         self.slot_of: dict[int, int] = {}            # track id -> slot
         self._freed_at = np.full(self.B, -np.inf)    # when each slot was last freed
         self._used = np.zeros(self.B, bool)
+        # "gates" mode
+        self.stages = [tuple(int(i) for i in st) for st in (stages or ())]
+        self.stage = 0
+        self.retired: set[int] = set()     # tracks of gates already passed, or left behind
+        self.locked = False                # the current gate's pair is final (robot close)
+        self.course_heading = 0.0          # odometry heading when the stage began (rad)
+        self._heading_now = 0.0
+        self.camera_d = float(camera_d)    # m: camera at x' = -camera_d
+        self.fov_half = float(fov_half)    # rad
+        self.look = None                   # (2,) body point to bring into view, or None
+        self._looked: dict = {}            # (track id, side) -> s in view
+        self._no_partner: set[int] = set()  # lone tracks looked around in vain
+        self._look_t = None
+        self._passed_at = None             # odometry-frame midpoint of the gate passed last
+        self._odo = (0.0, 0.0, 0.0)
 
     @classmethod
-    def for_scenario(cls, scenario, *, card_sigma: float = 0.3) -> "TrackerEstimates":
-        """heap -> free slots; other tasks -> matched to the card (the scenario's nominal
-        beacon positions and start pose)."""
+    def for_scenario(cls, scenario, *, card_sigma: float = 0.3, camera_d: float = 0.0,
+                     fov_half: float | None = None) -> "TrackerEstimates":
+        """heap -> free slots; snake -> "gates" (pairs of tracks ahead, gate by gate); other
+        tasks -> matched to the card (the scenario's nominal beacon positions and start
+        pose)."""
         B = len(scenario.beacons)
         if scenario.task == "heap":
             return cls(B, mode="free")
+        if scenario.task == "snake":
+            return cls(B, mode="gates", stages=[s.beacons for s in scenario.stages],
+                       camera_d=camera_d,
+                       fov_half=(math.radians(0.5 * scenario.camera.fov_deg)
+                                 if fov_half is None else fov_half))
         card = np.array([b.pos for b in scenario.beacons], float).reshape(B, 2)
         return cls(B, mode="card", card_world=card, start=scenario.robot.start,
                    card_sigma=card_sigma)
@@ -123,36 +160,225 @@ class TrackerEstimates:
                 self.slot_of[new[i]] = free_slots[j]
                 self._used[free_slots[j]] = True
 
+    #: m: a pair whose midpoint is this close is final for its gate (no re-pairing)
+    LOCK_RANGE = 1.0
+    #: m: keep the current pair unless another valid pair's midpoint is this much closer
+    REPAIR_MARGIN = 0.3
+    #: m: tracks this far behind the axle (x' < -BEHIND) belong to passed gates
+    BEHIND = 0.3
+
+    #: rad: a gate's line must be this close to square to the course direction (the gates of
+    #: a slalom are parallel, and the robot drives through each one square to it)
+    SQUARE = math.radians(40)
+
+    #: m: a lone well-known post this close, with no partner in sight: look for the partner
+    LOOK_RANGE = 2.0
+    #: m: posts of the next gate lie this far beyond the last passed gate's line at least
+    PASSED_MARGIN = 0.4
+    #: m: tracks estimated farther than this are not considered for the next gate
+    MAX_RANGE = 5.0
+    #: s: a candidate partner position in view this long without a partner: nothing there
+    LOOK_S = 1.6
+
+    def _good(self, P) -> bool:
+        return float(np.linalg.eigvalsh(P)[-1]) < PAIR_SIGMA ** 2
+
+    def _bind_gates(self, moved: dict, t: float, stage: int, course: float = 0.0) -> None:
+        """"gates" mode: bind the current stage's two slots to the pair of confirmed tracks
+        that looks like the next gate.
+
+        moved: track id -> (mean (2,) m, cov) in the body frame now; course: the course
+        direction (rad, body frame). A gate is two well-known posts (position standard
+        deviation below PAIR_SIGMA, range below MAX_RANGE, beyond the line of the gate
+        passed last) GATE_WIDTH apart on a line within SQUARE of square to the course (the
+        gates of a slalom are parallel and square to the course). Of the gates ahead
+        (midpoint x' > 0) the one with the nearest midpoint is next. Until the robot
+        is within LOCK_RANGE of it, the pair is re-chosen at every call (estimates improve
+        with parallax) with a REPAIR_MARGIN of hysteresis; then it is final while both
+        tracks live. When the planner moves on to the next stage the passed gate's tracks
+        are retired for good, as are tracks left behind the robot, so a passed gate is
+        never chosen again.
+
+        With no gate found and a well-known post within LOOK_RANGE, `look` is set to where
+        its partner would be (0.85 m either way along its gate line) and not yet looked at:
+        the planner turns to bring that point into view. A point counts as looked at after
+        LOOK_S in the field of view.
+        """
+        self.look = None
+        if stage != self.stage:
+            self.course_heading = self._heading_now
+            passed = [moved[k][0] for k, s in self.slot_of.items()
+                      if s in self.stages[self.stage] and k in moved]
+            if passed:
+                # the passed gate's line, in the odometry frame: the course goes on beyond it
+                self._passed_at = self._to_odo(0.5 * sum(passed) if len(passed) == 2
+                                               else passed[0])
+            for st in self.stages[:min(stage, len(self.stages))]:
+                for tid in [k for k, s in self.slot_of.items() if s in st]:
+                    self.retired.add(tid)
+                    self._free(tid, t)
+            self.stage, self.locked = stage, False
+            self._looked = {}
+        for tid, (m, _) in moved.items():
+            if m[0] < -self.BEHIND and tid not in self.slot_of:
+                self.retired.add(tid)
+        if stage >= len(self.stages):
+            return
+        a, b = self.stages[stage][:2]
+        cur = tuple(sorted(k for k, s in self.slot_of.items() if s in (a, b)))
+        lo, hi = GATE_WIDTH
+        # tracks whose range ran off to many metres (inverse depth near zero: no parallax
+        # yet) say nothing about the next gate
+        cand = [tid for tid, (m, _) in moved.items() if tid not in self.retired and m[0] > 0.0
+                and math.hypot(m[0], m[1]) < self.MAX_RANGE and self._beyond_passed(m)]
+        good = {tid for tid in cand if self._good(moved[tid][1])}
+        sq = math.sin(self.SQUARE)
+
+        def gate(i, j):
+            """Midpoint distance (m) of the pair as a gate, or None if it is none."""
+            if not (i in good and j in good):
+                return None
+            pi, pj = moved[i][0], moved[j][0]
+            dx, dy = pj[0] - pi[0], pj[1] - pi[1]
+            if abs(math.cos(math.atan2(dy, dx) - course)) > sq:
+                return None
+            if not lo <= math.hypot(dx, dy) <= hi:
+                return None
+            cx, cy = 0.5 * (pi[0] + pj[0]), 0.5 * (pi[1] + pj[1])
+            return math.hypot(cx, cy) if cx > 0.0 else None
+
+        if self.locked and len(cur) == 2:
+            return
+        self.locked = False
+        best, best_d, cur_d = None, math.inf, None
+        for n, i in enumerate(cand):
+            for j in cand[n + 1:]:
+                d = gate(i, j)
+                if d is None:
+                    continue
+                if tuple(sorted((i, j))) == cur:
+                    cur_d = d
+                if d < best_d:
+                    best, best_d = (i, j), d
+        if cur_d is not None and cur_d <= best_d + self.REPAIR_MARGIN:
+            best, best_d = cur, cur_d
+        # the next gate is the nearest one: a well-known post nearer than the best pair's
+        # midpoint, and in no pair, is a post of a gate whose partner is not in sight yet.
+        # Look for it first (unless both places were looked at in vain: then it is no post)
+        lone = [k for k in good if k not in self._no_partner
+                and (best is None or k not in best)
+                and math.hypot(*moved[k][0]) < min(self.LOOK_RANGE, best_d - 0.2)]
+        if lone:
+            best = None
+        for tid in cur:
+            if best is None or tid not in best:
+                self._free(tid, t)
+        if best is None:
+            if lone:
+                self._look_for_partner(moved, min(lone, key=lambda k: math.hypot(*moved[k][0])),
+                                       course, t)
+            return
+        i, j = best
+        # slot a takes the post on the right (smaller y'), so a pair keeps its orientation
+        if moved[i][0][1] > moved[j][0][1]:
+            i, j = j, i
+        for tid, slot in ((i, a), (j, b)):
+            if self.slot_of.get(tid) != slot:
+                self.slot_of.pop(tid, None)
+                self.slot_of[tid] = slot
+                self._used[slot] = True
+        self.locked = best_d < self.LOCK_RANGE
+
+    def _to_odo(self, m) -> np.ndarray:
+        """Body-frame point -> odometry frame (the start frame, by dead reckoning)."""
+        x, y, h = self._odo
+        c, s = math.cos(h), math.sin(h)
+        return np.array([x + c * m[0] - s * m[1], y + s * m[0] + c * m[1]])
+
+    def _beyond_passed(self, m) -> bool:
+        """The course only goes forward: a post of a gate to come lies at least
+        PASSED_MARGIN beyond the line of the gate passed last (along the course heading).
+        This keeps the posts of a passed gate, seen again as new tracks after a turn, from
+        being taken for the next gate."""
+        if self._passed_at is None:
+            return True
+        q = self._to_odo(m) - self._passed_at
+        h = self.course_heading
+        return q[0] * math.cos(h) + q[1] * math.sin(h) > self.PASSED_MARGIN
+
+    def _look_for_partner(self, moved, tid: int, course: float, t: float) -> None:
+        m = moved[tid][0]
+        gx, gy = -math.sin(course), math.cos(course)
+        w = 0.5 * sum(GATE_WIDTH)
+        dt = t - self._look_t if self._look_t is not None else 0.0
+        self._look_t = t
+        options = []
+        for side in (1, -1):
+            q = np.array([m[0] + side * w * gx, m[1] + side * w * gy])
+            key = (tid, side)
+            brg = math.atan2(q[1], q[0] + self.camera_d)
+            if q[0] + self.camera_d > 0 and abs(brg) < self.fov_half - math.radians(5):
+                self._looked[key] = self._looked.get(key, 0.0) + dt
+            if self._looked.get(key, 0.0) < self.LOOK_S:
+                options.append((abs(brg), q))
+        if options:
+            self.look = min(options, key=lambda o: o[0])[1]
+        else:
+            self._no_partner.add(tid)
+
     # ------------------------------------------------------------------ output
     def estimates(self, tracker, t: float, *, acc_th: float = 0.0, acc_u=(0.0, 0.0),
-                  odo=(0.0, 0.0, 0.0)) -> Estimates:
+                  odo=(0.0, 0.0, 0.0), stage: int = 0) -> Estimates:
         """Estimates for the Planner at time t (s). acc_th (rad), acc_u (m): odometry since
         the tracker was last propagated; odo: the dead-reckoned pose in the start frame
-        (used in "card" mode)."""
+        (used in "card" mode); stage: the planner's current stage ("gates" mode)."""
         tracks = tracker.confirmed_tracks()
         alive = {tid for tid, _, _ in tracks}
         for tid in [i for i in self.slot_of if i not in alive]:
             self._free(tid, t)
+        c, s = math.cos(acc_th), math.sin(acc_th)
+        u = np.asarray(acc_u, float)
+        moved = {tid: (np.array([c * m[0] + s * m[1] + u[0], -s * m[0] + c * m[1] + u[1]]), P)
+                 for tid, m, P in tracks}
         if self.mode == "free":
             self._bind_free(tracks, t)
+        elif self.mode == "gates":
+            self._heading_now = float(odo[2])
+            self._odo = tuple(float(v) for v in odo)
+            self._bind_gates(moved, t, stage, self._course())
         else:
             self._bind_card(tracks, t, odo)
         mean = np.zeros((self.B, 2))
         known = np.zeros(self.B, bool)
         last = np.full(self.B, -np.inf)
         missed = np.zeros(self.B, int)
-        c, s = math.cos(acc_th), math.sin(acc_th)
-        u = np.asarray(acc_u, float)
         for tid, m, _ in tracks:
             slot = self.slot_of.get(tid)
             if slot is None:
                 continue
-            mean[slot] = (c * m[0] + s * m[1] + u[0], -s * m[0] + c * m[1] + u[1])
+            mean[slot] = moved[tid][0]
             known[slot] = True
             tr = tracker.track(tid)
             last[slot] = tr.last_seen
             missed[slot] = tr.since_hit
-        return Estimates(mean, known, last, missed=missed)
+        others = None
+        if self.mode == "gates":
+            # tracks that may still be posts of gates ahead, for the planner's exploration
+            others = np.array([m for tid, (m, _) in moved.items()
+                               if tid not in self.retired and tid not in self.slot_of],
+                              float).reshape(-1, 2)
+        obstacles = None
+        if self.mode == "gates":
+            obstacles = np.array([m for m, _ in moved.values()], float).reshape(-1, 2)
+        return Estimates(mean, known, last, missed=missed, others=others, obstacles=obstacles,
+                         course=self._course() if self.mode == "gates" else None,
+                         look=self.look if self.mode == "gates" else None)
+
+    def _course(self) -> float:
+        """The course direction in the body frame now (rad): the heading the robot had when
+        the current stage began (the start heading for the first), by odometry."""
+        d = self.course_heading - self._heading_now
+        return (d + math.pi) % (2 * math.pi) - math.pi
 
 
 __all__ = ["TrackerEstimates", "pose_compose"]

@@ -150,7 +150,7 @@ def test_camera_rays_hide_a_beacon_behind_another():
 
 def test_identities_off_is_refused_clearly_where_not_supported_yet():
     from beaconbot.scenario import ScenarioError
-    sc = load_scenario(SCENARIOS / "snake.toml")
+    sc = load_scenario(SCENARIOS / "gates.toml")
     sc = dataclasses.replace(sc, camera=dataclasses.replace(sc.camera, identities=False))
     with pytest.raises(ScenarioError, match="camera.identities"):
         run_episode(sc)
@@ -163,6 +163,18 @@ def test_anonymous_heap_tracks_every_beacon_without_ids():
     assert all(m[1] == -1 for m in rec.measurements)
     s = rec.summary()
     assert s["success"] and s["collisions"] == 0
+
+
+def test_anonymous_snake_passes_every_gate_in_order_without_ids():
+    """Identities off in the slalom: tracks are paired into gates by geometry alone (the
+    robot knows there are four gates, not where), and every gate is passed in order."""
+    sc = load_scenario(SCENARIOS / "snake-anonymous.toml")
+    rec = run_episode(sc, filters=())
+    assert all(m[1] == -1 for m in rec.measurements)
+    s = rec.summary()
+    assert s["success"] and s["collisions"] == 0
+    gates = [e.beacons for e in rec.referee.events if e.kind == "gate"]
+    assert gates == [list(st.beacons) for st in sc.stages]
 
 
 def test_map_task_writes_a_world_map_within_10_cm(tmp_path):

@@ -172,3 +172,82 @@ def test_missed_frames_are_counted_per_track():
     assert tr.track(tid).since_hit == 2 and tr.track(tid).misses == 2
     tr.update(1.0, [])
     assert tr.track(tid) is None     # deleted after 3 in-view misses
+
+
+def test_a_track_predicted_out_of_view_takes_no_bearing():
+    """A confirmed track beside the robot (predicted far outside the view, with a bearing
+    spread of tens of degrees) must not capture a bearing inside the view: that bearing is
+    another beacon's. It starts a track of its own."""
+    cam = CameraGeometry(D, FOV)
+    tr = Tracker(cam, math.radians(0.5), confirm=(2, 2))
+    for k in range(3):
+        tr.update(0.2 * k, [0.4])
+    (tid, m, _), = tr.confirmed_tracks()
+    # the robot turns left by 90 deg: the track is now at about -67 deg, far out of view
+    c, s = math.cos(math.radians(90)), math.sin(math.radians(90))
+    tr.predict_transition(np.array([[c, s], [-s, c]]), np.zeros(2))
+    tr.tracks[0].filt.Q[:, 0, 0] = math.radians(40) ** 2      # a wide bearing spread
+    res = tr.update(0.8, [math.radians(20)])       # NIS = (87 / 40)^2 = 4.7: inside the gate
+    assert tid not in res.assigned and len(res.born) == 1
+
+
+def test_a_stale_wide_track_does_not_stop_new_tracks():
+    """init_exclusion applies only to well-predicted tracks in view: a confirmed track whose
+    bearing spread has grown to tens of degrees does not keep new beacons from being tracked."""
+    cam = CameraGeometry(D, FOV)
+    tr = Tracker(cam, math.radians(0.5), confirm=(2, 2))
+    for k in range(3):
+        tr.update(0.2 * k, [0.0])
+    c, s = math.cos(math.radians(60)), math.sin(math.radians(60))
+    tr.predict_transition(np.array([[c, s], [-s, c]]), np.zeros(2))   # now at about -60 deg
+    tr.tracks[0].filt.Q[:, 0, 0] = math.radians(25) ** 2
+    res = tr.update(0.8, [math.radians(15)])       # NIS = (75 / 25)^2 = 9 < 15.1
+    assert len(res.born) == 1
+
+
+class _FakeTracker:
+    """Confirmed tracks given directly: (id, mean (2,), cov (2, 2)) in the body frame."""
+
+    def __init__(self, tracks):
+        self.tracks = tracks
+
+    def confirmed_tracks(self):
+        return [(i, np.asarray(m, float), np.asarray(P, float)) for i, m, P in self.tracks]
+
+    def track(self, tid):
+        class T:
+            last_seen, since_hit = 0.0, 0
+        return T()
+
+
+def test_gates_mode_pairs_the_nearest_gate_and_retires_passed_posts():
+    from beaconbot.tracker_estimates import TrackerEstimates
+    good, poor = 0.05 ** 2 * np.eye(2), np.diag([1.0, 0.01])
+    # gate 1 at x = 1.5 (posts 0.8 apart), gate 2 at x = 3.0; a far post of gate 2 on
+    # nearly the line of sight of a post of gate 1; a clutter track far away
+    tracks = [(10, (1.5, -0.4), good), (11, (1.5, 0.4), good), (12, (3.0, -0.1), good),
+              (13, (3.0, 0.7), good), (14, (9.0, 0.5), poor)]
+    ad = TrackerEstimates(4, mode="gates", stages=[(0, 1), (2, 3)], camera_d=D)
+    est = ad.estimates(_FakeTracker(tracks), 1.0, stage=0)
+    assert ad.slot_of == {10: 0, 11: 1}
+    assert est.known.tolist() == [True, True, False, False]
+    assert est.course == 0.0 and est.look is None
+    # the robot drove 2 m on: gate 1 is behind; stage 1 binds gate 2, never gate 1 again
+    moved = [(i, (m[0] - 2.0, m[1]), P) for i, m, P in tracks]
+    est = ad.estimates(_FakeTracker(moved), 5.0, stage=1, odo=(2.0, 0.0, 0.0))
+    assert ad.slot_of == {12: 2, 13: 3} and {10, 11} <= ad.retired
+    np.testing.assert_allclose(est.mean[2], (1.0, -0.1))
+
+
+def test_gates_mode_looks_for_the_partner_of_a_lone_post_first():
+    """A well-known post nearer than any pair has its partner out of sight: no farther gate
+    is bound; `look` points to where the partner would be, and the planner turns there."""
+    from beaconbot.tracker_estimates import TrackerEstimates
+    good = 0.05 ** 2 * np.eye(2)
+    tracks = [(1, (1.2, 0.5), good), (2, (3.0, -0.4), good), (3, (3.0, 0.4), good)]
+    ad = TrackerEstimates(4, mode="gates", stages=[(0, 1), (2, 3)], camera_d=D,
+                          fov_half=math.radians(30))
+    est = ad.estimates(_FakeTracker(tracks), 1.0, stage=0)
+    assert not est.known.any() and ad.slot_of == {}
+    assert est.look is not None and abs(est.look[0] - 1.2) < 1e-9
+    assert abs(abs(est.look[1] - 0.5) - 0.875) < 1e-9
