@@ -11,6 +11,11 @@ Interface (all filters):
     update(bearing, sigma, present) one bearing per run; returns the accepted mask (N,)
     mean, cov                       body-frame Cartesian estimate and covariance
     rejected                        {reason: count}; accepted: count
+
+The camera offset d (`camera.offset_d`, m) is one number for all runs, or, for the paper
+filter, the EKF and the modified-polar EKF, an (N,) array of one offset per run (the batch
+closed loop: each episode measures d on its own start pose, which can differ in the last
+bit). The UKF needs one number.
 """
 
 from __future__ import annotations
@@ -288,7 +293,11 @@ class MPEKFBatch(BatchFilter):
         phi = np.broadcast_to(phi, (self.n, 2, 2))
         u = np.broadcast_to(u, (self.n, 2))
         a = np.stack([c, s], -1)
-        off = u + np.array([d, 0.0]) - np.einsum("nij,j->ni", phi, np.array([d, 0.0]))
+        if np.ndim(d) == 0:
+            off = u + np.array([d, 0.0]) - np.einsum("nij,j->ni", phi, np.array([d, 0.0]))
+        else:   # one camera offset per run, (N,): the same arithmetic row by row
+            dv = np.stack([d, np.zeros_like(d)], -1)
+            off = u + dv - np.einsum("nij,nj->ni", phi, dv)
         w = np.einsum("nij,nj->ni", phi, a) + rho[:, None] * off
         dw_db = np.einsum("nij,nj->ni", phi, np.stack([-s, c], -1))
         dw_drho = off
