@@ -1,6 +1,14 @@
-"""`beaconbot montecarlo SCENARIO --runs N --out DIR`: repeated estimate episodes with
-different seeds (run i: seed + i), statistics per filter against the Cramer-Rao bound.
-Writes montecarlo.csv, summary.json and montecarlo.png into DIR."""
+"""`beaconbot montecarlo SCENARIO --runs N --out DIR`: repeated episodes with different
+seeds (run i: seed + i).
+
+Default engine (`--engine estimator`, task estimate): the estimator alone on the
+scenario's kinematic motion, statistics per filter against the Cramer-Rao bound; writes
+montecarlo.csv, summary.json and montecarlo.png into DIR.
+
+`--engine batch` (task beacon): closed-loop physics episodes on mujoco.batch.Batch
+(beaconbot.batch_loop), each with its own seed and -- unless `--layout scenario` -- its
+own random layout (beacons and start pose); writes episodes.csv (one row per episode:
+seed, layout, outcome, time, ...) and summary.json (success rate, times, failures)."""
 
 from __future__ import annotations
 
@@ -9,30 +17,60 @@ import sys
 
 from beaconbot.errors import BeaconbotError
 
+ENGINES = ("estimator", "batch")
+LAYOUTS = ("random", "scenario")
+
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
-    p = subparsers.add_parser("montecarlo", help="Monte Carlo of an estimate scenario",
-                              description=__doc__)
-    p.add_argument("scenario", help="scenario file (task = \"estimate\")")
+    p = subparsers.add_parser("montecarlo", help="Monte Carlo of an estimate scenario, or "
+                              "closed-loop episodes on the batch engine",
+                              description=__doc__,
+                              formatter_class=argparse.RawDescriptionHelpFormatter,
+                              epilog="examples:\n"
+                                     "  beaconbot montecarlo scenarios/fig6-spin.toml --runs 500 "
+                                     "--out out/mc\n"
+                                     "  beaconbot montecarlo scenarios/beacon.toml --engine batch "
+                                     "--runs 256 --out out/mc-beacon")
+    p.add_argument("scenario", help="scenario file (task = \"estimate\"; \"beacon\" with "
+                                    "--engine batch)")
     p.add_argument("--runs", type=int, default=500, help="number of runs (default 500)")
     p.add_argument("--out", required=True, help="output directory")
     p.add_argument("--seed", type=int, default=None, help="first seed (default: the scenario's)")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plot")
+    p.add_argument("--engine", default="estimator", choices=ENGINES,
+                   help="estimator: the filters alone, no physics (default); batch: "
+                        "closed-loop physics episodes on mujoco.batch")
+    p.add_argument("--layout", default=None, choices=LAYOUTS,
+                   help="--engine batch: a random layout per episode (default) or the "
+                        "scenario's for all")
+    p.add_argument("--duration", type=float, default=None,
+                   help="--engine batch: s of each episode at most (default: the scenario's)")
+    p.add_argument("--threads", type=int, default=None,
+                   help="--engine batch: Batch threads (default: all CPUs)")
     p.set_defaults(func=run)
     return p
 
 
 def run(args) -> int:
-    from beaconbot.montecarlo import run_montecarlo, write_outputs
     from beaconbot.scenario import load_scenario
 
     if args.runs < 1:
         raise BeaconbotError(f"--runs: must be >= 1, got {args.runs}")
     if args.seed is not None and args.seed < 0:
         raise BeaconbotError(f"--seed: must be >= 0, got {args.seed}")
+    engine = getattr(args, "engine", "estimator")
+    if engine != "batch":
+        for opt in ("layout", "duration", "threads"):
+            if getattr(args, opt, None) is not None:
+                raise BeaconbotError(f"--{opt}: only with --engine batch")
     sc = load_scenario(args.scenario)
+    if engine == "batch":
+        return _run_batch(args, sc)
+    from beaconbot.montecarlo import run_montecarlo, write_outputs
+
     if sc.task != "estimate":
-        raise BeaconbotError(f"{args.scenario}: task: montecarlo needs task = \"estimate\", got {sc.task!r}")
+        raise BeaconbotError(f"{args.scenario}: task: montecarlo needs task = \"estimate\", got "
+                             f"{sc.task!r} (closed-loop tasks: --engine batch)")
     res = run_montecarlo(sc, args.runs, seed=args.seed)
     summary = write_outputs(res, args.out, plots=not args.no_plots)
     best = summary["best_filter"]
@@ -47,6 +85,27 @@ def run(args) -> int:
               f"  range bias {f['final_range_bias_m']:+.4f} m  converged "
               f"{f['convergence_time_s'] if f['convergence_time_s'] is not None else 'never'}",
               file=sys.stdout)
+    return 0
+
+
+def _run_batch(args, sc) -> int:
+    from beaconbot.montecarlo_loop import run_loop_montecarlo, write_loop_outputs
+
+    if args.threads is not None and args.threads < 0:
+        raise BeaconbotError(f"--threads: must be >= 0, got {args.threads}")
+    quiet = getattr(args, "quiet", False)
+    log = None if quiet else (lambda s: print(s, file=sys.stderr, flush=True))
+    out = run_loop_montecarlo(sc, args.runs, seed=args.seed,
+                              random_layout=(args.layout or "random") == "random",
+                              duration=args.duration, nthread=args.threads or 0, log=log)
+    s = write_loop_outputs(sc, out, args.out)
+    if not quiet:
+        t = s["time_s_completed"]
+        lo, hi = s["success_rate_95"]
+        print(f"{s['runs']} closed-loop episodes of {sc.name} in {s['wall_s']:.1f} s "
+              f"({s['physics_steps_per_s']:.0f} physics steps/s): success {s['success']}/"
+              f"{s['runs']} = {100 * s['success_rate']:.1f}% (95%: {100 * lo:.1f}-{100 * hi:.1f}%)"
+              + (f", median time {t['median']:.2f} s" if t else "") + f"; wrote {args.out}")
     return 0
 
 

@@ -1,0 +1,79 @@
+"""`beaconbot montecarlo --engine batch`: closed-loop episodes on the batch engine, one CSV
+row per episode that `run_episode` reproduces, a summary, and one-line errors."""
+
+import csv
+import dataclasses
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from beaconbot import batch_loop as bl
+from beaconbot.cli import main
+from beaconbot.montecarlo_loop import episode_columns
+from beaconbot.runner import run_episode
+from beaconbot.scenario import load_scenario
+
+ROOT = Path(__file__).resolve().parents[1]
+BEACON = ROOT / "scenarios" / "beacon.toml"
+FIG6 = ROOT / "scenarios" / "fig6-spin.toml"
+
+
+def _rows(path):
+    with (path / "episodes.csv").open() as fh:
+        return list(csv.DictReader(fh))
+
+
+def test_batch_engine_writes_episodes_and_summary(tmp_path):
+    out = tmp_path / "mc"
+    assert main(["-q", "montecarlo", str(BEACON), "--engine", "batch", "--runs", "3",
+                 "--duration", "5", "--seed", "7", "--out", str(out)]) == 0
+    rows = _rows(out)
+    assert list(rows[0]) == list(episode_columns(3))
+    assert [int(r["seed"]) for r in rows] == [7, 8, 9]
+    s = json.loads((out / "summary.json").read_text())
+    assert s["engine"] == "batch" and s["runs"] == 3 and s["duration_s"] == 5.0
+    assert s["seeds"] == {"first": 7, "last": 9, "rule": "episode i uses seed first + i"}
+    assert 0.0 <= s["success_rate"] <= 1.0 and s["physics_steps"] > 0
+    assert sum(s["stop_reasons"].values()) == 3
+    # a row is an episode that run_episode reproduces (its layout, start and seed)
+    sc = dataclasses.replace(load_scenario(BEACON), duration=5.0)
+    spec = bl.beacon_specs(sc, 3, seed=7)[1]
+    r = rows[1]
+    assert float(r["beacon_2_y"]) == spec.beacons[2][1] and float(r["start_heading"]) == spec.start[2]
+    rec = run_episode(bl.episode_scenario(sc, spec), seed=spec.seed)
+    summ = rec.summary()
+    assert r["success"] == ("true" if summ["success"] else "false")
+    assert float(r["simulated_time"]) == summ["simulated_time"]
+    assert int(r["touches"]) == sum(e["kind"] == "touch" for e in summ["events"])
+    assert [float(r[k]) for k in ("final_x", "final_y", "final_heading")] == list(rec.traj[-1, 1:4])
+
+
+def test_scenario_layout_and_estimator_default_unchanged(tmp_path):
+    out = tmp_path / "fixed"
+    assert main(["-q", "montecarlo", str(BEACON), "--engine", "batch", "--layout", "scenario",
+                 "--runs", "2", "--duration", "1", "--out", str(out)]) == 0
+    rows = _rows(out)
+    sc = load_scenario(BEACON)
+    for r in rows:
+        assert [float(r[f"beacon_{i}_{c}"]) for i in range(3) for c in "xy"] == \
+            list(np.ravel([b.pos for b in sc.beacons]))
+    # the default engine is still the estimator Monte Carlo
+    est = tmp_path / "est"
+    assert main(["-q", "montecarlo", str(FIG6), "--runs", "4", "--no-plots", "--out", str(est)]) == 0
+    assert (est / "montecarlo.csv").exists() and not (est / "episodes.csv").exists()
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["montecarlo", str(FIG6), "--engine", "batch", "--runs", "2"], "task"),
+    (["montecarlo", str(BEACON), "--engine", "batch", "--duration", "0"], "--duration"),
+    (["montecarlo", str(BEACON), "--engine", "batch", "--threads", "-1"], "--threads"),
+    (["montecarlo", str(FIG6), "--layout", "random"], "--layout"),
+    (["montecarlo", str(BEACON)], "--engine batch"),
+    (["montecarlo", str(BEACON), "--engine", "batch", "--runs", "0"], "--runs"),
+])
+def test_bad_input_is_one_line_and_status_2(tmp_path, capsys, argv, words):
+    assert main(argv + ["--out", str(tmp_path / "x")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and words in err[0], err
