@@ -16,9 +16,15 @@ peak resident memory is its own and one section's caches do not speed up the nex
 - montecarlo: `montecarlo.run_montecarlo` of the Fig. 6 scenario (estimator only, no
              physics): runs/s, against the issue's target (10,000 runs in 30 s) and against
              the closed-loop physics episode of the same scenario run one by one.
-- batch:     `beaconbot.batch`: N closed-loop estimate episodes stepped together in
-             `mujoco.batch.Batch`, against the same episodes one by one through the
-             single-episode reference loop, and against bare `Batch.step` of N sims.
+- batch:     `beaconbot.batch_loop`: N = 256 closed-loop episodes of task `beacon`
+             (random layouts, own seeds) stepped together in `mujoco.batch.Batch`, with
+             odometry, filter, planner, steering, wheel-speed control and referee
+             vectorised in numpy across episodes; against the same episodes one by one
+             through `runner.run_episode` (which they equal; the section counts how many
+             agree), against bare `Batch.step` of the same model replaying the same
+             voltages (finished episodes frozen alike), and against bare single mj_step.
+- batch_estimate: `beaconbot.batch`: the same for N open-loop `estimate` episodes (the
+             spin, wheel-speed PI and every filter), against its single-episode reference.
 
 Peak memory: `resource.getrusage(RUSAGE_SELF).ru_maxrss` of each section's process
 (whole-process peak RSS, interpreter and libraries included), with the reference the
@@ -42,6 +48,7 @@ from pathlib import Path
 SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
 GEOMETRIC_SCENARIO = SCENARIOS / "figure_eight.toml"
 ESTIMATE_SCENARIO = SCENARIOS / "fig6-spin.toml"
+BATCH_SCENARIO = SCENARIOS / "beacon.toml"
 
 
 @dataclass(frozen=True)
@@ -55,15 +62,18 @@ class BenchConfig:
     mc_reference_episodes: int = 2
     batch_n: int = 256
     batch_one_by_one: int = 256     # how many of the N episodes are also run one by one
-    batch_duration: float | None = 2.0     # s of each episode (fig6-spin is 6 s)
+    batch_duration: float | None = 8.0     # s of each beacon episode (most still running)
     batch_rounds: int = 2
     threads: int = 0                # Batch threads (0: all CPUs)
+    batch_estimate_duration: float | None = 2.0     # s of each estimate episode (fig6-spin: 6 s)
+    batch_estimate_one_by_one: int = 256
 
     @classmethod
     def quick(cls) -> "BenchConfig":
         return cls(physics_steps=10_000, geometric_duration=5.0, pixels_duration=2.0,
                    mc_runs=500, mc_reference_episodes=1, batch_n=16, batch_one_by_one=4,
-                   batch_duration=1.0, batch_rounds=1)
+                   batch_duration=1.0, batch_rounds=1, batch_estimate_duration=1.0,
+                   batch_estimate_one_by_one=4)
 
 
 # --------------------------------------------------------------------------- helpers
@@ -249,16 +259,27 @@ def _section_montecarlo(cfg: BenchConfig) -> dict:
 
 
 def _section_batch(cfg: BenchConfig) -> dict:
+    from beaconbot import batch_loop
+
+    return batch_loop.benchmark(BATCH_SCENARIO, n=cfg.batch_n, one_by_one=cfg.batch_one_by_one,
+                                duration=cfg.batch_duration, nthread=cfg.threads,
+                                rounds=cfg.batch_rounds)
+
+
+def _section_batch_estimate(cfg: BenchConfig) -> dict:
     from beaconbot import batch
 
-    return batch.benchmark(ESTIMATE_SCENARIO, n=cfg.batch_n, one_by_one=cfg.batch_one_by_one,
-                           duration=cfg.batch_duration, nthread=cfg.threads,
-                           rounds=cfg.batch_rounds)
+    out = batch.benchmark(ESTIMATE_SCENARIO, n=cfg.batch_n,
+                          one_by_one=cfg.batch_estimate_one_by_one,
+                          duration=cfg.batch_estimate_duration, nthread=cfg.threads,
+                          rounds=cfg.batch_rounds)
+    return out
 
 
 SECTIONS = {"physics": _section_physics,
             "geometric": _section_geometric, "pixels": _section_pixels,
-            "montecarlo": _section_montecarlo, "batch": _section_batch}
+            "montecarlo": _section_montecarlo, "batch": _section_batch,
+            "batch_estimate": _section_batch_estimate}
 
 
 def _rss_mib() -> float:
@@ -380,18 +401,33 @@ def figures(sec: dict) -> list[dict]:
                         "runs/s"))
     b = sec.get("batch", {})
     if "batch_steps_per_s" in b:
+        what = f"{b['n']} closed-loop {b.get('task', 'beacon')} episodes"
+        agree = (f"; {b['agree_with_run_episode']} of {b['compared']} agree with run_episode"
+                 if "agree_with_run_episode" in b else "")
         out.append(_fig("batch_closed_loop_vs_bare_batch", b["batch_steps_per_s"], "steps/s",
-                        f"bare Batch.step of the same {b['n']} episodes (recorded voltages)", b["bare_batch_steps_per_s"],
-                        "steps/s", target=(">=", 0.8)))
+                        f"bare Batch.step of the same {b['n']} episodes (recorded voltages)",
+                        b["bare_batch_steps_per_s"], "steps/s", target=(">=", 0.8),
+                        note=what))
         out.append(_fig("batch_closed_loop_vs_one_by_one", b["batch_steps_per_s"], "steps/s",
-                        f"the same episodes one by one ({b['one_by_one']} of {b['n']})",
+                        f"the same episodes one by one ({b['one_by_one']} of {b['n']}"
+                        + (", run_episode)" if agree else ")"),
                         b["one_by_one_steps_per_s"], "steps/s", target=(">=", 3.0),
                         note=f"largest difference batch vs one by one: "
-                             f"{b['max_abs_difference']:.2g}"))
+                             f"{b['max_abs_difference']:.2g}{agree}"))
         out.append(_fig("batch_closed_loop_vs_bare_physics", b["batch_steps_per_s"], "steps/s",
                         "bare mj_step replaying one episode", b["bare_physics_steps_per_s"],
                         "steps/s"))
-    for name in ("physics", "geometric", "pixels", "montecarlo", "batch"):
+    be = sec.get("batch_estimate", {})
+    if "batch_steps_per_s" in be:
+        out.append(_fig("batch_estimate_vs_bare_batch", be["batch_steps_per_s"], "steps/s",
+                        f"bare Batch.step of the same {be['n']} estimate episodes",
+                        be["bare_batch_steps_per_s"], "steps/s",
+                        note="open-loop estimate episodes (spin), every filter"))
+        out.append(_fig("batch_estimate_vs_one_by_one", be["batch_steps_per_s"], "steps/s",
+                        f"the same episodes one by one ({be['one_by_one']} of {be['n']}, "
+                        "reference loop)", be["one_by_one_steps_per_s"], "steps/s",
+                        note=f"largest difference: {be['max_abs_difference']:.2g}"))
+    for name in ("physics", "geometric", "pixels", "montecarlo", "batch", "batch_estimate"):
         s = sec.get(name, {})
         if s.get("baseline_rss_mib") and "skipped" not in s and "error" not in s:
             out.append(_fig(f"peak_memory_{name}", s["peak_rss_mib"], "MiB",
