@@ -47,7 +47,13 @@ min_clearance whenever the fast path would have skipped it; and the occlusion ra
 cast by Batch.ray, which puts the robot's own geoms (wheels, caster; the chassis is
 excluded) at the current state, whereas the runner's mj_ray sees them one physics
 substep earlier -- this matters only for a ray grazing a wheel, and none does (the lamps
-are at camera height). Differences seen: none (bit-identical) on the tested seeds.
+are at camera height). Differences seen: none -- bit-identical trajectories on every
+tested episode (random layouts, collisions, time-outs, dropped frames, missed detections;
+filters mpekf, ekf, paper), and all 256 episodes of `beaconbot bench` agree in outcome,
+events and every control step's voltages. The UKF is the exception: its sums over the
+sigma points (a matmul) round differently for N rows than for one, so with
+`[control] filter = "ukf"` the trajectories agree to ~1e-9 (same events), and it needs one
+camera offset for all episodes (the same start heading).
 
 Scope: task beacon, geometric camera with identities; noise, field of view, detection
 probability and dropped frames are supported; latency, outliers and clutter (NIS gating
@@ -60,7 +66,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import mujoco
 import mujoco.batch
@@ -243,6 +249,25 @@ def _setup(sc: Scenario, duration: float | None) -> _Setup:
                   extract_params(model, source=world.source))
 
 
+def _start_batch(s: _Setup, specs: list[EpisodeSpec], nthread: int):
+    """A Batch of the episodes at their start poses (as Robot.set_pose: reset, free joint
+    placed, mj_forward) with their layouts (the beacons' mocap_pos)."""
+    model, world = s.model, s.world
+    ids = check_model(model)
+    sim = mujoco.batch.Batch(model, len(specs), nthread)
+    qpos, mocap = sim.bind("qpos"), sim.bind("mocap_pos")
+    sim.bind("cam_xpos")        # an output: bound before the calls that fill it
+    sim.reset()
+    a = ids.root_qadr
+    for e, sp in enumerate(specs):
+        x, y, phi = sp.start
+        qpos[e, a:a + 2] = (x, y)
+        qpos[e, a + 3:a + 7] = (math.cos(phi / 2), 0.0, 0.0, math.sin(phi / 2))
+    mocap[:, world.beacon_mocap, :2] = np.array([sp.beacons for sp in specs], float)
+    sim.forward()
+    return sim
+
+
 class _GivenSight:
     """Occluder for one episode's BearingSensor: the line of sight to each beacon, cast for
     all episodes at once by Batch.ray before the frame (see runner._RayOccluder)."""
@@ -306,33 +331,28 @@ def run_batch_loop(sc: Scenario, specs: list[EpisodeSpec], *, duration: float | 
         raise BeaconbotError("the batch closed loop needs the chassis frame at the axle "
                              "midpoint (Robot.planar's fast path)")
     hull = world.hull
-    # camera offset d per episode, measured on its own start pose (runner.camera_offset)
+    bw = np.array([sp.beacons for sp in specs], float).reshape(N, B, 2)
+    # per episode, on its own start pose and layout as run_episode sees them: the camera
+    # offset d (runner.camera_offset) and the lamp centres the sight rays aim at
+    # (geom_xpos, runner._RayOccluder)
     d = np.empty(N)
+    lamp = np.empty((N, B, 3))
     for e, sp in enumerate(specs):
         probe.set_pose(*sp.start)
         d[e] = camera_offset(probe)
+        probe.data.mocap_pos[world.beacon_mocap, :2] = bw[e]
+        mujoco.mj_kinematics(model, probe.data)
+        lamp[e] = probe.data.geom_xpos[world.lamp_geoms]
     planner = Planner(sc, hull, CameraGeometry(0.0, sc.camera.fov_deg).half_fov,
                       v_cruise=cfg.v_max, camera_d=float(d[0]))
     reach = planner.reach
     sigma = sc.camera.sigma
 
     # ---- the batch: start poses (Robot.set_pose) and layouts (mocap bodies)
-    sim = mujoco.batch.Batch(model, N, nthread)
-    qpos, qvel, ctrl = sim.bind("qpos"), sim.bind("qvel"), sim.bind("ctrl")
-    act, mocap = sim.bind("act"), sim.bind("mocap_pos")
-    cam_xpos = sim.bind("cam_xpos")          # an output: bound before the calls that fill it
-    sim.reset()
+    sim = _start_batch(s, specs, nthread)
+    qpos, qvel, ctrl, act = sim.bind("qpos"), sim.bind("qvel"), sim.bind("ctrl"), sim.bind("act")
+    cam_xpos = sim.bind("cam_xpos")
     a, b_ = ids.root_qadr, int(model.jnt_dofadr[model.body_jntadr[ids.chassis]])
-    for e, sp in enumerate(specs):
-        x, y, phi = sp.start
-        qpos[e, a:a + 2] = (x, y)
-        qpos[e, a + 3:a + 7] = (math.cos(phi / 2), 0.0, 0.0, math.sin(phi / 2))
-    bw = np.array([sp.beacons for sp in specs], float).reshape(N, B, 2)
-    mocap[:, world.beacon_mocap, :2] = bw
-    mocap[:, world.beacon_mocap, 2] = 0.0
-    sim.forward()
-    # lamp centres: mocap bodies carry no rotation, so geom_xpos = mocap_pos + geom_pos
-    lamp = mocap[:, world.beacon_mocap, :] + model.geom_pos[world.lamp_geoms][None]
     groups = np.array([1, 1, 0, 0, 0, 0], np.uint8)          # runner._RayOccluder
     wq, wd, mot = list(ids.wheel_qadr), list(ids.wheel_dofadr), list(ids.motors)
     m_act = list(ids.motor_actadr)
@@ -624,8 +644,9 @@ def run_batch_loop(sc: Scenario, specs: list[EpisodeSpec], *, duration: float | 
         clearance = hull.distance(body) - BEACON_RADIUS
         contact = clearance <= CONTACT_DISTANCE
         new = A[:, None] & contact & ~in_contact
-        in_contact = np.where(A[:, None], contact | (in_contact & (clearance <= 2 * CONTACT_DISTANCE)),
-                              in_contact)
+        # leave contact only with some margin, so one graze is one event
+        keep = in_contact & (clearance <= 2 * CONTACT_DISTANCE)
+        in_contact = np.where(A[:, None], contact | keep, in_contact)
         legit &= in_contact
         goal = np.zeros((N, B), bool)
         gr = r_stage < S
@@ -669,23 +690,6 @@ def run_batch_loop(sc: Scenario, specs: list[EpisodeSpec], *, duration: float | 
 
 
 # --------------------------------------------------------------------------- benchmark
-def _start_batch(s: _Setup, specs: list[EpisodeSpec], nthread: int):
-    """A Batch of the episodes at their start poses and layouts (as run_batch_loop)."""
-    model, world = s.model, s.world
-    ids = check_model(model)
-    sim = mujoco.batch.Batch(model, len(specs), nthread)
-    qpos, mocap = sim.bind("qpos"), sim.bind("mocap_pos")
-    sim.reset()
-    a = ids.root_qadr
-    for e, sp in enumerate(specs):
-        x, y, phi = sp.start
-        qpos[e, a:a + 2] = (x, y)
-        qpos[e, a + 3:a + 7] = (math.cos(phi / 2), 0.0, 0.0, math.sin(phi / 2))
-    mocap[:, world.beacon_mocap, :2] = np.array([sp.beacons for sp in specs], float)
-    sim.forward()
-    return sim, ids
-
-
 def bare_batch_replay(s: _Setup, specs: list[EpisodeSpec], res: LoopResult,
                       nthread: int = 0) -> dict:
     """Bare Batch.step of the same episodes: the voltages res.ctrl (N, K, 2) applied open
@@ -694,7 +698,8 @@ def bare_batch_replay(s: _Setup, specs: list[EpisodeSpec], res: LoopResult,
     steps/s. The reference of the batch closed loop -- the same physics, no robot."""
     if res.ctrl is None:
         raise ValueError("bare_batch_replay needs run_batch_loop(..., record_ctrl=True)")
-    sim, ids = _start_batch(s, specs, nthread)
+    sim = _start_batch(s, specs, nthread)
+    ids = check_model(s.model)
     ctrl = sim.bind("ctrl")
     mot = np.array(ids.motors)[None, :]
     N = len(specs)

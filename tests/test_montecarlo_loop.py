@@ -41,7 +41,8 @@ def test_batch_engine_writes_episodes_and_summary(tmp_path):
     sc = dataclasses.replace(load_scenario(BEACON), duration=5.0)
     spec = bl.beacon_specs(sc, 3, seed=7)[1]
     r = rows[1]
-    assert float(r["beacon_2_y"]) == spec.beacons[2][1] and float(r["start_heading"]) == spec.start[2]
+    assert float(r["beacon_2_y"]) == spec.beacons[2][1]
+    assert float(r["start_heading"]) == spec.start[2]
     rec = run_episode(bl.episode_scenario(sc, spec), seed=spec.seed)
     summ = rec.summary()
     assert r["success"] == ("true" if summ["success"] else "false")
@@ -61,7 +62,8 @@ def test_scenario_layout_and_estimator_default_unchanged(tmp_path):
             list(np.ravel([b.pos for b in sc.beacons]))
     # the default engine is still the estimator Monte Carlo
     est = tmp_path / "est"
-    assert main(["-q", "montecarlo", str(FIG6), "--runs", "4", "--no-plots", "--out", str(est)]) == 0
+    assert main(["-q", "montecarlo", str(FIG6), "--runs", "4", "--no-plots",
+                 "--out", str(est)]) == 0
     assert (est / "montecarlo.csv").exists() and not (est / "episodes.csv").exists()
 
 
