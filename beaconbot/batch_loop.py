@@ -704,15 +704,16 @@ def bare_batch_replay(s: _Setup, specs: list[EpisodeSpec], res: LoopResult,
     mot = np.array(ids.motors)[None, :]
     N = len(specs)
     K = int(res.stepped.max())
-    t0 = time.perf_counter()
+    c0, t0 = time.process_time(), time.perf_counter()
     for k in range(K):
         A = res.stepped > k
         rows = np.flatnonzero(A)
         ctrl[rows[:, None], mot] = res.ctrl[rows, k]
         sim.step(None if len(rows) == N else A, nstep=s.nsub)
-    wall = time.perf_counter() - t0
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     steps = int(res.stepped.sum()) * s.nsub
-    return dict(steps=steps, wall_s=wall, steps_per_s=steps / wall, nthread=sim.nthread)
+    return dict(steps=steps, wall_s=wall, cpu_s=cpu, steps_per_s=steps / wall,
+                nthread=sim.nthread)
 
 
 def compare_with_run_episode(res: LoopResult, recs: list) -> dict:
@@ -736,12 +737,17 @@ def compare_with_run_episode(res: LoopResult, recs: list) -> dict:
 
 
 def benchmark(scenario_path, *, n: int = 256, one_by_one: int | None = None,
-              duration: float | None = None, nthread: int = 0, rounds: int = 1) -> dict:
+              duration: float | None = None, nthread: int = 0, rounds: int = 1,
+              one_by_one_rounds: int = 1) -> dict:
     """N closed-loop beacon episodes (random layouts) in the batch vs the same episodes one
     by one through run_episode (the first `one_by_one` of them) vs bare Batch stepping of
     the same model with the same voltages vs bare single mj_step; plus how far the batch
-    and run_episode agree. On a shared machine the three are measured in `rounds`
-    interleaved rounds and the best (least disturbed) of each kept."""
+    and run_episode agree.
+
+    On a shared machine the batch and the bare replay are measured in `rounds` adjacent
+    pairs (the one-by-one run in the first `one_by_one_rounds` of them) and the best (least
+    disturbed) wall time of each kept; the paired ratios and the process CPU times (all
+    threads; steadier than wall time under load) are reported too."""
     from beaconbot.bench import replay_physics
     from beaconbot.runner import run_episode
     from beaconbot.scenario import load_scenario
@@ -752,30 +758,40 @@ def benchmark(scenario_path, *, n: int = 256, one_by_one: int | None = None,
     specs = beacon_specs(sc, n)
     m = n if one_by_one is None else max(1, min(n, one_by_one))
     walls = dict(batch=[], bare=[], one=[], single=[])
-    for _ in range(max(1, rounds)):
-        t0 = time.perf_counter()
+    cpus = dict(batch=[], bare=[], one=[])
+    recs = None
+    s = _setup(sc, None)
+    for r in range(max(1, rounds)):
+        c0, t0 = time.process_time(), time.perf_counter()
         res = run_batch_loop(sc, specs, nthread=nthread, record_ctrl=True)
         walls["batch"].append(time.perf_counter() - t0)
-        s = _setup(sc, None)
+        cpus["batch"].append(time.process_time() - c0)
         bare = bare_batch_replay(s, specs, res, nthread)
         walls["bare"].append(bare["wall_s"])
-        t0 = time.perf_counter()
-        recs = [run_episode(episode_scenario(sc, sp), seed=sp.seed) for sp in specs[:m]]
-        walls["one"].append(time.perf_counter() - t0)
+        cpus["bare"].append(bare["cpu_s"])
+        if r < max(1, one_by_one_rounds):
+            c0, t0 = time.process_time(), time.perf_counter()
+            recs = [run_episode(episode_scenario(sc, sp), seed=sp.seed) for sp in specs[:m]]
+            walls["one"].append(time.perf_counter() - t0)
+            cpus["one"].append(time.process_time() - c0)
         single = replay_physics(s.model, specs[0].start, res.ctrl[0, :res.stepped[0]], s.nsub,
                                 20_000)
         walls["single"].append(single["wall_s"] / single["steps"])
     steps_n = res.physics_steps
-    steps_1 = sum(len(r.traj) - 1 for r in recs) * s.nsub
+    steps_1 = sum(len(r_.traj) - 1 for r_ in recs) * s.nsub
     wb, w1, wbare = min(walls["batch"]), min(walls["one"]), min(walls["bare"])
+    cb, c1, cbare = min(cpus["batch"]), min(cpus["one"]), min(cpus["bare"])
     cmp_ = compare_with_run_episode(res, recs)
     return dict(scenario=sc.name, task=sc.task, n=n, one_by_one=m, sim_s=s.n_steps * s.dt,
                 control_steps=s.n_steps, nsub=s.nsub, filter=s.cfg.filter, rounds=rounds,
-                walls_s=walls, physics_steps=steps_n,
+                walls_s=walls, cpu_s=cpus, physics_steps=steps_n,
                 batch_wall_s=wb, batch_steps_per_s=steps_n / wb, batch_episodes_per_s=n / wb,
                 one_by_one_wall_s=w1, one_by_one_steps_per_s=steps_1 / w1,
                 bare_batch_steps_per_s=steps_n / wbare, bare_batch_nthread=bare["nthread"],
                 bare_physics_steps_per_s=1.0 / min(walls["single"]),
+                paired_ratio_vs_bare=[b_ / a_ for a_, b_ in zip(walls["batch"], walls["bare"])],
+                batch_steps_per_cpu_s=steps_n / cb, bare_batch_steps_per_cpu_s=steps_n / cbare,
+                one_by_one_steps_per_cpu_s=steps_1 / c1,
                 completed=int(np.isfinite(res.time).sum()),
                 success=int(res.success.sum()),
                 agree_with_run_episode=cmp_["agree"], compared=cmp_["compared"],

@@ -67,13 +67,14 @@ class BenchConfig:
     threads: int = 0                # Batch threads (0: all CPUs)
     batch_estimate_duration: float | None = 2.0     # s of each estimate episode (fig6-spin: 6 s)
     batch_estimate_one_by_one: int = 256
+    batch_loop_rounds: int = 3      # batch + bare pairs (the one-by-one run once)
 
     @classmethod
     def quick(cls) -> "BenchConfig":
         return cls(physics_steps=10_000, geometric_duration=5.0, pixels_duration=2.0,
                    mc_runs=500, mc_reference_episodes=1, batch_n=16, batch_one_by_one=4,
                    batch_duration=1.0, batch_rounds=1, batch_estimate_duration=1.0,
-                   batch_estimate_one_by_one=4)
+                   batch_estimate_one_by_one=4, batch_loop_rounds=1)
 
 
 # --------------------------------------------------------------------------- helpers
@@ -263,7 +264,7 @@ def _section_batch(cfg: BenchConfig) -> dict:
 
     return batch_loop.benchmark(BATCH_SCENARIO, n=cfg.batch_n, one_by_one=cfg.batch_one_by_one,
                                 duration=cfg.batch_duration, nthread=cfg.threads,
-                                rounds=cfg.batch_rounds)
+                                rounds=cfg.batch_loop_rounds, one_by_one_rounds=1)
 
 
 def _section_batch_estimate(cfg: BenchConfig) -> dict:
@@ -417,6 +418,17 @@ def figures(sec: dict) -> list[dict]:
         out.append(_fig("batch_closed_loop_vs_bare_physics", b["batch_steps_per_s"], "steps/s",
                         "bare mj_step replaying one episode", b["bare_physics_steps_per_s"],
                         "steps/s"))
+        if "batch_steps_per_cpu_s" in b:
+            out.append(_fig("batch_closed_loop_vs_bare_batch_cpu", b["batch_steps_per_cpu_s"],
+                            "steps/CPU s", "bare Batch.step of the same episodes, per CPU "
+                            "second", b["bare_batch_steps_per_cpu_s"], "steps/CPU s",
+                            note="process CPU time, all threads: steadier than wall time "
+                                 "on a loaded machine"))
+            out.append(_fig("batch_closed_loop_vs_one_by_one_cpu", b["batch_steps_per_cpu_s"],
+                            "steps/CPU s", "the same episodes one by one, per CPU second",
+                            b["one_by_one_steps_per_cpu_s"], "steps/CPU s",
+                            note="work per CPU second; the wall-time ratio adds the batch's "
+                                 "threads"))
     be = sec.get("batch_estimate", {})
     if "batch_steps_per_s" in be:
         out.append(_fig("batch_estimate_vs_bare_batch", be["batch_steps_per_s"], "steps/s",
