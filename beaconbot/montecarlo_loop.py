@@ -60,7 +60,14 @@ def run_loop_montecarlo(sc: Scenario, runs: int, *, seed: int | None = None,
     t0 = time.perf_counter()
     for c0 in range(0, runs, CHUNK):
         chunk = specs[c0:c0 + CHUNK]
-        res = batch_loop.run_batch_loop(sc, chunk, nthread=nthread, _setup_cache=setup)
+        tick = None
+        if log:
+            def tick(t, n_active, c0=c0, n=len(chunk)):
+                if t % 10.0 < setup.dt / 2 or t % 10.0 > 10.0 - setup.dt / 2:
+                    log(f"montecarlo: episodes {c0}-{c0 + n - 1}: t = {t:.0f} s, "
+                        f"{n_active} still running")
+        res = batch_loop.run_batch_loop(sc, chunk, nthread=nthread, progress=tick,
+                                        _setup_cache=setup)
         steps += res.physics_steps
         for i, sp in enumerate(chunk):
             e = res.episode(i)

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from beaconbot import batch_loop as bl
+from beaconbot import montecarlo_loop
 from beaconbot.cli import main
 from beaconbot.montecarlo_loop import episode_columns
 from beaconbot.runner import run_episode
@@ -25,7 +26,8 @@ def _rows(path):
         return list(csv.DictReader(fh))
 
 
-def test_batch_engine_writes_episodes_and_summary(tmp_path):
+def test_batch_engine_writes_episodes_and_summary(tmp_path, monkeypatch):
+    monkeypatch.setattr(montecarlo_loop, "CHUNK", 2)          # two batches: 2 + 1 episodes
     out = tmp_path / "mc"
     assert main(["-q", "montecarlo", str(BEACON), "--engine", "batch", "--runs", "3",
                  "--duration", "5", "--seed", "7", "--out", str(out)]) == 0
