@@ -1,6 +1,7 @@
 """The batch engine: N closed-loop `estimate` episodes stepped together in
 `mujoco.batch.Batch`, with odometry, the wheel-speed controller and the beacon filters
-vectorised in numpy across episodes.
+vectorised in numpy across episodes. (Task `beacon`, steered on the estimates with the
+planner and judged by the referee, is `beaconbot.batch_loop`, which equals run_episode.)
 
 Scope (what is exact): task `estimate` with `[motion] mode = "spin"` and the geometric
 camera, as `runner.run_episode` runs it -- wheel encoders -> odometry (exact arc per
