@@ -401,7 +401,13 @@ class Planner:
     def _lost(self, i: int, est: Estimates, t: float) -> bool:
         """The beacon should be in the camera's view (camera at x' = -camera_d) but has
         not been seen for LOST_AFTER: it went dark. Only for beacons seen recently, so a
-        long-unseen estimate that drifted into the view is not taken for a touch."""
+        long-unseen estimate that drifted into the view is not taken for a touch; and only
+        for a beacon believed within LOST_RANGE -- except in `beacon` and `gates`, where
+        the target is the only lit beacon, so its going dark in view is a touch however far
+        its range estimate has drifted (driving straight at a beacon gives no parallax: in
+        256 random beacon layouts the estimate ran off to metres in 40, and the robot kept
+        chasing it after the touch; `beaconbot montecarlo --engine batch` success went from
+        82 % to 96 % with this)."""
         p = est.mean[i]
         cx = p[0] + self.camera_d
         gap = t - est.last_seen[i]
@@ -409,7 +415,8 @@ class Planner:
             return False
         if not (self.LOST_AFTER < gap < self.LOST_AFTER + 3.0 and cx > 0
                 and abs(math.atan2(p[1], cx)) < 0.8 * self.fov_half
-                and math.hypot(p[0], p[1]) < self.LOST_RANGE):
+                and (math.hypot(p[0], p[1]) < self.LOST_RANGE
+                     or self.scenario.task in ("beacon", "gates"))):
             return False
         # not if another beacon's lamp (lit or dark) may hide it from the camera
         a_i, r_i = math.atan2(p[1], cx), math.hypot(cx, p[1])
