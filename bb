@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # beaconbot quick start: set-up included.
 #   ./bb demo   create/reuse .venv, install, run the main job
-#   ./bb test   create/reuse .venv, install with test tools, run the whole test suite
+#   ./bb test   create/reuse .venv, install with test tools (and ray, for the sweep test
+#               on a local Ray instance), run the whole test suite
 # Any other arguments after the verb go to the command it runs.
 set -euo pipefail
 cd "$(dirname "$0")"
@@ -41,6 +42,6 @@ verb=${1:-demo}; shift || true
 export MUJOCO_GL=${MUJOCO_GL:-egl}
 case "$verb" in
   demo) ensure_venv ""; exec "$VENV/bin/beaconbot" demo "$@" ;;
-  test) ensure_venv "[dev]"; exec "$VENV/bin/python" -m pytest "$@" ;;
+  test) ensure_venv "[dev,ray]"; exec "$VENV/bin/python" -m pytest "$@" ;;
   *) echo "usage: ./bb demo|test [args...]" >&2; exit 2 ;;
 esac

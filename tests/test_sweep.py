@@ -3,6 +3,7 @@ same SPEC gives the same table (in this process and on the process pool)."""
 
 import csv
 import io
+import sys
 
 import pytest
 
@@ -83,13 +84,10 @@ def test_cli_writes_table_and_bad_values_are_one_line(tmp_path, capsys):
     assert main(["sweep", str(unk), "--out", str(tmp_path / "o3")]) == 2
 
 
-def test_ray_missing_is_a_clear_error(tmp_path):
-    # ray is an optional extra; without it --ray must say so
-    try:
-        import ray  # noqa: F401
-        pytest.skip("ray is installed")
-    except ImportError:
-        pass
+def test_ray_missing_is_a_clear_error(tmp_path, monkeypatch):
+    # ray is an optional extra; without it --ray must say so (its absence is simulated:
+    # the test set-up installs ray, so that the next test runs)
+    monkeypatch.setitem(sys.modules, "ray", None)      # `import ray` raises ImportError
     spec = sweep.load_spec(_spec(tmp_path, GRID))
     with pytest.raises(sweep.SweepError, match="ray is not installed"):
         sweep.run_sweep(spec, ray_address="auto")
