@@ -321,8 +321,6 @@ class Estimates:
     #: known to the robot -- no image came -- and is no evidence that a beacon went dark)
     missed: np.ndarray | None = None
     cov: np.ndarray | None = None        # (B, 2, 2) m^2, body frame: task map only
-    #: (K, 2) m, body frame: confirmed tracks bound to no beacon yet (anonymous snake)
-    others: np.ndarray | None = None
     #: rad, body frame: the course direction (anonymous snake: the heading held when the
     #: current gate's stage began, by odometry)
     course: float | None = None
@@ -555,8 +553,8 @@ class Planner:
                 return self._step(t, est) if not self.finished() else (None, 0.0)
             return r
         a, b = tg
-        if est.others is not None and not (est.known[a] and est.known[b]):
-            return self._explore(t, est)
+        if est.course is not None and not (est.known[a] and est.known[b]):
+            return self._explore(est)
         if not (est.known[a] and est.known[b]):
             if est.known[a] or est.known[b]:
                 k = a if est.known[a] else b
@@ -600,24 +598,20 @@ class Planner:
     EXPLORE_MARGIN = 0.1   # m: clearance kept from a track's line of sight while exploring
     EXPLORE_NEAR = 0.5     # m: a track's range is taken as at least this (clearance angle)
     EXPLORE_MAX_TURN = math.radians(70)   # rad: farthest off the course direction
-    EXPLORE_WEAVE = 0.4    # rad: heading swing either side of the course direction
-    EXPLORE_PERIOD = 3.0   # s: period of the weave
     #: m: a post this close to O' may be hit by the hull's rear corners (0.23 m from O')
     #: when the robot turns: then it does not
     SWING_RADIUS = 0.36
 
-    def _explore(self, t: float, est: Estimates):
+    def _explore(self, est: Estimates):
         """Anonymous snake, next gate not yet resolved (its posts' ranges are still poor):
         drive on slowly along the course direction -- the heading held when the stage
         began (the start heading for the first gate, the heading through the last gate
         after that) -- turned aside just enough to keep every track's line of sight clear
         by the hull's half width plus EXPLORE_MARGIN at the track's estimated range (at
         least EXPLORE_NEAR). Moving across the posts' lines of sight gives the parallax
-        their ranges need; turning in place would give none, and driving straight at posts
-        ahead little, so the wanted heading weaves EXPLORE_WEAVE either side of the course
-        direction (a square wave of period EXPLORE_PERIOD). Needs est.course."""
-        if est.course is None:
-            return self._search()
+        their ranges need; turning in place would give none. (A weave of +-0.4 rad about
+        the course direction, for more parallax, lowered success on 100 random layouts
+        from 38 to 21.) Called only with est.course set (the tracker's "gates" mode)."""
         obs = est.obstacles if est.obstacles is not None else np.zeros((0, 2))
         if len(obs) and np.hypot(obs[:, 0], obs[:, 1]).min() < self.SWING_RADIUS:
             # a post beside the hull: turning would swing the rear into it; drive on straight
@@ -637,11 +631,10 @@ class Planner:
         ahead = np.abs(brg) < math.pi / 2
         lo, hi = (brg - half)[ahead], (brg + half)[ahead]
         best = None
-        want = self.EXPLORE_WEAVE * (1.0 if (t / self.EXPLORE_PERIOD) % 1.0 < 0.5 else -1.0)
-        for x in [want, *lo.tolist(), *hi.tolist()]:
+        for x in [0.0, *lo.tolist(), *hi.tolist()]:
             if abs(x) > self.EXPLORE_MAX_TURN or np.any((lo < x - 1e-9) & (x + 1e-9 < hi)):
                 continue
-            if best is None or abs(x - want) < abs(best - want):
+            if best is None or abs(x) < abs(best):
                 best = x
         if best is None:
             return self._search()

@@ -361,16 +361,10 @@ class TrackerEstimates:
             tr = tracker.track(tid)
             last[slot] = tr.last_seen
             missed[slot] = tr.since_hit
-        others = None
-        if self.mode == "gates":
-            # tracks that may still be posts of gates ahead, for the planner's exploration
-            others = np.array([m for tid, (m, _) in moved.items()
-                               if tid not in self.retired and tid not in self.slot_of],
-                              float).reshape(-1, 2)
         obstacles = None
         if self.mode == "gates":
             obstacles = np.array([m for m, _ in moved.values()], float).reshape(-1, 2)
-        return Estimates(mean, known, last, missed=missed, others=others, obstacles=obstacles,
+        return Estimates(mean, known, last, missed=missed, obstacles=obstacles,
                          course=self._course() if self.mode == "gates" else None,
                          look=self.look if self.mode == "gates" else None)
 
