@@ -61,14 +61,14 @@ class WheelSpeedController:
         self.integral = [0.0, 0.0]
 
     def __call__(self, w_ref: tuple[float, float], w: tuple[float, float]) -> tuple[float, float]:
-        u_max = self.p.u_max
-        out = []
+        u_max, ff, kp, ki, dt, integral = self.p.u_max, self.ff, self.kp, self.ki, self.dt, self.integral
+        out = [0.0, 0.0]
         for k in (0, 1):
             e = w_ref[k] - w[k]
-            u = self.ff * w_ref[k] + self.kp * e + self.ki * self.integral[k]
+            u = ff * w_ref[k] + kp * e + ki * integral[k]
             if -u_max < u < u_max or (u >= u_max and e < 0) or (u <= -u_max and e > 0):
-                self.integral[k] += e * self.dt       # integrate only when not saturated
-            out.append(min(max(u, -u_max), u_max))
+                integral[k] += e * dt       # integrate only when not saturated
+            out[k] = min(max(u, -u_max), u_max)
         return out[0], out[1]
 
 
@@ -80,6 +80,9 @@ class Steering:
         self.p, self.cfg, self.dt = p, cfg, dt
         self.v = 0.0
         self.omega = 0.0
+        # per-step constants (the config is frozen)
+        self._turn_in_place = math.radians(cfg.turn_in_place_deg)
+        self._dv, self._dw = cfg.accel_max * dt, cfg.alpha_max * dt
 
     def __call__(self, psi: float | None, v_scale: float = 1.0) -> tuple[float, float]:
         """psi (rad) the heading error, or None to stop; v_scale in [0, 1] slows down
@@ -93,11 +96,11 @@ class Steering:
         else:
             om_t = max(-c.omega_max, min(c.omega_max, c.k_psi * psi))
             # full speed when aligned, none when |psi| >= turn_in_place: turn first
-            a = abs(psi) / math.radians(c.turn_in_place_deg)
+            a = abs(psi) / self._turn_in_place
             v_t = c.v_max * max(0.0, 1.0 - a * a) * max(0.0, min(1.0, v_scale))
-        dv = c.accel_max * self.dt
-        dw = c.alpha_max * self.dt
-        self.v += max(-dv, min(dv, v_t - self.v))
-        self.omega += max(-dw, min(dw, om_t - self.omega))
-        half = 0.5 * self.omega * self.p.l
-        return (self.v - half) / self.p.rho, (self.v + half) / self.p.rho
+        dv, dw = self._dv, self._dw
+        v = self.v = self.v + max(-dv, min(dv, v_t - self.v))
+        om = self.omega = self.omega + max(-dw, min(dw, om_t - self.omega))
+        p = self.p
+        half = 0.5 * om * p.l
+        return (v - half) / p.rho, (v + half) / p.rho

@@ -163,6 +163,7 @@ class Robot:
         rng = model.actuator_ctrlrange[self._motors]
         self._ulo = np.where(lim, rng[:, 0], -np.inf)
         self._uhi = np.where(lim, rng[:, 1], np.inf)
+        self._ulo_f, self._uhi_f = tuple(self._ulo.tolist()), tuple(self._uhi.tolist())
         # scalar addresses for the per-step fast paths
         self._qa = self.ids.root_qadr
         self._va = int(model.jnt_dofadr[model.body_jntadr[self.ids.chassis]])
@@ -194,17 +195,19 @@ class Robot:
             x, y, phi = self.pose()
             v, om, _ = self.body_velocity()
             return float(x), float(y), float(phi), float(v), float(om)
-        q, qd, a, b = self.data.qpos, self.data.qvel, self._qa, self._va
-        w, qx, qy, qz = q[a + 3], q[a + 4], q[a + 5], q[a + 6]
+        a, b = self._qa, self._va
+        # one slice each, as plain floats (indexing numpy scalars one by one is slower)
+        x, y, _, w, qx, qy, qz = self.data.qpos[a:a + 7].tolist()
+        vx, vy, _, wx, wy, wz = self.data.qvel[b:b + 6].tolist()
         # heading of the body x axis projected on the floor
         fx, fy = 1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy + w * qz)
         phi = math.atan2(fy, fx)
         n = math.hypot(fx, fy)
-        v = (qd[b] * fx + qd[b + 1] * fy) / n
+        v = (vx * fx + vy * fy) / n
         # world z component of the angular velocity: third row of R times omega_local
         rz0, rz1, rz2 = 2 * (qx * qz - w * qy), 2 * (qy * qz + w * qx), 1 - 2 * (qx * qx + qy * qy)
-        om = rz0 * qd[b + 3] + rz1 * qd[b + 4] + rz2 * qd[b + 5]
-        return float(q[a]), float(q[a + 1]), phi, float(v), float(om)
+        om = rz0 * wx + rz1 * wy + rz2 * wz
+        return x, y, phi, v, om
 
     def wheel_angles_fast(self) -> tuple[float, float]:
         """(q_left, q_right) as plain floats (rad)."""
@@ -220,8 +223,8 @@ class Robot:
         """None when the state is sound, else what is wrong: the names of the MuJoCo
         warnings raised, or "non-finite state"."""
         d = self.data
-        numbers = d.warning.number
-        if numbers.any():
+        numbers = d.warning.number.tolist()
+        if any(numbers):
             return ", ".join(mujoco.mjtWarning(i).name for i, n in enumerate(numbers) if n)
         # a NaN anywhere reaches the free joint within the step: two scalars suffice
         if not (math.isfinite(d.qpos[self._qa]) and math.isfinite(d.qvel[self._va])):
@@ -254,8 +257,9 @@ class Robot:
         ctrl, act = self.data.ctrl, self.data.act
         m0, m1 = self._motors
         a0, a1 = self.ids.motor_actadr
-        u0 = min(max(float(ctrl[m0]), self._ulo[0]), self._uhi[0])
-        u1 = min(max(float(ctrl[m1]), self._ulo[1]), self._uhi[1])
+        (lo0, lo1), (hi0, hi1) = self._ulo_f, self._uhi_f
+        u0 = min(max(float(ctrl[m0]), lo0), hi0)
+        u1 = min(max(float(ctrl[m1]), lo1), hi1)
         return u0, u1, float(act[a0]), float(act[a1])
 
     # ---- geometry of the axle

@@ -368,8 +368,9 @@ def run_episode(scenario: Scenario, *, seed: int | None = None, control: Control
     # the odometry in between -- exact for the affine, noise-free motion model)
     odo_hist = np.full((n_steps + 1, 3), 0.0) if scenario.camera.latency_s > 0 else None
 
-    def capture_to_now(t_cap: float):
-        """(Phi, u): body frame at capture time t_cap -> body frame now, from odometry."""
+    def capture_to_now(t_cap: float, odo):
+        """(Phi, u): body frame at capture time t_cap -> body frame now (odometry pose
+        odo), from odometry."""
         j = min(max(int(round(t_cap / dt)), 0), n_steps)
         xc, yc, thc = odo_hist[j]
         xn, yn, thn = odo
@@ -412,9 +413,10 @@ def run_episode(scenario: Scenario, *, seed: int | None = None, control: Control
         search_omega = 2 * geom.half_fov * cam_cfg.rate_hz / (2 * (tracker.confirm[1] + 2))
         planner.SEARCH_PSI = min(planner.SEARCH_PSI, search_omega / cfg.k_psi)
     # odometry accumulated since the filters were last propagated: s <- R(-th) s + u
-    acc_th, acc_u = 0.0, np.zeros(2)
+    # (acc_th, u = (au0, au1); plain floats, arrays made only where a consumer needs one)
+    acc_th, au0, au1 = 0.0, 0.0, 0.0
     # the robot's own dead-reckoned pose (odometry frame = start pose), for moving beacons
-    odo = np.zeros(3)
+    ox, oy, oth = 0.0, 0.0, 0.0
     track_moving = scenario.task == "moving_beacon"
     moving_filters: dict[int, MovingBeaconEKF] = {}
 
@@ -469,11 +471,12 @@ def run_episode(scenario: Scenario, *, seed: int | None = None, control: Control
         th, ds, ux, uy = encoder_step(p.rho * (q[0] - q_prev[0]), p.rho * (q[1] - q_prev[1]), p.l)
         q_prev = q
         # body-frame point transition accumulated since the filters were propagated
-        acc_u[0], acc_u[1] = compose_step(float(acc_u[0]), float(acc_u[1]), th, ux, uy)
+        au0, au1 = compose_step(au0, au1, th, ux, uy)
         acc_th += th
-        odo += (ds * math.cos(odo[2] + 0.5 * th), ds * math.sin(odo[2] + 0.5 * th), th)
+        ox, oy, oth = (ox + ds * math.cos(oth + 0.5 * th), oy + ds * math.sin(oth + 0.5 * th),
+                       oth + th)
         if odo_hist is not None:
-            odo_hist[k - 1] = odo
+            odo_hist[k - 1] = (ox, oy, oth)
         # --- camera
         if sensor.due(t_now):
             lit_ids = np.flatnonzero(shown)
@@ -503,15 +506,15 @@ def run_episode(scenario: Scenario, *, seed: int | None = None, control: Control
             for fl in bank.values():
                 for f in fl:
                     if f is not None:
-                        f.predict_transition(Phi, acc_u.copy())
+                        f.predict_transition(Phi, np.array([au0, au1]))
             if tracker is not None:
-                tracker.predict_transition(Phi, acc_u.copy())
+                tracker.predict_transition(Phi, np.array([au0, au1]))
                 by_t: dict[float, list] = {}
                 for m in meas:
                     by_t.setdefault(m.t, []).append(m.bearing)
                 for tf in sorted(by_t) or [t_now]:
                     tracker.update(tf, by_t.get(tf, []))
-            acc_th, acc_u = 0.0, np.zeros(2)
+            acc_th, au0, au1 = 0.0, 0.0, 0.0
             truth = world_to_body(bw, pose)
             for m in meas:
                 rec.measurements.append((m.t, m.beacon, m.bearing, m.bearing_true))
@@ -523,16 +526,17 @@ def run_episode(scenario: Scenario, *, seed: int | None = None, control: Control
                     continue
                 if track_moving:
                     if i not in moving_filters:
-                        moving_filters[i] = MovingBeaconEKF(m.bearing, odo.copy(), d,
+                        moving_filters[i] = MovingBeaconEKF(m.bearing, np.array([ox, oy, oth]), d,
                                                             range0=prior_range,
                                                             sigma_range=prior_sr,
                                                             sigma_bearing=prior_sb)
                         moving_filters[i].t = t_now
                     else:
-                        moving_filters[i].update(t_now, m.bearing, cam_cfg.sigma, odo.copy())
+                        moving_filters[i].update(t_now, m.bearing, cam_cfg.sigma,
+                                                 np.array([ox, oy, oth]))
                 T = Tb = None
                 if odo_hist is not None and t_now - m.t > 1e-9:
-                    T = capture_to_now(m.t)
+                    T = capture_to_now(m.t, (ox, oy, oth))
                     Tb = (T[0].T, -T[0].T @ T[1])
                 for name, fl in bank.items():
                     f = fl[i]
@@ -580,21 +584,19 @@ def run_episode(scenario: Scenario, *, seed: int | None = None, control: Control
         if meas or drv_means is None:
             drv = bank[cfg.filter]
             known = np.array([f is not None for f in drv], bool)
-            drv_means = np.zeros((B, 2))
-            for i in np.flatnonzero(known):
-                drv_means[i] = drv[i].mean[0]
+            drv_means = [(i, *drv[i].mean[0].tolist()) for i in range(B) if drv[i] is not None]
         c, s = math.cos(acc_th), math.sin(acc_th)
-        means = np.empty((B, 2))
-        means[:, 0] = c * drv_means[:, 0] + s * drv_means[:, 1] + acc_u[0]
-        means[:, 1] = -s * drv_means[:, 0] + c * drv_means[:, 1] + acc_u[1]
-        means[~known] = 0.0
+        means = np.zeros((B, 2))          # unknown beacons: 0
+        for i, mx, my in drv_means:
+            means[i] = (c * mx + s * my + au0, -s * mx + c * my + au1)
         velocity = None
         if track_moving:
             velocity = np.zeros((B, 2))
             for i, mf in moving_filters.items():
-                means[i], velocity[i] = mf.body_state(t_now, odo)
+                means[i], velocity[i] = mf.body_state(t_now, np.array([ox, oy, oth]))
         if tracker is not None:
-            est = slots.estimates(tracker, t_now, acc_th=acc_th, acc_u=acc_u, odo=odo)
+            est = slots.estimates(tracker, t_now, acc_th=acc_th, acc_u=np.array([au0, au1]),
+                                  odo=np.array([ox, oy, oth]))
         else:
             covs = None
             if scenario.task == "map":      # the explorer needs the uncertainties too
@@ -709,7 +711,8 @@ def run_episode(scenario: Scenario, *, seed: int | None = None, control: Control
     rec.wheels = wheel_hist[:k_last + 1]
     rec.plan = plan_hist[:k_last + 1]
     if scenario.task == "map":
-        rec.map_rows = _world_map(bank[cfg.filter], acc_th, acc_u, odo, scenario.robot.start)
+        rec.map_rows = _world_map(bank[cfg.filter], acc_th, np.array([au0, au1]),
+                                  np.array([ox, oy, oth]), scenario.robot.start)
     rec.traction = traction_hist[:k_last + 1]
     rec.beacons_world = bw_hist[:k_last + 1] if moving else bw_hist
     rec.stop_reason = stop_reason
