@@ -126,15 +126,30 @@ class Referee:
     def update(self, t: float, beacons_world: np.ndarray, pose: np.ndarray,
                prev_pose: np.ndarray) -> None:
         """One step: beacons_world (B, 2) true positions, pose/prev_pose (x, y, phi) of O'."""
-        if self.done or self.n == 0:
+        if self.finished_at is not None or self.n == 0:
             return
-        if self._all_far(beacons_world, pose):
-            self._check_gate(t, beacons_world, pose, prev_pose)
+        pts = beacons_world.tolist()
+        if self._all_far(pts, pose):
+            self._check_gate(t, beacons_world, pose, prev_pose, pts)
             return
+        # exact clearances of the posts from the hull, plain floats (the footprint in the
+        # body frame, as Footprint.distance)
         c, s = math.cos(pose[2]), math.sin(pose[2])
-        rel = beacons_world - pose[:2]
-        body = np.stack([c * rel[:, 0] + s * rel[:, 1], -s * rel[:, 0] + c * rel[:, 1]], -1)
-        clearance = self.hull.distance(body) - BEACON_RADIUS
+        x, y = float(pose[0]), float(pose[1])
+        dist = self.hull.distance_xy
+        clear = [dist(c * (bx - x) + s * (by - y), -s * (bx - x) + c * (by - y)) - BEACON_RADIUS
+                 for bx, by in pts]
+        if not self._any_contact and min(clear) > CONTACT_DISTANCE:
+            # no contact before or now (in_contact and legit stay all False): only the
+            # clearance to the beacons not meant to be touched can change
+            low = [cl for cl, g, lg, tc in zip(clear, self.meant_to_touch().tolist(),
+                                               self.legit.tolist(), self.touched.tolist())
+                   if not (g or lg or tc)]
+            if low:
+                self.min_clearance = min(self.min_clearance, min(low))
+            self._check_gate(t, beacons_world, pose, prev_pose, pts)
+            return
+        clearance = np.array(clear)
         contact = clearance <= CONTACT_DISTANCE
         new = contact & ~self.in_contact
         # leave contact only with some margin, so one graze is one event
@@ -163,29 +178,29 @@ class Referee:
                     self._next_stage(t)
             elif task != "estimate" and not self.touched[i]:
                 self.events.append(Event(t, "collision", [int(i)]))
-        self._check_gate(t, beacons_world, pose, prev_pose)
+        self._check_gate(t, beacons_world, pose, prev_pose, pts)
 
-    def _all_far(self, beacons_world, pose) -> bool:
+    def _all_far(self, pts, pose) -> bool:
         """Fast path (plain floats): True when no beacon can be within contact of the hull
         and none can lower min_clearance -- then the exact footprint test is skipped.
         Lower bound of the clearance: distance to O' minus the hull's reach from O' minus
-        the post radius."""
+        the post radius. pts: the beacons' positions as a list of (x, y)."""
         if self._any_contact:
             return False
         reach = self._hull_reach
         x, y = float(pose[0]), float(pose[1])
         floor = max(self.min_clearance, 2 * CONTACT_DISTANCE)
-        for bx, by in beacons_world.tolist():
+        for bx, by in pts:
             if math.hypot(bx - x, by - y) - reach - BEACON_RADIUS <= floor:
                 return False
         return True
 
-    def _check_gate(self, t, beacons_world, pose, prev_pose) -> None:
+    def _check_gate(self, t, beacons_world, pose, prev_pose, pts) -> None:
         task = self.sc.task
         if task in ("gates", "figure_eight", "snake") and self.stage < len(self.sc.stages):
             st = self.sc.stages[self.stage].beacons
             if len(st) == 2:
-                (ax, ay), (bx, by) = beacons_world[st[0]].tolist(), beacons_world[st[1]].tolist()
+                (ax, ay), (bx, by) = pts[st[0]], pts[st[1]]
                 px, py, qx, qy = float(pose[0]), float(pose[1]), float(prev_pose[0]), float(prev_pose[1])
                 # only near the gate can the step cross it
                 half = 0.5 * math.hypot(bx - ax, by - ay)

@@ -58,6 +58,17 @@ class Footprint:
         dy = np.maximum(np.abs(p[..., 1]) - self.half_width, 0.0)
         return np.hypot(dx, dy)
 
+    def distance_xy(self, x: float, y: float) -> float:
+        """`distance` of one point (x, y), plain floats: the same number, bit for bit
+        (hypot(d, 0) = |d| exactly, C99 Annex F; numpy's hypot where both are nonzero)."""
+        dx = max(max(self.x_min - x, x - self.x_max), 0.0)
+        dy = max(abs(y) - self.half_width, 0.0)
+        if dy == 0.0:
+            return dx
+        if dx == 0.0:
+            return dy
+        return float(np.hypot(dx, dy))
+
 
 def _footprint(model: mujoco.MjModel, data: mujoco.MjData, chassis: int) -> Footprint:
     """Rectangle bounding every geom of the robot (axis-aligned boxes of each geom in the
