@@ -145,6 +145,22 @@ def check_model(model: mujoco.MjModel, *, source: object = "<model>") -> Ids:
 
 
 # --------------------------------------------------------------------------- state
+def _planar_of(q7, v6) -> tuple[float, float, float, float, float]:
+    """(x, y, phi, v, omega) of the chassis frame origin from its free joint's qpos (7,)
+    and qvel (6,) as lists of floats (see `Robot.planar`)."""
+    x, y, _, w, qx, qy, qz = q7
+    vx, vy, _, wx, wy, wz = v6
+    # heading of the body x axis projected on the floor
+    fx, fy = 1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy + w * qz)
+    phi = math.atan2(fy, fx)
+    n = math.hypot(fx, fy)
+    v = (vx * fx + vy * fy) / n
+    # world z component of the angular velocity: third row of R times omega_local
+    rz0, rz1, rz2 = 2 * (qx * qz - w * qy), 2 * (qy * qz + w * qx), 1 - 2 * (qx * qx + qy * qy)
+    om = rz0 * wx + rz1 * wy + rz2 * wz
+    return x, y, phi, v, om
+
+
 class Robot:
     """Named access to the robot's state in one (model, data) pair.
 
@@ -170,6 +186,7 @@ class Robot:
         self._wq = tuple(int(a) for a in self.ids.wheel_qadr)
         self._wv = tuple(int(a) for a in self.ids.wheel_dofadr)
         self._fast = self._chassis_frame_at_axle()
+        self._warn = (None, None)      # (data, its warning counters), see instability()
 
     def _chassis_frame_at_axle(self) -> bool:
         """True if the chassis frame origin is O' and its x axis is X' (the shipped model):
@@ -197,17 +214,25 @@ class Robot:
             return float(x), float(y), float(phi), float(v), float(om)
         a, b = self._qa, self._va
         # one slice each, as plain floats (indexing numpy scalars one by one is slower)
-        x, y, _, w, qx, qy, qz = self.data.qpos[a:a + 7].tolist()
-        vx, vy, _, wx, wy, wz = self.data.qvel[b:b + 6].tolist()
-        # heading of the body x axis projected on the floor
-        fx, fy = 1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy + w * qz)
-        phi = math.atan2(fy, fx)
-        n = math.hypot(fx, fy)
-        v = (vx * fx + vy * fy) / n
-        # world z component of the angular velocity: third row of R times omega_local
-        rz0, rz1, rz2 = 2 * (qx * qz - w * qy), 2 * (qy * qz + w * qx), 1 - 2 * (qx * qx + qy * qy)
-        om = rz0 * wx + rz1 * wy + rz2 * wz
-        return x, y, phi, v, om
+        return _planar_of(self.data.qpos[a:a + 7].tolist(), self.data.qvel[b:b + 6].tolist())
+
+    def sample(self) -> tuple:
+        """What the closed loop reads after each step, in one pass, as plain floats:
+        `planar()` + `drive_state()` + `wheel_speeds_fast()` + `wheel_angles_fast()`, i.e.
+        (x, y, phi, v, omega, u_left, u_right, i_left, i_right, w_left, w_right,
+        q_left, q_right)."""
+        if not self._fast:
+            return (self.planar() + self.drive_state() + self.wheel_speeds_fast()
+                    + self.wheel_angles_fast())
+        d = self.data
+        q, qd, ctrl, act = d.qpos.tolist(), d.qvel.tolist(), d.ctrl.tolist(), d.act.tolist()
+        a, b = self._qa, self._va
+        (m0, m1), (a0, a1) = self._motors, self.ids.motor_actadr
+        (lo0, lo1), (hi0, hi1) = self._ulo_f, self._uhi_f
+        (wq0, wq1), (wv0, wv1) = self._wq, self._wv
+        return _planar_of(q[a:a + 7], qd[b:b + 6]) + (
+            min(max(ctrl[m0], lo0), hi0), min(max(ctrl[m1], lo1), hi1), act[a0], act[a1],
+            qd[wv0], qd[wv1], q[wq0], q[wq1])
 
     def wheel_angles_fast(self) -> tuple[float, float]:
         """(q_left, q_right) as plain floats (rad)."""
@@ -223,7 +248,9 @@ class Robot:
         """None when the state is sound, else what is wrong: the names of the MuJoCo
         warnings raised, or "non-finite state"."""
         d = self.data
-        numbers = d.warning.number.tolist()
+        if self._warn[0] is not d:        # d.warning.number builds a view each time: keep one
+            self._warn = (d, d.warning.number)
+        numbers = self._warn[1].tolist()
         if any(numbers):
             return ", ".join(mujoco.mjtWarning(i).name for i, n in enumerate(numbers) if n)
         # a NaN anywhere reaches the free joint within the step: two scalars suffice
@@ -241,14 +268,21 @@ class Robot:
             self._f6 = np.zeros(6)
         out = [math.nan, math.nan]
         d = self.data
-        for c in range(d.ncon):
-            con = d.contact[c]
-            w = self._tyres.get(int(con.geom1), self._tyres.get(int(con.geom2)))
+        if not d.ncon:
+            return out[0], out[1]
+        tyres, f6 = self._tyres, self._f6
+        con = d.contact                  # all contacts' fields at once (one wrapper each)
+        mu = None
+        for c, (g1, g2) in enumerate(con.geom.tolist()):
+            w = tyres.get(g1, tyres.get(g2))
             if w is None:
                 continue
-            mujoco.mj_contactForce(self.model, d, c, self._f6)
-            if self._f6[0] > 0:
-                out[w] = math.hypot(self._f6[1], self._f6[2]) / (con.friction[0] * self._f6[0])
+            mujoco.mj_contactForce(self.model, d, c, f6)
+            fn, ft1, ft2 = f6[:3].tolist()
+            if fn > 0:
+                if mu is None:
+                    mu = con.friction[:, 0].tolist()
+                out[w] = math.hypot(ft1, ft2) / (mu[c] * fn)
         return out[0], out[1]
 
     def drive_state(self) -> tuple[float, float, float, float]:

@@ -436,21 +436,22 @@ def run_episode(scenario: Scenario, *, seed: int | None = None, control: Control
     rec.measurements = RowTable(4, frames * per_frame)
     rec.estimates = RowTable(10, frames * B * len(names), str_col=2, names=names)
 
-    q_prev = robot.wheel_angles_fast()
-    x0, y0, h0, _, _ = robot.planar()
-    pose = np.array([x0, y0, h0])
-    prev_pose = pose.copy()
+    # the state after the last step (Robot.sample): pose, drive, wheel speeds and angles.
+    # Nothing writes qpos/qvel between two steps, so the next step's encoders and wheel
+    # speeds are read from it too.
+    state = robot.sample()
+    q_prev = state[11:13]
+    pose = prev_pose = state[:3]      # (x, y, heading) of O', plain floats
     k_last = 0
     stop_reason = "duration"
     next_progress = 1.0
+    lit_from = 0              # lit_hist[lit_from:] is still to be filled with `shown`
 
-    def record(k, t, planar=None):
-        x, y, h, v, om = robot.planar() if planar is None else planar
-        traj[k] = (t, x, y, h, v, om) + robot.drive_state()
-        wheel_hist[k] = robot.wheel_speeds_fast()
+    def record(k, t, state):
+        traj[k] = (t,) + state[:9]
+        wheel_hist[k] = state[9:11]
         if k % 5 == 0:
             traction_hist[k] = robot.tyre_friction_use()
-        lit_hist[k] = shown
         if moving:
             bw_hist[k] = bw
 
@@ -462,13 +463,15 @@ def run_episode(scenario: Scenario, *, seed: int | None = None, control: Control
     shown = referee.lit & (off_at > 0.0)        # what the lamps show: the judges' lit, less dead lamps
     n_events, next_off = 0, float(off_at.min()) if B else math.inf
     world.set_lit(shown)
-    record(0, 0.0)
+    record(0, 0.0, state)
+    rho, track = p.rho, p.l
+    slip_patches, u_max = fl_cfg.slip_patches, fl_cfg.u_max
     for k in range(1, n_steps + 1):
         t_now = (k - 1) * dt      # time of the state the robot senses and acts on
         t = k * dt                # time after this control step's physics
         # --- sense: encoders -> odometry over the last step (exact arc for the step)
-        q = robot.wheel_angles_fast()
-        th, ds, ux, uy = encoder_step(p.rho * (q[0] - q_prev[0]), p.rho * (q[1] - q_prev[1]), p.l)
+        q = state[11:13]
+        th, ds, ux, uy = encoder_step(rho * (q[0] - q_prev[0]), rho * (q[1] - q_prev[1]), track)
         q_prev = q
         # body-frame point transition accumulated since the filters were propagated
         au0, au1 = compose_step(au0, au1, th, ux, uy)
@@ -490,7 +493,8 @@ def run_episode(scenario: Scenario, *, seed: int | None = None, control: Control
         if arrived and len(blind_arr) and np.any((blind_arr[:, 0] <= t_now)
                                                  & (t_now < blind_arr[:, 0] + blind_arr[:, 1])):
             arrived = 0                      # blacked out: the robot gets no image
-        missed += arrived
+        if arrived:
+            missed += arrived
         if meas and len(blind_arr):          # camera blackouts: frames captured inside are lost
             keep = []
             for m in meas:
@@ -624,24 +628,27 @@ def run_episode(scenario: Scenario, *, seed: int | None = None, control: Control
                                                        acc_th, bool(meas), steer)
             if w_ref is None:
                 w_ref = steer(psi, v_scale)
-        w = robot.wheel_speeds_fast()
+        w = state[9:11]
         u = wheel_ctl(w_ref, w)
-        if fl_cfg.u_max is not None and t_now >= fl_cfg.u_max_t:   # sagging supply
-            uc = np.clip(u, -fl_cfg.u_max, fl_cfg.u_max)
+        if u_max is not None and t_now >= fl_cfg.u_max_t:   # sagging supply
+            uc = np.clip(u, -u_max, u_max)
             saturated += int(np.any(uc != np.asarray(u)))
             u = uc
         robot.set_voltage(*u)
         # --- the robot watches its encoders: a wheel that does not turn under full drive
         if open_loop is None:
-            for j in range(2):
-                if abs(w_ref[j]) >= STUCK_MIN_REF and abs(w[j]) < STUCK_FRACTION * abs(w_ref[j]):
-                    stuck_since[j] = t_now if stuck_since[j] is None else stuck_since[j]
+            late = None
+            for j in (0, 1):
+                r = abs(w_ref[j])
+                if r >= STUCK_MIN_REF and abs(w[j]) < STUCK_FRACTION * r:
+                    if stuck_since[j] is None:
+                        stuck_since[j] = t_now
+                    if late is None and t_now - stuck_since[j] >= STUCK_AFTER:
+                        late = j
                 else:
                     stuck_since[j] = None
-            late = [j for j in range(2) if stuck_since[j] is not None
-                    and t_now - stuck_since[j] >= STUCK_AFTER]
-            if late:
-                j = late[0]
+            if late is not None:
+                j = late
                 stop_reason = (f"{('left', 'right')[j]} wheel stuck: its encoder shows no motion "
                                f"under drive since t = {stuck_since[j]:.2f} s")
                 break
@@ -649,11 +656,11 @@ def run_episode(scenario: Scenario, *, seed: int | None = None, control: Control
         if stuck_dof is not None and not stuck_applied and t_now >= fl_cfg.stuck_t:
             model.dof_damping[stuck_dof] = STUCK_DAMPING
             stuck_applied = True
-        if fl_cfg.slip_patches:
+        if slip_patches:
             for j, g in enumerate(tyres):
                 x, y = robot.data.geom_xpos[g][:2]
                 mu = tyre_mu[j]
-                for kp, patch in enumerate(fl_cfg.slip_patches):
+                for kp, patch in enumerate(slip_patches):
                     if patch.contains(x, y):
                         mu = patch.friction
                         patch_time[kp, j] += dt
@@ -664,8 +671,8 @@ def run_episode(scenario: Scenario, *, seed: int | None = None, control: Control
         # --- physics
         mujoco.mj_step(model, robot.data, nstep=nsub)
         prev_pose = pose
-        planar = robot.planar()
-        pose = np.array(planar[:3])
+        state = robot.sample()
+        pose = state[:3]
         what = robot.instability()
         if what is not None:
             # the state after this step is garbage: keep the record up to the last good one
@@ -684,8 +691,10 @@ def run_episode(scenario: Scenario, *, seed: int | None = None, control: Control
             new_shown = referee.lit & (off_at > t)
             if not np.array_equal(new_shown, shown):
                 world.set_lit(new_shown)
+                lit_hist[lit_from:k] = shown
+                lit_from = k
             shown = new_shown
-        record(k, t, planar)
+        record(k, t, state)
         k_last = k
         if referee.done and scenario.task != "estimate":
             stop_reason = "completed"
@@ -706,6 +715,7 @@ def run_episode(scenario: Scenario, *, seed: int | None = None, control: Control
                 for r, n in f.rejected.items():
                     rejected[r] = rejected.get(r, 0) + n
     rec.traj = traj[:k_last + 1]
+    lit_hist[lit_from:k_last + 1] = shown
     rec.lit = lit_hist[:k_last + 1]
     rec.psi = psi_hist[:k_last + 1]
     rec.wheels = wheel_hist[:k_last + 1]

@@ -125,7 +125,8 @@ class Referee:
 
     def update(self, t: float, beacons_world: np.ndarray, pose: np.ndarray,
                prev_pose: np.ndarray) -> None:
-        """One step: beacons_world (B, 2) true positions, pose/prev_pose (x, y, phi) of O'."""
+        """One step: beacons_world (B, 2) true positions, pose/prev_pose (x, y, phi) of O'
+        (sequences of three numbers)."""
         if self.finished_at is not None or self.n == 0:
             return
         pts = beacons_world.tolist()
@@ -213,7 +214,7 @@ class Referee:
                     return
                 a, b = beacons_world[st[0]], beacons_world[st[1]]
                 if _segment_cross(prev_pose[:2], pose[:2], a, b):
-                    self._gate(t, list(st), pose[:2] - prev_pose[:2], a, b)
+                    self._gate(t, list(st), np.subtract(pose[:2], prev_pose[:2]), a, b)
 
     def _gate(self, t, st, step, a, b) -> None:
         normal = np.array([-(b - a)[1], (b - a)[0]])
