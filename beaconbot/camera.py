@@ -31,6 +31,16 @@ def wrap_angle(a):
     return (np.asarray(a, float) + np.pi) % (2.0 * np.pi) - np.pi
 
 
+_TWO_PI = 2.0 * math.pi
+
+
+def wrap_angle_float(a: float) -> float:
+    """`wrap_angle` of one number as a plain float: the same value bit for bit (Python's
+    float % and numpy's remainder are both fmod with the sign of the divisor), without
+    numpy's overhead on a scalar."""
+    return (float(a) + math.pi) % _TWO_PI - math.pi
+
+
 @dataclass(frozen=True)
 class CameraGeometry:
     """Where the camera is and what it sees. offset_d in m, fov_deg full horizontal angle."""
@@ -84,7 +94,11 @@ def world_to_body(points_world, pose):
     x, y, phi = pose
     p = np.asarray(points_world, float) - np.array([x, y])
     c, s = math.cos(phi), math.sin(phi)
-    return np.stack([c * p[..., 0] + s * p[..., 1], -s * p[..., 0] + c * p[..., 1]], axis=-1)
+    px, py = p[..., 0], p[..., 1]
+    out = np.empty(p.shape)
+    out[..., 0] = c * px + s * py
+    out[..., 1] = -s * px + c * py
+    return out
 
 
 @dataclass(frozen=True)
@@ -160,8 +174,10 @@ class BearingSensor:
             return []
         true = g.bearing(pts)
         vis = g.in_fov(pts)
-        if self.occluder is not None and len(ids):
-            vis &= np.asarray(self.occluder.visible(ids), bool)
+        if self.occluder is not None and vis.any():
+            # line of sight only where the field of view lets the beacon in
+            k_in = np.flatnonzero(vis)
+            vis[k_in] = np.asarray(self.occluder.visible([ids[k] for k in k_in]), bool)
         ta = t + cfg.latency_s
         out = []
         if self.detector is not None:  # pixels mode: the detector gives the bearings
@@ -169,14 +185,19 @@ class BearingSensor:
                 k = ids.index(b) if b in ids else -1
                 out.append(Measurement(t, b, float(a), float(true[k]) if k >= 0 else math.nan, ta))
         else:
-            for k, b in enumerate(ids):
-                if not vis[k] or det[k] >= cfg.detection_probability:
+            # plain floats per beacon (the same arithmetic as on numpy scalars)
+            p_det, sigma, p_out = cfg.detection_probability, cfg.sigma, cfg.outlier_probability
+            true_l = true.tolist()
+            for k, (b, v, dk, nk, ok_, ov) in enumerate(zip(ids, vis.tolist(), det.tolist(),
+                                                           noise.tolist(), outl.tolist(),
+                                                           outv.tolist())):
+                if not v or dk >= p_det:
                     continue
-                a = true[k] + cfg.sigma * noise[k]
-                if outl[k] < cfg.outlier_probability:
-                    a = outv[k] * g.half_fov
-                out.append(Measurement(t, b if cfg.identities else -1, float(wrap_angle(a)),
-                                       float(true[k]), ta))
+                a = true_l[k] + sigma * nk
+                if ok_ < p_out:
+                    a = ov * g.half_fov
+                out.append(Measurement(t, b if cfg.identities else -1, wrap_angle_float(a),
+                                       true_l[k], ta))
         for a in clutter:
             out.append(Measurement(t, -1, float(a), math.nan, ta))
         return out

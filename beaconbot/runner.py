@@ -33,7 +33,7 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
-from beaconbot.camera import BearingSensor, CameraGeometry, world_to_body, wrap_angle
+from beaconbot.camera import BearingSensor, CameraGeometry, world_to_body, wrap_angle_float
 from beaconbot.control import ControlConfig, Steering, WheelSpeedController
 from beaconbot.errors import BeaconbotError
 from beaconbot.estimation import make_batch_filter, prior_from_bearing
@@ -522,7 +522,7 @@ def run_episode(scenario: Scenario, *, seed: int | None = None, control: Control
             truth = world_to_body(bw, pose)
             for m in meas:
                 rec.measurements.append((m.t, m.beacon, m.bearing, m.bearing_true))
-                if m.beacon >= 0 and abs(float(wrap_angle(m.bearing - m.bearing_true))) > \
+                if m.beacon >= 0 and abs(wrap_angle_float(m.bearing - m.bearing_true)) > \
                         6 * cam_cfg.sigma + 1e-3:
                     n_large += 1
                 i = m.beacon
