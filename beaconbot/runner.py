@@ -46,6 +46,8 @@ from beaconbot.world import World, build_world
 
 TRAJECTORY_COLUMNS = ("t", "x", "y", "heading", "v", "omega", "u_left", "u_right",
                       "i_left", "i_right")
+#: steps of trajectory rows gathered before they are written into the record's arrays
+ROWS_BLOCK = 256
 
 
 #: chi2(1) quantile 0.999: a bearing whose innovation^2/S exceeds it is an outlier.
@@ -446,10 +448,27 @@ def run_episode(scenario: Scenario, *, seed: int | None = None, control: Control
     stop_reason = "duration"
     next_progress = 1.0
     lit_from = 0              # lit_hist[lit_from:] is still to be filled with `shown`
+    # a step's row of traj | wheel_hist | psi_hist | plan_hist, gathered in `rows` and
+    # written in blocks of ROWS_BLOCK (one numpy conversion a block, not four assignments
+    # a step); rows[0] is step `rows_from`
+    rows: list[tuple] = []
+    rows_from = 0
+    no_plan = (math.nan,) * 5
 
-    def record(k, t, state):
-        traj[k] = (t,) + state[:9]
-        wheel_hist[k] = state[9:11]
+    def flush_rows():
+        nonlocal rows_from
+        if rows:
+            a = np.array(rows)
+            k0, k1 = rows_from, rows_from + len(rows)
+            traj[k0:k1], wheel_hist[k0:k1] = a[:, :10], a[:, 10:12]
+            psi_hist[k0:k1], plan_hist[k0:k1] = a[:, 12], a[:, 13:18]
+            rows_from = k1
+            rows.clear()
+
+    def record(k, t, state, psi_plan=(math.nan,) + no_plan):
+        rows.append((t,) + state[:11] + psi_plan)
+        if len(rows) == ROWS_BLOCK:
+            flush_rows()
         if k % 5 == 0:
             traction_hist[k] = robot.tyre_friction_use()
         if moving:
@@ -465,6 +484,7 @@ def run_episode(scenario: Scenario, *, seed: int | None = None, control: Control
     world.set_lit(shown)
     record(0, 0.0, state)
     rho, track = p.rho, p.l
+    data = robot.data
     slip_patches, u_max = fl_cfg.slip_patches, fl_cfg.u_max
     for k in range(1, n_steps + 1):
         t_now = (k - 1) * dt      # time of the state the robot senses and acts on
@@ -590,9 +610,10 @@ def run_episode(scenario: Scenario, *, seed: int | None = None, control: Control
             known = np.array([f is not None for f in drv], bool)
             drv_means = [(i, *drv[i].mean[0].tolist()) for i in range(B) if drv[i] is not None]
         c, s = math.cos(acc_th), math.sin(acc_th)
-        means = np.zeros((B, 2))          # unknown beacons: 0
+        rows_m = [(0.0, 0.0)] * B        # unknown beacons: 0
         for i, mx, my in drv_means:
-            means[i] = (c * mx + s * my + au0, -s * mx + c * my + au1)
+            rows_m[i] = (c * mx + s * my + au0, -s * mx + c * my + au1)
+        means = np.array(rows_m) if B else np.zeros((0, 2))
         velocity = None
         if track_moving:
             velocity = np.zeros((B, 2))
@@ -616,9 +637,8 @@ def run_episode(scenario: Scenario, *, seed: int | None = None, control: Control
                 if slot in planner.touched and planner._touched_at.get(slot, -1.0) >= \
                         est.last_seen[slot]:
                     tracker.drop(tid)
-        psi_hist[k] = np.nan if psi is None else psi
-        if planner.plan is not None:
-            plan_hist[k] = planner.plan
+        psi_plan = ((math.nan if psi is None else psi,)
+                    + (no_plan if planner.plan is None else tuple(planner.plan)))
         # --- control
         if open_loop is not None:          # task "estimate": the scenario's own motion
             v_c, om_c = open_loop.v, float(open_loop.omega(t_now))
@@ -669,7 +689,7 @@ def run_episode(scenario: Scenario, *, seed: int | None = None, control: Control
                         break
                 model.geom_friction[g, 0] = mu
         # --- physics
-        mujoco.mj_step(model, robot.data, nstep=nsub)
+        mujoco.mj_step(model, data, nsub)
         prev_pose = pose
         state = robot.sample()
         pose = state[:3]
@@ -694,7 +714,7 @@ def run_episode(scenario: Scenario, *, seed: int | None = None, control: Control
                 lit_hist[lit_from:k] = shown
                 lit_from = k
             shown = new_shown
-        record(k, t, state)
+        record(k, t, state, psi_plan)
         k_last = k
         if referee.done and scenario.task != "estimate":
             stop_reason = "completed"
@@ -714,6 +734,7 @@ def run_episode(scenario: Scenario, *, seed: int | None = None, control: Control
             if f is not None:
                 for r, n in f.rejected.items():
                     rejected[r] = rejected.get(r, 0) + n
+    flush_rows()
     rec.traj = traj[:k_last + 1]
     lit_hist[lit_from:k_last + 1] = shown
     rec.lit = lit_hist[:k_last + 1]
