@@ -61,15 +61,18 @@ class WheelSpeedController:
         self.integral = [0.0, 0.0]
 
     def __call__(self, w_ref: tuple[float, float], w: tuple[float, float]) -> tuple[float, float]:
-        u_max, ff, kp, ki, dt, integral = self.p.u_max, self.ff, self.kp, self.ki, self.dt, self.integral
-        out = [0.0, 0.0]
-        for k in (0, 1):
-            e = w_ref[k] - w[k]
-            u = ff * w_ref[k] + kp * e + ki * integral[k]
-            if -u_max < u < u_max or (u >= u_max and e < 0) or (u <= -u_max and e > 0):
-                integral[k] += e * dt       # integrate only when not saturated
-            out[k] = min(max(u, -u_max), u_max)
-        return out[0], out[1]
+        u_max, dt, integral = self.p.u_max, self.dt, self.integral
+        ff, kp, ki = self.ff, self.kp, self.ki
+        (r0, r1), (w0, w1) = w_ref, w            # the two wheels written out (per step)
+        e0, e1 = r0 - w0, r1 - w1
+        u0 = ff * r0 + kp * e0 + ki * integral[0]
+        u1 = ff * r1 + kp * e1 + ki * integral[1]
+        # integrate only when not saturated
+        if -u_max < u0 < u_max or (u0 >= u_max and e0 < 0) or (u0 <= -u_max and e0 > 0):
+            integral[0] += e0 * dt
+        if -u_max < u1 < u_max or (u1 >= u_max and e1 < 0) or (u1 <= -u_max and e1 > 0):
+            integral[1] += e1 * dt
+        return min(max(u0, -u_max), u_max), min(max(u1, -u_max), u_max)
 
 
 class Steering:

@@ -23,6 +23,7 @@ counter-clockwise positive. Units SI.
 from __future__ import annotations
 
 import math
+import operator
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -145,11 +146,10 @@ def check_model(model: mujoco.MjModel, *, source: object = "<model>") -> Ids:
 
 
 # --------------------------------------------------------------------------- state
-def _planar_of(q7, v6) -> tuple[float, float, float, float, float]:
-    """(x, y, phi, v, omega) of the chassis frame origin from its free joint's qpos (7,)
-    and qvel (6,) as lists of floats (see `Robot.planar`)."""
-    x, y, _, w, qx, qy, qz = q7
-    vx, vy, _, wx, wy, wz = v6
+def _planar_of(x, y, w, qx, qy, qz, vx, vy, wx, wy, wz) -> tuple:
+    """(x, y, phi, v, omega) of the chassis frame origin from its free joint's qpos
+    (x, y, ., w, qx, qy, qz) and qvel (vx, vy, ., wx, wy, wz), plain floats (see
+    `Robot.planar`)."""
     # heading of the body x axis projected on the floor
     fx, fy = 1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy + w * qz)
     phi = math.atan2(fy, fx)
@@ -187,6 +187,13 @@ class Robot:
         self._wv = tuple(int(a) for a in self.ids.wheel_dofadr)
         self._fast = self._chassis_frame_at_axle()
         self._warn = (None, None)      # (data, its warning counters), see instability()
+        # getters of the per-step values from qpos / qvel / ctrl / act as lists:
+        # free joint x, y, w, qx, qy, qz (+ wheel angles); vx, vy, wx, wy, wz (+ wheel speeds)
+        qa, va = self._qa, self._va
+        self._q_of = operator.itemgetter(qa, qa + 1, qa + 3, qa + 4, qa + 5, qa + 6, *self._wq)
+        self._v_of = operator.itemgetter(va, va + 1, va + 3, va + 4, va + 5, *self._wv)
+        self._u_of = operator.itemgetter(*self._motors)
+        self._i_of = operator.itemgetter(*self.ids.motor_actadr)
 
     def _chassis_frame_at_axle(self) -> bool:
         """True if the chassis frame origin is O' and its x axis is X' (the shipped model):
@@ -212,9 +219,9 @@ class Robot:
             x, y, phi = self.pose()
             v, om, _ = self.body_velocity()
             return float(x), float(y), float(phi), float(v), float(om)
-        a, b = self._qa, self._va
-        # one slice each, as plain floats (indexing numpy scalars one by one is slower)
-        return _planar_of(self.data.qpos[a:a + 7].tolist(), self.data.qvel[b:b + 6].tolist())
+        # one list each, plain floats (indexing numpy scalars one by one is slower)
+        return _planar_of(*self._q_of(self.data.qpos.tolist())[:6],
+                          *self._v_of(self.data.qvel.tolist())[:5])
 
     def sample(self) -> tuple:
         """What the closed loop reads after each step, in one pass, as plain floats:
@@ -225,14 +232,13 @@ class Robot:
             return (self.planar() + self.drive_state() + self.wheel_speeds_fast()
                     + self.wheel_angles_fast())
         d = self.data
-        q, qd, ctrl, act = d.qpos.tolist(), d.qvel.tolist(), d.ctrl.tolist(), d.act.tolist()
-        a, b = self._qa, self._va
-        (m0, m1), (a0, a1) = self._motors, self.ids.motor_actadr
+        x, y, w, qx, qy, qz, ql, qr = self._q_of(d.qpos.tolist())
+        vx, vy, wx, wy, wz, wl, wr = self._v_of(d.qvel.tolist())
+        u0, u1 = self._u_of(d.ctrl.tolist())
         (lo0, lo1), (hi0, hi1) = self._ulo_f, self._uhi_f
-        (wq0, wq1), (wv0, wv1) = self._wq, self._wv
-        return _planar_of(q[a:a + 7], qd[b:b + 6]) + (
-            min(max(ctrl[m0], lo0), hi0), min(max(ctrl[m1], lo1), hi1), act[a0], act[a1],
-            qd[wv0], qd[wv1], q[wq0], q[wq1])
+        return _planar_of(x, y, w, qx, qy, qz, vx, vy, wx, wy, wz) + (
+            min(max(u0, lo0), hi0), min(max(u1, lo1), hi1)) + self._i_of(d.act.tolist()) + (
+            wl, wr, ql, qr)
 
     def wheel_angles_fast(self) -> tuple[float, float]:
         """(q_left, q_right) as plain floats (rad)."""
