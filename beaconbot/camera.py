@@ -72,10 +72,10 @@ class CameraGeometry:
         p = np.asarray(pos_body, float)
         return p[..., 0] + self.offset_d > 0.0
 
-    def in_fov(self, pos_body):
+    def in_fov(self, pos_body, bearing=None):
         """True where the point is inside the horizontal field of view (and in front for a
-        pinhole camera)."""
-        a = self.bearing(pos_body)
+        pinhole camera). bearing: `self.bearing(pos_body)` if the caller has it already."""
+        a = self.bearing(pos_body) if bearing is None else bearing
         ok = np.abs(a) <= self.half_fov
         if self.pinhole:
             ok &= self.in_front(pos_body)
@@ -92,8 +92,15 @@ class CameraGeometry:
 def world_to_body(points_world, pose):
     """Points (..., 2) in the world frame -> body frame of pose (x, y, heading) (T (1)^-1)."""
     x, y, phi = pose
-    p = np.asarray(points_world, float) - np.array([x, y])
     c, s = math.cos(phi), math.sin(phi)
+    p = np.asarray(points_world, float)
+    if p.ndim == 2 and len(p) <= 32:
+        # a few points (the closed loop's beacons): plain floats, the same arithmetic
+        # (numpy's elementwise float64 ops round exactly as Python's), less overhead
+        out = [(c * (px - x) + s * (py - y), -s * (px - x) + c * (py - y))
+               for px, py in p.tolist()]
+        return np.array(out).reshape(-1, 2)
+    p = p - np.array([x, y])
     px, py = p[..., 0], p[..., 1]
     out = np.empty(p.shape)
     out[..., 0] = c * px + s * py
@@ -167,17 +174,21 @@ class BearingSensor:
         pts = np.atleast_2d(np.asarray(beacons_body, float)).reshape(-1, 2)
         ids = list(range(len(pts))) if beacon_ids is None else list(beacon_ids)
         drop, det, noise, outl, outv, n_clutter = self._draws(len(pts))
-        clutter = self.rng.uniform(-1.0, 1.0, n_clutter) * g.half_fov
+        # (no draw at all for no clutter: a size-0 draw leaves the generator as it is)
+        clutter = self.rng.uniform(-1.0, 1.0, n_clutter) * g.half_fov if n_clutter else ()
         self.frames += 1
         if drop < cfg.dropout_probability:
             self.dropped_frames += 1
             return []
         true = g.bearing(pts)
-        vis = g.in_fov(pts)
-        if self.occluder is not None and vis.any():
+        vis = g.in_fov(pts, bearing=true).tolist()
+        if self.occluder is not None:
             # line of sight only where the field of view lets the beacon in
-            k_in = np.flatnonzero(vis)
-            vis[k_in] = np.asarray(self.occluder.visible([ids[k] for k in k_in]), bool)
+            k_in = [k for k, v in enumerate(vis) if v]
+            if k_in:
+                seen = np.asarray(self.occluder.visible([ids[k] for k in k_in]), bool).tolist()
+                for k, v in zip(k_in, seen):
+                    vis[k] = v
         ta = t + cfg.latency_s
         out = []
         if self.detector is not None:  # pixels mode: the detector gives the bearings
@@ -188,7 +199,7 @@ class BearingSensor:
             # plain floats per beacon (the same arithmetic as on numpy scalars)
             p_det, sigma, p_out = cfg.detection_probability, cfg.sigma, cfg.outlier_probability
             true_l = true.tolist()
-            for k, (b, v, dk, nk, ok_, ov) in enumerate(zip(ids, vis.tolist(), det.tolist(),
+            for k, (b, v, dk, nk, ok_, ov) in enumerate(zip(ids, vis, det.tolist(),
                                                            noise.tolist(), outl.tolist(),
                                                            outv.tolist())):
                 if not v or dk >= p_det:
