@@ -705,12 +705,13 @@ class Planner:
             self.loop_side = 1 - self.loop_side if self.passes else 0
             self.passes += 1
         cx, cy = float(c[0]), float(c[1])
+        ra, rb = (float(ra[0]), float(ra[1])), (float(rb[0]), float(rb[1]))   # plain floats
         if self.phase == "go":
-            abx, aby = float(rb[0] - ra[0]), float(rb[1] - ra[1])
+            abx, aby = rb[0] - ra[0], rb[1] - ra[1]
             along = -(cx * abx + cy * aby) / max(abx * abx + aby * aby, 1e-12)
             return self._through(ra, rb, c, along, self), 1.0
         nx, ny = float(normal[0]) * self.cross_sign, float(normal[1]) * self.cross_sign
-        px, py = (float(rb[0]), float(rb[1])) if self.loop_side == 0 else (float(ra[0]), float(ra[1]))
+        px, py = rb if self.loop_side == 0 else ra
         on = max(math.hypot(px - cx, py - cy), 1e-9)
         ox, oy = (px - cx) / on, (py - cy) / on
         # waypoints: outside the post on the far side, then outside it on the near side
