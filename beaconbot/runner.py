@@ -293,7 +293,7 @@ def run_episode(scenario: Scenario, *, seed: int | None = None, control: Control
     cfg = control or ControlConfig(**scenario.control)
     seed = scenario.seed if seed is None else int(seed)
     rng = np.random.default_rng(seed)
-    world = build_world(scenario, scene)
+    world = build_world(scenario, scene, render=scenario.camera.mode == "pixels")
     model = world.model
     robot = Robot(model)
     p = extract_params(model, source=world.source)

@@ -93,9 +93,15 @@ def _footprint(model: mujoco.MjModel, data: mujoco.MjData, chassis: int) -> Foot
     return Footprint(float(lo[0]), float(hi[0]), float(max(hi[1], -lo[1])))
 
 
-def build_world(scenario: Scenario, scene: str | Path | None = None) -> World:
+def build_world(scenario: Scenario, scene: str | Path | None = None, *,
+                render: bool = True) -> World:
     """Compile the scene with the scenario's beacons added. The robot is NOT placed here;
-    `beaconbot.mj.Robot.set_pose` does that."""
+    `beaconbot.mj.Robot.set_pose` does that.
+
+    render=False: for a run that never renders, leave out the scene's skybox textures
+    (MuJoCo generates them when it compiles: the shipped 512 x 3072 gradient is ~14 of the
+    ~15 ms of the compile and 4.7 MB of the model). Nothing else changes: physics,
+    geometry, names and ids of bodies, geoms, joints and actuators are the same."""
     path = Path(scene) if scene is not None else DEFAULT_SCENE
     if not path.is_file():
         raise ModelError(path, "no such file")
@@ -103,6 +109,11 @@ def build_world(scenario: Scenario, scene: str | Path | None = None) -> World:
         spec = mujoco.MjSpec.from_file(str(path))
     except Exception as err:  # MuJoCo's parser errors are plain exceptions
         raise ModelError(path, f"MJCF does not parse: {str(err).splitlines()[0]}") from None
+    if not render:
+        used = {name for mat in spec.materials for name in mat.textures if name}
+        for tex in [t for t in spec.textures if t.type == mujoco.mjtTexture.mjTEXTURE_SKYBOX
+                    and t.name not in used]:
+            spec.delete(tex)
     for i, b in enumerate(scenario.beacons):
         body = spec.worldbody.add_body(name=f"beacon_{i}", pos=[b.pos[0], b.pos[1], 0.0],
                                        mocap=True)
