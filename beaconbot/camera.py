@@ -31,6 +31,16 @@ def wrap_angle(a):
     return (np.asarray(a, float) + np.pi) % (2.0 * np.pi) - np.pi
 
 
+_TWO_PI = 2.0 * math.pi
+
+
+def wrap_angle_float(a: float) -> float:
+    """`wrap_angle` of one number as a plain float: the same value bit for bit (Python's
+    float % and numpy's remainder are both fmod with the sign of the divisor), without
+    numpy's overhead on a scalar."""
+    return (float(a) + math.pi) % _TWO_PI - math.pi
+
+
 @dataclass(frozen=True)
 class CameraGeometry:
     """Where the camera is and what it sees. offset_d in m, fov_deg full horizontal angle."""
@@ -62,10 +72,10 @@ class CameraGeometry:
         p = np.asarray(pos_body, float)
         return p[..., 0] + self.offset_d > 0.0
 
-    def in_fov(self, pos_body):
+    def in_fov(self, pos_body, bearing=None):
         """True where the point is inside the horizontal field of view (and in front for a
-        pinhole camera)."""
-        a = self.bearing(pos_body)
+        pinhole camera). bearing: `self.bearing(pos_body)` if the caller has it already."""
+        a = self.bearing(pos_body) if bearing is None else bearing
         ok = np.abs(a) <= self.half_fov
         if self.pinhole:
             ok &= self.in_front(pos_body)
@@ -82,9 +92,20 @@ class CameraGeometry:
 def world_to_body(points_world, pose):
     """Points (..., 2) in the world frame -> body frame of pose (x, y, heading) (T (1)^-1)."""
     x, y, phi = pose
-    p = np.asarray(points_world, float) - np.array([x, y])
     c, s = math.cos(phi), math.sin(phi)
-    return np.stack([c * p[..., 0] + s * p[..., 1], -s * p[..., 0] + c * p[..., 1]], axis=-1)
+    p = np.asarray(points_world, float)
+    if p.ndim == 2 and len(p) <= 32:
+        # a few points (the closed loop's beacons): plain floats, the same arithmetic
+        # (numpy's elementwise float64 ops round exactly as Python's), less overhead
+        out = [(c * (px - x) + s * (py - y), -s * (px - x) + c * (py - y))
+               for px, py in p.tolist()]
+        return np.array(out).reshape(-1, 2)
+    p = p - np.array([x, y])
+    px, py = p[..., 0], p[..., 1]
+    out = np.empty(p.shape)
+    out[..., 0] = c * px + s * py
+    out[..., 1] = -s * px + c * py
+    return out
 
 
 @dataclass(frozen=True)
@@ -153,15 +174,21 @@ class BearingSensor:
         pts = np.atleast_2d(np.asarray(beacons_body, float)).reshape(-1, 2)
         ids = list(range(len(pts))) if beacon_ids is None else list(beacon_ids)
         drop, det, noise, outl, outv, n_clutter = self._draws(len(pts))
-        clutter = self.rng.uniform(-1.0, 1.0, n_clutter) * g.half_fov
+        # (no draw at all for no clutter: a size-0 draw leaves the generator as it is)
+        clutter = self.rng.uniform(-1.0, 1.0, n_clutter) * g.half_fov if n_clutter else ()
         self.frames += 1
         if drop < cfg.dropout_probability:
             self.dropped_frames += 1
             return []
         true = g.bearing(pts)
-        vis = g.in_fov(pts)
-        if self.occluder is not None and len(ids):
-            vis &= np.asarray(self.occluder.visible(ids), bool)
+        vis = g.in_fov(pts, bearing=true).tolist()
+        if self.occluder is not None:
+            # line of sight only where the field of view lets the beacon in
+            k_in = [k for k, v in enumerate(vis) if v]
+            if k_in:
+                seen = np.asarray(self.occluder.visible([ids[k] for k in k_in]), bool).tolist()
+                for k, v in zip(k_in, seen):
+                    vis[k] = v
         ta = t + cfg.latency_s
         out = []
         if self.detector is not None:  # pixels mode: the detector gives the bearings
@@ -169,14 +196,19 @@ class BearingSensor:
                 k = ids.index(b) if b in ids else -1
                 out.append(Measurement(t, b, float(a), float(true[k]) if k >= 0 else math.nan, ta))
         else:
-            for k, b in enumerate(ids):
-                if not vis[k] or det[k] >= cfg.detection_probability:
+            # plain floats per beacon (the same arithmetic as on numpy scalars)
+            p_det, sigma, p_out = cfg.detection_probability, cfg.sigma, cfg.outlier_probability
+            true_l = true.tolist()
+            for k, (b, v, dk, nk, ok_, ov) in enumerate(zip(ids, vis, det.tolist(),
+                                                           noise.tolist(), outl.tolist(),
+                                                           outv.tolist())):
+                if not v or dk >= p_det:
                     continue
-                a = true[k] + cfg.sigma * noise[k]
-                if outl[k] < cfg.outlier_probability:
-                    a = outv[k] * g.half_fov
-                out.append(Measurement(t, b if cfg.identities else -1, float(wrap_angle(a)),
-                                       float(true[k]), ta))
+                a = true_l[k] + sigma * nk
+                if ok_ < p_out:
+                    a = ov * g.half_fov
+                out.append(Measurement(t, b if cfg.identities else -1, wrap_angle_float(a),
+                                       true_l[k], ta))
         for a in clutter:
             out.append(Measurement(t, -1, float(a), math.nan, ta))
         return out

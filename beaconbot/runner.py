@@ -33,7 +33,7 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
-from beaconbot.camera import BearingSensor, CameraGeometry, world_to_body, wrap_angle
+from beaconbot.camera import BearingSensor, CameraGeometry, world_to_body, wrap_angle_float
 from beaconbot.control import ControlConfig, Steering, WheelSpeedController
 from beaconbot.errors import BeaconbotError
 from beaconbot.estimation import make_batch_filter, prior_from_bearing
@@ -46,6 +46,8 @@ from beaconbot.world import World, build_world
 
 TRAJECTORY_COLUMNS = ("t", "x", "y", "heading", "v", "omega", "u_left", "u_right",
                       "i_left", "i_right")
+#: steps of trajectory rows gathered before they are written into the record's arrays
+ROWS_BLOCK = 256
 
 
 #: chi2(1) quantile 0.999: a bearing whose innovation^2/S exceeds it is an outlier.
@@ -291,7 +293,7 @@ def run_episode(scenario: Scenario, *, seed: int | None = None, control: Control
     cfg = control or ControlConfig(**scenario.control)
     seed = scenario.seed if seed is None else int(seed)
     rng = np.random.default_rng(seed)
-    world = build_world(scenario, scene)
+    world = build_world(scenario, scene, render=scenario.camera.mode == "pixels")
     model = world.model
     robot = Robot(model)
     p = extract_params(model, source=world.source)
@@ -368,8 +370,9 @@ def run_episode(scenario: Scenario, *, seed: int | None = None, control: Control
     # the odometry in between -- exact for the affine, noise-free motion model)
     odo_hist = np.full((n_steps + 1, 3), 0.0) if scenario.camera.latency_s > 0 else None
 
-    def capture_to_now(t_cap: float):
-        """(Phi, u): body frame at capture time t_cap -> body frame now, from odometry."""
+    def capture_to_now(t_cap: float, odo):
+        """(Phi, u): body frame at capture time t_cap -> body frame now (odometry pose
+        odo), from odometry."""
         j = min(max(int(round(t_cap / dt)), 0), n_steps)
         xc, yc, thc = odo_hist[j]
         xn, yn, thn = odo
@@ -412,9 +415,10 @@ def run_episode(scenario: Scenario, *, seed: int | None = None, control: Control
         search_omega = 2 * geom.half_fov * cam_cfg.rate_hz / (2 * (tracker.confirm[1] + 2))
         planner.SEARCH_PSI = min(planner.SEARCH_PSI, search_omega / cfg.k_psi)
     # odometry accumulated since the filters were last propagated: s <- R(-th) s + u
-    acc_th, acc_u = 0.0, np.zeros(2)
+    # (acc_th, u = (au0, au1); plain floats, arrays made only where a consumer needs one)
+    acc_th, au0, au1 = 0.0, 0.0, 0.0
     # the robot's own dead-reckoned pose (odometry frame = start pose), for moving beacons
-    odo = np.zeros(3)
+    ox, oy, oth = 0.0, 0.0, 0.0
     track_moving = scenario.task == "moving_beacon"
     moving_filters: dict[int, MovingBeaconEKF] = {}
 
@@ -434,21 +438,39 @@ def run_episode(scenario: Scenario, *, seed: int | None = None, control: Control
     rec.measurements = RowTable(4, frames * per_frame)
     rec.estimates = RowTable(10, frames * B * len(names), str_col=2, names=names)
 
-    q_prev = robot.wheel_angles_fast()
-    x0, y0, h0, _, _ = robot.planar()
-    pose = np.array([x0, y0, h0])
-    prev_pose = pose.copy()
+    # the state after the last step (Robot.sample): pose, drive, wheel speeds and angles.
+    # Nothing writes qpos/qvel between two steps, so the next step's encoders and wheel
+    # speeds are read from it too.
+    state = robot.sample()
+    q_prev = state[11:13]
+    pose = prev_pose = state[:3]      # (x, y, heading) of O', plain floats
     k_last = 0
     stop_reason = "duration"
     next_progress = 1.0
+    lit_from = 0              # lit_hist[lit_from:] is still to be filled with `shown`
+    # a step's row of traj | wheel_hist | psi_hist | plan_hist, gathered in `rows` and
+    # written in blocks of ROWS_BLOCK (one numpy conversion a block, not four assignments
+    # a step); rows[0] is step `rows_from`
+    rows: list[tuple] = []
+    rows_from = 0
+    no_plan = (math.nan,) * 5
 
-    def record(k, t, planar=None):
-        x, y, h, v, om = robot.planar() if planar is None else planar
-        traj[k] = (t, x, y, h, v, om) + robot.drive_state()
-        wheel_hist[k] = robot.wheel_speeds_fast()
+    def flush_rows():
+        nonlocal rows_from
+        if rows:
+            a = np.array(rows)
+            k0, k1 = rows_from, rows_from + len(rows)
+            traj[k0:k1], wheel_hist[k0:k1] = a[:, :10], a[:, 10:12]
+            psi_hist[k0:k1], plan_hist[k0:k1] = a[:, 12], a[:, 13:18]
+            rows_from = k1
+            rows.clear()
+
+    def record(k, t, state, psi_plan=(math.nan,) + no_plan):
+        rows.append((t,) + state[:11] + psi_plan)
+        if len(rows) == ROWS_BLOCK:
+            flush_rows()
         if k % 5 == 0:
             traction_hist[k] = robot.tyre_friction_use()
-        lit_hist[k] = shown
         if moving:
             bw_hist[k] = bw
 
@@ -460,20 +482,24 @@ def run_episode(scenario: Scenario, *, seed: int | None = None, control: Control
     shown = referee.lit & (off_at > 0.0)        # what the lamps show: the judges' lit, less dead lamps
     n_events, next_off = 0, float(off_at.min()) if B else math.inf
     world.set_lit(shown)
-    record(0, 0.0)
+    record(0, 0.0, state)
+    rho, track = p.rho, p.l
+    data = robot.data
+    slip_patches, u_max = fl_cfg.slip_patches, fl_cfg.u_max
     for k in range(1, n_steps + 1):
         t_now = (k - 1) * dt      # time of the state the robot senses and acts on
         t = k * dt                # time after this control step's physics
         # --- sense: encoders -> odometry over the last step (exact arc for the step)
-        q = robot.wheel_angles_fast()
-        th, ds, ux, uy = encoder_step(p.rho * (q[0] - q_prev[0]), p.rho * (q[1] - q_prev[1]), p.l)
+        q = state[11:13]
+        th, ds, ux, uy = encoder_step(rho * (q[0] - q_prev[0]), rho * (q[1] - q_prev[1]), track)
         q_prev = q
         # body-frame point transition accumulated since the filters were propagated
-        acc_u[0], acc_u[1] = compose_step(float(acc_u[0]), float(acc_u[1]), th, ux, uy)
+        au0, au1 = compose_step(au0, au1, th, ux, uy)
         acc_th += th
-        odo += (ds * math.cos(odo[2] + 0.5 * th), ds * math.sin(odo[2] + 0.5 * th), th)
+        ox, oy, oth = (ox + ds * math.cos(oth + 0.5 * th), oy + ds * math.sin(oth + 0.5 * th),
+                       oth + th)
         if odo_hist is not None:
-            odo_hist[k - 1] = odo
+            odo_hist[k - 1] = (ox, oy, oth)
         # --- camera
         if sensor.due(t_now):
             lit_ids = np.flatnonzero(shown)
@@ -487,7 +513,8 @@ def run_episode(scenario: Scenario, *, seed: int | None = None, control: Control
         if arrived and len(blind_arr) and np.any((blind_arr[:, 0] <= t_now)
                                                  & (t_now < blind_arr[:, 0] + blind_arr[:, 1])):
             arrived = 0                      # blacked out: the robot gets no image
-        missed += arrived
+        if arrived:
+            missed += arrived
         if meas and len(blind_arr):          # camera blackouts: frames captured inside are lost
             keep = []
             for m in meas:
@@ -503,19 +530,19 @@ def run_episode(scenario: Scenario, *, seed: int | None = None, control: Control
             for fl in bank.values():
                 for f in fl:
                     if f is not None:
-                        f.predict_transition(Phi, acc_u.copy())
+                        f.predict_transition(Phi, np.array([au0, au1]))
             if tracker is not None:
-                tracker.predict_transition(Phi, acc_u.copy())
+                tracker.predict_transition(Phi, np.array([au0, au1]))
                 by_t: dict[float, list] = {}
                 for m in meas:
                     by_t.setdefault(m.t, []).append(m.bearing)
                 for tf in sorted(by_t) or [t_now]:
                     tracker.update(tf, by_t.get(tf, []))
-            acc_th, acc_u = 0.0, np.zeros(2)
+            acc_th, au0, au1 = 0.0, 0.0, 0.0
             truth = world_to_body(bw, pose)
             for m in meas:
                 rec.measurements.append((m.t, m.beacon, m.bearing, m.bearing_true))
-                if m.beacon >= 0 and abs(float(wrap_angle(m.bearing - m.bearing_true))) > \
+                if m.beacon >= 0 and abs(wrap_angle_float(m.bearing - m.bearing_true)) > \
                         6 * cam_cfg.sigma + 1e-3:
                     n_large += 1
                 i = m.beacon
@@ -523,16 +550,17 @@ def run_episode(scenario: Scenario, *, seed: int | None = None, control: Control
                     continue
                 if track_moving:
                     if i not in moving_filters:
-                        moving_filters[i] = MovingBeaconEKF(m.bearing, odo.copy(), d,
+                        moving_filters[i] = MovingBeaconEKF(m.bearing, np.array([ox, oy, oth]), d,
                                                             range0=prior_range,
                                                             sigma_range=prior_sr,
                                                             sigma_bearing=prior_sb)
                         moving_filters[i].t = t_now
                     else:
-                        moving_filters[i].update(t_now, m.bearing, cam_cfg.sigma, odo.copy())
+                        moving_filters[i].update(t_now, m.bearing, cam_cfg.sigma,
+                                                 np.array([ox, oy, oth]))
                 T = Tb = None
                 if odo_hist is not None and t_now - m.t > 1e-9:
-                    T = capture_to_now(m.t)
+                    T = capture_to_now(m.t, (ox, oy, oth))
                     Tb = (T[0].T, -T[0].T @ T[1])
                 for name, fl in bank.items():
                     f = fl[i]
@@ -580,22 +608,20 @@ def run_episode(scenario: Scenario, *, seed: int | None = None, control: Control
         if meas or drv_means is None:
             drv = bank[cfg.filter]
             known = np.array([f is not None for f in drv], bool)
-            drv_means = np.zeros((B, 2))
-            for i in np.flatnonzero(known):
-                drv_means[i] = drv[i].mean[0]
+            drv_means = [(i, *drv[i].mean[0].tolist()) for i in range(B) if drv[i] is not None]
         c, s = math.cos(acc_th), math.sin(acc_th)
-        means = np.empty((B, 2))
-        means[:, 0] = c * drv_means[:, 0] + s * drv_means[:, 1] + acc_u[0]
-        means[:, 1] = -s * drv_means[:, 0] + c * drv_means[:, 1] + acc_u[1]
-        means[~known] = 0.0
+        rows_m = [(0.0, 0.0)] * B        # unknown beacons: 0
+        for i, mx, my in drv_means:
+            rows_m[i] = (c * mx + s * my + au0, -s * mx + c * my + au1)
+        means = np.array(rows_m) if B else np.zeros((0, 2))
         velocity = None
         if track_moving:
             velocity = np.zeros((B, 2))
             for i, mf in moving_filters.items():
-                means[i], velocity[i] = mf.body_state(t_now, odo)
+                means[i], velocity[i] = mf.body_state(t_now, np.array([ox, oy, oth]))
         if tracker is not None:
-            est = slots.estimates(tracker, t_now, acc_th=acc_th, acc_u=acc_u, odo=odo,
-                                  stage=planner.stage)
+            est = slots.estimates(tracker, t_now, acc_th=acc_th, acc_u=np.array([au0, au1]),
+                                  odo=np.array([ox, oy, oth]), stage=planner.stage)
         else:
             covs = None
             if scenario.task == "map":      # the explorer needs the uncertainties too
@@ -611,9 +637,8 @@ def run_episode(scenario: Scenario, *, seed: int | None = None, control: Control
                 if slot in planner.touched and planner._touched_at.get(slot, -1.0) >= \
                         est.last_seen[slot]:
                     tracker.drop(tid)
-        psi_hist[k] = np.nan if psi is None else psi
-        if planner.plan is not None:
-            plan_hist[k] = planner.plan
+        psi_plan = ((math.nan if psi is None else psi,)
+                    + (no_plan if planner.plan is None else tuple(planner.plan)))
         # --- control
         if open_loop is not None:          # task "estimate": the scenario's own motion
             v_c, om_c = open_loop.v, float(open_loop.omega(t_now))
@@ -623,24 +648,27 @@ def run_episode(scenario: Scenario, *, seed: int | None = None, control: Control
                                                        acc_th, bool(meas), steer)
             if w_ref is None:
                 w_ref = steer(psi, v_scale)
-        w = robot.wheel_speeds_fast()
+        w = state[9:11]
         u = wheel_ctl(w_ref, w)
-        if fl_cfg.u_max is not None and t_now >= fl_cfg.u_max_t:   # sagging supply
-            uc = np.clip(u, -fl_cfg.u_max, fl_cfg.u_max)
+        if u_max is not None and t_now >= fl_cfg.u_max_t:   # sagging supply
+            uc = np.clip(u, -u_max, u_max)
             saturated += int(np.any(uc != np.asarray(u)))
             u = uc
         robot.set_voltage(*u)
         # --- the robot watches its encoders: a wheel that does not turn under full drive
         if open_loop is None:
-            for j in range(2):
-                if abs(w_ref[j]) >= STUCK_MIN_REF and abs(w[j]) < STUCK_FRACTION * abs(w_ref[j]):
-                    stuck_since[j] = t_now if stuck_since[j] is None else stuck_since[j]
+            late = None
+            for j in (0, 1):
+                r = abs(w_ref[j])
+                if r >= STUCK_MIN_REF and abs(w[j]) < STUCK_FRACTION * r:
+                    if stuck_since[j] is None:
+                        stuck_since[j] = t_now
+                    if late is None and t_now - stuck_since[j] >= STUCK_AFTER:
+                        late = j
                 else:
                     stuck_since[j] = None
-            late = [j for j in range(2) if stuck_since[j] is not None
-                    and t_now - stuck_since[j] >= STUCK_AFTER]
-            if late:
-                j = late[0]
+            if late is not None:
+                j = late
                 stop_reason = (f"{('left', 'right')[j]} wheel stuck: its encoder shows no motion "
                                f"under drive since t = {stuck_since[j]:.2f} s")
                 break
@@ -648,11 +676,11 @@ def run_episode(scenario: Scenario, *, seed: int | None = None, control: Control
         if stuck_dof is not None and not stuck_applied and t_now >= fl_cfg.stuck_t:
             model.dof_damping[stuck_dof] = STUCK_DAMPING
             stuck_applied = True
-        if fl_cfg.slip_patches:
+        if slip_patches:
             for j, g in enumerate(tyres):
                 x, y = robot.data.geom_xpos[g][:2]
                 mu = tyre_mu[j]
-                for kp, patch in enumerate(fl_cfg.slip_patches):
+                for kp, patch in enumerate(slip_patches):
                     if patch.contains(x, y):
                         mu = patch.friction
                         patch_time[kp, j] += dt
@@ -661,10 +689,10 @@ def run_episode(scenario: Scenario, *, seed: int | None = None, control: Control
                         break
                 model.geom_friction[g, 0] = mu
         # --- physics
-        mujoco.mj_step(model, robot.data, nstep=nsub)
+        mujoco.mj_step(model, data, nsub)
         prev_pose = pose
-        planar = robot.planar()
-        pose = np.array(planar[:3])
+        state = robot.sample()
+        pose = state[:3]
         what = robot.instability()
         if what is not None:
             # the state after this step is garbage: keep the record up to the last good one
@@ -683,8 +711,10 @@ def run_episode(scenario: Scenario, *, seed: int | None = None, control: Control
             new_shown = referee.lit & (off_at > t)
             if not np.array_equal(new_shown, shown):
                 world.set_lit(new_shown)
+                lit_hist[lit_from:k] = shown
+                lit_from = k
             shown = new_shown
-        record(k, t, planar)
+        record(k, t, state, psi_plan)
         k_last = k
         if referee.done and scenario.task != "estimate":
             stop_reason = "completed"
@@ -704,13 +734,16 @@ def run_episode(scenario: Scenario, *, seed: int | None = None, control: Control
             if f is not None:
                 for r, n in f.rejected.items():
                     rejected[r] = rejected.get(r, 0) + n
+    flush_rows()
     rec.traj = traj[:k_last + 1]
+    lit_hist[lit_from:k_last + 1] = shown
     rec.lit = lit_hist[:k_last + 1]
     rec.psi = psi_hist[:k_last + 1]
     rec.wheels = wheel_hist[:k_last + 1]
     rec.plan = plan_hist[:k_last + 1]
     if scenario.task == "map":
-        rec.map_rows = _world_map(bank[cfg.filter], acc_th, acc_u, odo, scenario.robot.start)
+        rec.map_rows = _world_map(bank[cfg.filter], acc_th, np.array([au0, au1]),
+                                  np.array([ox, oy, oth]), scenario.robot.start)
     rec.traction = traction_hist[:k_last + 1]
     rec.beacons_world = bw_hist[:k_last + 1] if moving else bw_hist
     rec.stop_reason = stop_reason
