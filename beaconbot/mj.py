@@ -23,6 +23,7 @@ counter-clockwise positive. Units SI.
 from __future__ import annotations
 
 import math
+import operator
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -145,6 +146,21 @@ def check_model(model: mujoco.MjModel, *, source: object = "<model>") -> Ids:
 
 
 # --------------------------------------------------------------------------- state
+def _planar_of(x, y, w, qx, qy, qz, vx, vy, wx, wy, wz) -> tuple:
+    """(x, y, phi, v, omega) of the chassis frame origin from its free joint's qpos
+    (x, y, ., w, qx, qy, qz) and qvel (vx, vy, ., wx, wy, wz), plain floats (see
+    `Robot.planar`)."""
+    # heading of the body x axis projected on the floor
+    fx, fy = 1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy + w * qz)
+    phi = math.atan2(fy, fx)
+    n = math.hypot(fx, fy)
+    v = (vx * fx + vy * fy) / n
+    # world z component of the angular velocity: third row of R times omega_local
+    rz0, rz1, rz2 = 2 * (qx * qz - w * qy), 2 * (qy * qz + w * qx), 1 - 2 * (qx * qx + qy * qy)
+    om = rz0 * wx + rz1 * wy + rz2 * wz
+    return x, y, phi, v, om
+
+
 class Robot:
     """Named access to the robot's state in one (model, data) pair.
 
@@ -163,12 +179,21 @@ class Robot:
         rng = model.actuator_ctrlrange[self._motors]
         self._ulo = np.where(lim, rng[:, 0], -np.inf)
         self._uhi = np.where(lim, rng[:, 1], np.inf)
+        self._ulo_f, self._uhi_f = tuple(self._ulo.tolist()), tuple(self._uhi.tolist())
         # scalar addresses for the per-step fast paths
         self._qa = self.ids.root_qadr
         self._va = int(model.jnt_dofadr[model.body_jntadr[self.ids.chassis]])
         self._wq = tuple(int(a) for a in self.ids.wheel_qadr)
         self._wv = tuple(int(a) for a in self.ids.wheel_dofadr)
         self._fast = self._chassis_frame_at_axle()
+        self._warn = (None, None)      # (data, its warning counters), see instability()
+        # getters of the per-step values from qpos / qvel / ctrl / act as lists:
+        # free joint x, y, w, qx, qy, qz (+ wheel angles); vx, vy, wx, wy, wz (+ wheel speeds)
+        qa, va = self._qa, self._va
+        self._q_of = operator.itemgetter(qa, qa + 1, qa + 3, qa + 4, qa + 5, qa + 6, *self._wq)
+        self._v_of = operator.itemgetter(va, va + 1, va + 3, va + 4, va + 5, *self._wv)
+        self._u_of = operator.itemgetter(*self._motors)
+        self._i_of = operator.itemgetter(*self.ids.motor_actadr)
 
     def _chassis_frame_at_axle(self) -> bool:
         """True if the chassis frame origin is O' and its x axis is X' (the shipped model):
@@ -194,17 +219,26 @@ class Robot:
             x, y, phi = self.pose()
             v, om, _ = self.body_velocity()
             return float(x), float(y), float(phi), float(v), float(om)
-        q, qd, a, b = self.data.qpos, self.data.qvel, self._qa, self._va
-        w, qx, qy, qz = q[a + 3], q[a + 4], q[a + 5], q[a + 6]
-        # heading of the body x axis projected on the floor
-        fx, fy = 1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy + w * qz)
-        phi = math.atan2(fy, fx)
-        n = math.hypot(fx, fy)
-        v = (qd[b] * fx + qd[b + 1] * fy) / n
-        # world z component of the angular velocity: third row of R times omega_local
-        rz0, rz1, rz2 = 2 * (qx * qz - w * qy), 2 * (qy * qz + w * qx), 1 - 2 * (qx * qx + qy * qy)
-        om = rz0 * qd[b + 3] + rz1 * qd[b + 4] + rz2 * qd[b + 5]
-        return float(q[a]), float(q[a + 1]), phi, float(v), float(om)
+        # one list each, plain floats (indexing numpy scalars one by one is slower)
+        return _planar_of(*self._q_of(self.data.qpos.tolist())[:6],
+                          *self._v_of(self.data.qvel.tolist())[:5])
+
+    def sample(self) -> tuple:
+        """What the closed loop reads after each step, in one pass, as plain floats:
+        `planar()` + `drive_state()` + `wheel_speeds_fast()` + `wheel_angles_fast()`, i.e.
+        (x, y, phi, v, omega, u_left, u_right, i_left, i_right, w_left, w_right,
+        q_left, q_right)."""
+        if not self._fast:
+            return (self.planar() + self.drive_state() + self.wheel_speeds_fast()
+                    + self.wheel_angles_fast())
+        d = self.data
+        x, y, w, qx, qy, qz, ql, qr = self._q_of(d.qpos.tolist())
+        vx, vy, wx, wy, wz, wl, wr = self._v_of(d.qvel.tolist())
+        u0, u1 = self._u_of(d.ctrl.tolist())
+        (lo0, lo1), (hi0, hi1) = self._ulo_f, self._uhi_f
+        return _planar_of(x, y, w, qx, qy, qz, vx, vy, wx, wy, wz) + (
+            min(max(u0, lo0), hi0), min(max(u1, lo1), hi1)) + self._i_of(d.act.tolist()) + (
+            wl, wr, ql, qr)
 
     def wheel_angles_fast(self) -> tuple[float, float]:
         """(q_left, q_right) as plain floats (rad)."""
@@ -220,8 +254,10 @@ class Robot:
         """None when the state is sound, else what is wrong: the names of the MuJoCo
         warnings raised, or "non-finite state"."""
         d = self.data
-        numbers = d.warning.number
-        if numbers.any():
+        if self._warn[0] is not d:        # d.warning.number builds a view each time: keep one
+            self._warn = (d, d.warning.number)
+        numbers = self._warn[1].tolist()
+        if any(numbers):
             return ", ".join(mujoco.mjtWarning(i).name for i, n in enumerate(numbers) if n)
         # a NaN anywhere reaches the free joint within the step: two scalars suffice
         if not (math.isfinite(d.qpos[self._qa]) and math.isfinite(d.qvel[self._va])):
@@ -238,14 +274,21 @@ class Robot:
             self._f6 = np.zeros(6)
         out = [math.nan, math.nan]
         d = self.data
-        for c in range(d.ncon):
-            con = d.contact[c]
-            w = self._tyres.get(int(con.geom1), self._tyres.get(int(con.geom2)))
+        if not d.ncon:
+            return out[0], out[1]
+        tyres, f6 = self._tyres, self._f6
+        con = d.contact                  # all contacts' fields at once (one wrapper each)
+        mu = None
+        for c, (g1, g2) in enumerate(con.geom.tolist()):
+            w = tyres.get(g1, tyres.get(g2))
             if w is None:
                 continue
-            mujoco.mj_contactForce(self.model, d, c, self._f6)
-            if self._f6[0] > 0:
-                out[w] = math.hypot(self._f6[1], self._f6[2]) / (con.friction[0] * self._f6[0])
+            mujoco.mj_contactForce(self.model, d, c, f6)
+            fn, ft1, ft2 = f6[:3].tolist()
+            if fn > 0:
+                if mu is None:
+                    mu = con.friction[:, 0].tolist()
+                out[w] = math.hypot(ft1, ft2) / (mu[c] * fn)
         return out[0], out[1]
 
     def drive_state(self) -> tuple[float, float, float, float]:
@@ -254,8 +297,9 @@ class Robot:
         ctrl, act = self.data.ctrl, self.data.act
         m0, m1 = self._motors
         a0, a1 = self.ids.motor_actadr
-        u0 = min(max(float(ctrl[m0]), self._ulo[0]), self._uhi[0])
-        u1 = min(max(float(ctrl[m1]), self._ulo[1]), self._uhi[1])
+        (lo0, lo1), (hi0, hi1) = self._ulo_f, self._uhi_f
+        u0 = min(max(float(ctrl[m0]), lo0), hi0)
+        u1 = min(max(float(ctrl[m1]), lo1), hi1)
         return u0, u1, float(act[a0]), float(act[a1])
 
     # ---- geometry of the axle
