@@ -54,7 +54,7 @@ BLEND_CAP_S = 4.0
 #: m, axle to goal: closer than this the guidance drives (touch / gate passage)
 HANDOVER_RANGE = 0.8
 #: tasks the hook drives
-TASKS = ("heap", "beacon", "gates")
+TASKS = ("heap", "beacon", "gates", "estimate")
 
 
 def range_std(mean, cov, d: float):
@@ -97,6 +97,10 @@ class ActiveDriver:
         """(targets, touch, goal-kind) from the task planner's state, or None."""
         if self.task not in TASKS or t < tp._back_until or t < tp._hold_until:
             return None
+        if self.task == "estimate":
+            # [motion] mode = "active": look at every beacon known so far, the whole run
+            tg = tuple(int(i) for i in np.flatnonzero(known))
+            return (tg, False) if tg else None
         if self.task == "heap":
             i = tp._target
             if i < 0 or not known[i] or i in tp.touched:
@@ -145,21 +149,22 @@ class ActiveDriver:
         conv = all(r > 0 and sd < REL_RANGE_STD * r
                    for r, sd in (range_std(mt[k], covs[k], self.d) for k in range(len(tg))))
         goal = self._goal(means, tg)
-        if tg in self._done:
-            return self._release(t, tg, "done")
-        used = self._driven.get(tg, 0) * self.dt       # s this target was driven
-        if used >= (LOOK_CAP_S if self.mode == "look" else BLEND_CAP_S) - 1e-9:
-            self._done.add(tg)
-            return self._release(t, tg, "time cap")
-        if self.mode == "look":
-            if conv:
+        if self.task != "estimate":       # (as the motion of an estimate run: no cap, no hand-over)
+            if tg in self._done:
+                return self._release(t, tg, "done")
+            used = self._driven.get(tg, 0) * self.dt       # s this target was driven
+            if used >= (LOOK_CAP_S if self.mode == "look" else BLEND_CAP_S) - 1e-9:
                 self._done.add(tg)
-                return self._release(t, tg, "converged")
-        else:
-            if conv:
-                return self._release(t, tg, "converged")
-            if math.hypot(goal[0], goal[1]) < HANDOVER_RANGE:
-                return self._release(t, tg, "near the goal")
+                return self._release(t, tg, "time cap")
+            if self.mode == "look":
+                if conv:
+                    self._done.add(tg)
+                    return self._release(t, tg, "converged")
+            else:
+                if conv:
+                    return self._release(t, tg, "converged")
+                if math.hypot(goal[0], goal[1]) < HANDOVER_RANGE:
+                    return self._release(t, tg, "near the goal")
         if self._v is None or fresh or self._j >= self.frame_steps or tg != self._key:
             self._replan(steer, means, known, mt, covs, tg, touch, goal)
         v, w = float(self._v[self._j]), float(self._w[self._j])

@@ -318,18 +318,22 @@ def run_episode(scenario: Scenario, *, seed: int | None = None, control: Control
     n_steps = int(math.floor(scenario.duration / dt + 1e-9))
 
     open_loop = scenario.motion if scenario.task == "estimate" else None
-    if open_loop is not None and open_loop.mode != "spin":
+    if open_loop is not None and open_loop.mode not in ("spin", "active"):
         raise BeaconbotError(f"{scenario.path}: motion.mode: {open_loop.mode!r} is not "
-                             "available in closed-loop runs yet; use \"spin\"")
+                             "available in closed-loop runs yet; use \"spin\" or \"active\"")
     wheel_ctl = WheelSpeedController(p, cfg.bandwidth, dt)
     steer = Steering(p, cfg, dt)
     referee = Referee(scenario, world.hull)
     planner = Planner(scenario, world.hull, geom.half_fov, v_cruise=cfg.v_max, camera_d=d)
     active = None
-    if cfg.active != "off" and open_loop is None:   # information-seeking motion (issue 10)
+    # information-seeking motion (issue 10): in the closed loop with [control] active, or
+    # as the whole motion of an `estimate` run with [motion] mode = "active"
+    active_motion = open_loop is not None and open_loop.mode == "active"
+    if active_motion or (cfg.active != "off" and open_loop is None):
         from beaconbot.active import Limits
         from beaconbot.active_control import ActiveDriver
-        active = ActiveDriver(cfg.active, cfg.active_weight, geom=geom, sigma=cam_cfg.sigma,
+        active = ActiveDriver("look" if active_motion else cfg.active, cfg.active_weight,
+                              geom=geom, sigma=cam_cfg.sigma,
                               camera_rate=cam_cfg.rate_hz, dt=dt, wheel_l=p.l, rho=p.rho,
                               limits=Limits(cfg.v_max, cfg.omega_max, cfg.accel_max,
                                             cfg.alpha_max), task=scenario.task)
@@ -640,7 +644,7 @@ def run_episode(scenario: Scenario, *, seed: int | None = None, control: Control
         psi_plan = ((math.nan if psi is None else psi,)
                     + (no_plan if planner.plan is None else tuple(planner.plan)))
         # --- control
-        if open_loop is not None:          # task "estimate": the scenario's own motion
+        if open_loop is not None and not active_motion:   # task "estimate": its own motion
             v_c, om_c = open_loop.v, float(open_loop.omega(t_now))
             w_ref = ((v_c - 0.5 * om_c * p.l) / p.rho, (v_c + 0.5 * om_c * p.l) / p.rho)
         else:

@@ -281,3 +281,25 @@ def test_active_control_keys_are_validated():
         _short_heap("sometimes")
     with pytest.raises(ScenarioError, match="control.active_weight"):
         _short_heap("blend", active_weight=-1.0)
+
+
+def test_fig6_active_runs_on_mujoco_and_converges_before_the_spin():
+    """`beaconbot run scenarios/fig6-active.toml`: the planner drives the physics robot for
+    the whole run; its range error falls under 5 % within 1.5 s and stays below the
+    paper's spin (the same scenario with [motion] mode = "spin") from then on."""
+    from beaconbot.runner import run_episode
+
+    def rel_err(name):
+        rec = run_episode(load_scenario(ROOT / "scenarios" / f"{name}.toml"), filters=())
+        d = rec.camera_d
+        return rec, [(e[0], abs(math.hypot(e[3] + d, e[4]) - math.hypot(e[8] + d, e[9]))
+                      / math.hypot(e[8] + d, e[9])) for e in rec.estimates if e[2] == "mpekf"]
+
+    rec, act = rel_err("fig6-active")
+    assert rec.active["driven_s"] == pytest.approx(rec.scenario.duration, abs=0.02)
+    _, spin = rel_err("fig6-spin")
+    assert max(err for t, err in act if t >= 1.5) < 0.05
+    late = [t for t, _ in act if t >= 2.0]
+    a = np.interp(late, *zip(*act))
+    s = np.interp(late, *zip(*spin))
+    assert np.mean(a) < np.mean(s)
