@@ -12,9 +12,13 @@ binds tracks to beacon slots:
   robot knows how many gates the course has and the competition's gate geometry (a gate
   is two posts GATE_WIDTH apart; posts of different gates are farther apart than that),
   not where the posts are. The current stage's two slots are bound to the pair of
-  confirmed tracks ahead that looks most like the next gate.
+  confirmed tracks ahead that looks most like the next gate. Status: 38 of 100 random
+  snake layouts succeed (docs/layouts-anonymous/); with perfect association in place of
+  the tracker, 39 of 40 -- the tracker's mixing of posts nearly on one line of sight is
+  what fails (README, "The closed loop").
 - "card" mode (not used by the runner: our scenarios' card positions ARE the true ones):
-  tracks are matched to the course card by geometry. The card gives nominal world positions of the beacons (`card_world`, m) and
+  tracks are matched to the course card by geometry. The card gives nominal world
+  positions of the beacons (`card_world`, m) and
   their uncertainty `card_sigma` (m); with the robot's odometry pose (start pose composed
   with dead reckoning) they are moved into the body frame and matched to the confirmed
   tracks with `linear_sum_assignment` on the squared Mahalanobis distance under
