@@ -30,6 +30,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from beaconbot.camera import wrap_angle_float
 from beaconbot.guidance import gate_circle_centre, psi_on_arc, psi_through_gate
 from beaconbot.scenario import BEACON_RADIUS, Scenario
 from beaconbot.world import LAMP_RADIUS, Footprint
@@ -640,9 +641,8 @@ class Planner:
             self.plan = (1, float(est.look[0]), float(est.look[1]), math.nan, math.nan)
             return brg, 0.0
         rel = est.course
-        pts = obs
-        brg = np.arctan2(pts[:, 1], pts[:, 0]) - rel            # course-relative bearings
-        rng = np.maximum(np.hypot(pts[:, 0], pts[:, 1]), self.EXPLORE_NEAR)
+        brg = np.arctan2(obs[:, 1], obs[:, 0]) - rel            # course-relative bearings
+        rng = np.maximum(np.hypot(obs[:, 0], obs[:, 1]), self.EXPLORE_NEAR)
         half = np.arctan2(self.hull.half_width + BEACON_RADIUS + self.EXPLORE_MARGIN, rng)
         ahead = np.abs(brg) < math.pi / 2
         lo, hi = (brg - half)[ahead], (brg + half)[ahead]
@@ -654,7 +654,7 @@ class Planner:
                 best = x
         if best is None:
             return self._search()
-        psi = _wrap(best + rel)
+        psi = wrap_angle_float(best + rel)
         self.plan = (1, math.cos(psi), math.sin(psi), math.nan, math.nan)
         return psi, self.EXPLORE_SPEED
 
@@ -793,11 +793,6 @@ class Planner:
 
 
 # ------------------------------------------------------------------------- lower bound
-def _wrap(a: float) -> float:
-    """Angle wrapped to [-pi, pi)."""
-    return (a + math.pi) % (2 * math.pi) - math.pi
-
-
 def _point_segment(p, a, b):
     """Closest point of segment a-b to p, and its distance."""
     ab = b - a

@@ -39,6 +39,7 @@ import math
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
+from beaconbot.camera import wrap_angle_float
 from beaconbot.tasks import Estimates
 
 CHI2_2_99 = 9.21
@@ -92,7 +93,6 @@ class TrackerEstimates:
         self.retired: set[int] = set()     # tracks of gates already passed, or left behind
         self.locked = False                # the current gate's pair is final (robot close)
         self.course_heading = 0.0          # odometry heading when the stage began (rad)
-        self._heading_now = 0.0
         self.camera_d = float(camera_d)    # m: camera at x' = -camera_d
         self.fov_half = float(fov_half)    # rad
         self.look = None                   # (2,) body point to bring into view, or None
@@ -210,7 +210,7 @@ class TrackerEstimates:
         """
         self.look = None
         if stage != self.stage:
-            self.course_heading = self._heading_now
+            self.course_heading = self._odo[2]
             passed = [moved[k][0] for k, s in self.slot_of.items()
                       if s in self.stages[self.stage] and k in moved]
             if passed:
@@ -295,9 +295,7 @@ class TrackerEstimates:
 
     def _to_odo(self, m) -> np.ndarray:
         """Body-frame point -> odometry frame (the start frame, by dead reckoning)."""
-        x, y, h = self._odo
-        c, s = math.cos(h), math.sin(h)
-        return np.array([x + c * m[0] - s * m[1], y + s * m[0] + c * m[1]])
+        return pose_compose(self._odo, (m[0], m[1], 0.0))[:2]
 
     def _beyond_passed(self, m) -> bool:
         """The course only goes forward: a post of a gate to come lies at least
@@ -347,7 +345,6 @@ class TrackerEstimates:
         if self.mode == "free":
             self._bind_free(tracks, t)
         elif self.mode == "gates":
-            self._heading_now = float(odo[2])
             self._odo = tuple(float(v) for v in odo)
             self._bind_gates(moved, t, stage, self._course())
         else:
@@ -375,8 +372,7 @@ class TrackerEstimates:
     def _course(self) -> float:
         """The course direction in the body frame now (rad): the heading the robot had when
         the current stage began (the start heading for the first), by odometry."""
-        d = self.course_heading - self._heading_now
-        return (d + math.pi) % (2 * math.pi) - math.pi
+        return wrap_angle_float(self.course_heading - self._odo[2])
 
 
 __all__ = ["TrackerEstimates", "pose_compose"]
