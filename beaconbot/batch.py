@@ -50,7 +50,8 @@ from beaconbot.errors import BeaconbotError
 from beaconbot.estimation import make_batch_filter, prior_from_bearing
 from beaconbot.estimation.core import compose_step, encoder_step, polar_cov
 from beaconbot.mj import Robot, check_model, extract_params
-from beaconbot.scenario import Scenario, ScenarioError
+from beaconbot.runner import camera_offset, control_substeps
+from beaconbot.scenario import Scenario
 from beaconbot.world import build_world
 
 
@@ -163,18 +164,12 @@ def _setup(sc: Scenario, duration: float | None, filters) -> _Setup:
     cfg = ControlConfig(**sc.control)
     world = build_world(sc)
     model = world.model
-    dt_phys = float(model.opt.timestep)
-    nsub = max(1, int(round(1.0 / (cfg.rate_hz * dt_phys))))
-    if abs(nsub * dt_phys * cfg.rate_hz - 1.0) > 1e-9:
-        raise ScenarioError(sc.path, "control.rate_hz", "the control period must be a whole "
-                            "multiple of the physics timestep")
-    dt = nsub * dt_phys
+    nsub, dt = control_substeps(sc, cfg, model)
     dur = sc.duration if duration is None else min(float(duration), sc.duration)
     n_steps = int(math.floor(dur / dt + 1e-9))
     robot = Robot(model)
     robot.set_pose(0.0, 0.0, 0.0)
-    o, ex, _ = robot.axle()
-    d = float(-(robot.camera_pose()[0] - o) @ ex)          # as runner.camera_offset
+    d = camera_offset(robot)
     cam = _replace_camera(sc.camera, d)
     capture, arrive = _schedule(n_steps, dt, cam.rate_hz, cam.latency_s)
     names = tuple(dict.fromkeys((cfg.filter,) + tuple(filters or sc.estimate.filters)))

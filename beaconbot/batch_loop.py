@@ -80,7 +80,7 @@ from beaconbot.estimation import make_batch_filter
 from beaconbot.estimation.core import polar_cov
 from beaconbot.mj import Robot, check_model, extract_params
 from beaconbot.runner import (STUCK_AFTER, STUCK_FRACTION, STUCK_MIN_REF, TRAJECTORY_COLUMNS,
-                              camera_offset)
+                              camera_offset, control_substeps)
 from beaconbot.scenario import BEACON_RADIUS, Beacon, RobotConfig, Scenario, ScenarioError
 from beaconbot.tasks import CONTACT_DISTANCE, Estimates, Planner
 from beaconbot.world import build_world
@@ -236,12 +236,7 @@ def _setup(sc: Scenario, duration: float | None) -> _Setup:
     _check(sc, cfg)
     world = build_world(sc)
     model = world.model
-    dt_phys = float(model.opt.timestep)
-    nsub = max(1, int(round(1.0 / (cfg.rate_hz * dt_phys))))
-    if abs(nsub * dt_phys * cfg.rate_hz - 1.0) > 1e-9:
-        raise ScenarioError(sc.path, "control.rate_hz", "the control period must be a whole "
-                            "multiple of the physics timestep")
-    dt = nsub * dt_phys
+    nsub, dt = control_substeps(sc, cfg, model)
     dur = sc.duration if duration is None else min(float(duration), sc.duration)
     n_steps = int(math.floor(dur / dt + 1e-9))
     capture, _ = _schedule(n_steps, dt, sc.camera.rate_hz, 0.0)

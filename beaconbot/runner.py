@@ -279,6 +279,18 @@ def camera_offset(robot: Robot) -> float:
     return float(-(pos - o) @ ex)
 
 
+def control_substeps(scenario: Scenario, cfg: ControlConfig, model) -> tuple[int, float]:
+    """(physics steps per control step, control period dt in s) for `cfg.rate_hz` on the
+    model's timestep; a rate whose period is not a whole number of timesteps is refused."""
+    dt_phys = float(model.opt.timestep)
+    nsub = max(1, int(round(1.0 / (cfg.rate_hz * dt_phys))))
+    if abs(nsub * dt_phys * cfg.rate_hz - 1.0) > 1e-9:
+        raise ScenarioError(scenario.path, "control.rate_hz",
+                            f"the control period 1/{cfg.rate_hz:g} s must be a whole multiple "
+                            f"of the physics timestep {dt_phys:g} s (e.g. 50, 100, 200, 250 Hz)")
+    return nsub, nsub * dt_phys
+
+
 def run_episode(scenario: Scenario, *, seed: int | None = None, control: ControlConfig | None = None,
                 scene=None, filters: tuple[str, ...] | None = None, progress=None,
                 stop_flag=None) -> EpisodeRecord:
@@ -308,13 +320,7 @@ def run_episode(scenario: Scenario, *, seed: int | None = None, control: Control
                                identities=cam_cfg.identities)
     sensor = BearingSensor(cam_cfg, rng, occluder=_RayOccluder(world, robot), detector=detector)
 
-    dt_phys = float(model.opt.timestep)
-    nsub = max(1, int(round(1.0 / (cfg.rate_hz * dt_phys))))
-    if abs(nsub * dt_phys * cfg.rate_hz - 1.0) > 1e-9:
-        raise ScenarioError(scenario.path, "control.rate_hz",
-                            f"the control period 1/{cfg.rate_hz:g} s must be a whole multiple "
-                            f"of the physics timestep {dt_phys:g} s (e.g. 50, 100, 200, 250 Hz)")
-    dt = nsub * dt_phys
+    nsub, dt = control_substeps(scenario, cfg, model)
     n_steps = int(math.floor(scenario.duration / dt + 1e-9))
 
     open_loop = scenario.motion if scenario.task == "estimate" else None
