@@ -233,15 +233,13 @@ class TrackerEstimates:
         lo, hi = GATE_WIDTH
         # tracks whose range ran off to many metres (inverse depth near zero: no parallax
         # yet) say nothing about the next gate
-        cand = [tid for tid, (m, _) in moved.items() if tid not in self.retired and m[0] > 0.0
-                and math.hypot(m[0], m[1]) < self.MAX_RANGE and self._beyond_passed(m)]
-        good = {tid for tid in cand if self._good(moved[tid][1])}
+        good = [tid for tid, (m, P) in moved.items() if tid not in self.retired and m[0] > 0.0
+                and math.hypot(m[0], m[1]) < self.MAX_RANGE and self._beyond_passed(m)
+                and self._good(P)]
         sq = math.sin(self.SQUARE)
 
         def gate(i, j):
             """Midpoint distance (m) of the pair as a gate, or None if it is none."""
-            if not (i in good and j in good):
-                return None
             pi, pj = moved[i][0], moved[j][0]
             dx, dy = pj[0] - pi[0], pj[1] - pi[1]
             if abs(math.cos(math.atan2(dy, dx) - course)) > sq:
@@ -255,8 +253,8 @@ class TrackerEstimates:
             return
         self.locked = False
         best, best_d, cur_d = None, math.inf, None
-        for n, i in enumerate(cand):
-            for j in cand[n + 1:]:
+        for n, i in enumerate(good):
+            for j in good[n + 1:]:
                 d = gate(i, j)
                 if d is None:
                     continue
