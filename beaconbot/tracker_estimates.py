@@ -12,7 +12,7 @@ binds tracks to beacon slots:
   robot knows how many gates the course has and the competition's gate geometry (a gate
   is two posts GATE_WIDTH apart; posts of different gates are farther apart than that),
   not where the posts are. The current stage's two slots are bound to the pair of
-  confirmed tracks ahead that looks most like the next gate. Status: 38 of 100 random
+  confirmed tracks ahead that looks most like the next gate. Status: 40 of 100 random
   snake layouts succeed (docs/layouts-anonymous/); with perfect association in place of
   the tracker, 39 of 40 -- the tracker's mixing of posts nearly on one line of sight is
   what fails (README, "The closed loop").
@@ -187,12 +187,13 @@ class TrackerEstimates:
     def _good(self, P) -> bool:
         return float(np.linalg.eigvalsh(P)[-1]) < PAIR_SIGMA ** 2
 
-    def _bind_gates(self, moved: dict, t: float, stage: int, course: float = 0.0) -> None:
+    def _bind_gates(self, moved: dict, t: float, stage: int) -> None:
         """"gates" mode: bind the current stage's two slots to the pair of confirmed tracks
         that looks like the next gate.
 
-        moved: track id -> (mean (2,) m, cov) in the body frame now; course: the course
-        direction (rad, body frame). A gate is two well-known posts (position standard
+        moved: track id -> (mean (2,) m, cov) in the body frame now. The course direction
+        (rad, body frame, `_course`) is read after a stage change has set the new course
+        heading. A gate is two well-known posts (position standard
         deviation below PAIR_SIGMA, range below MAX_RANGE, beyond the line of the gate
         passed last) GATE_WIDTH apart on a line within SQUARE of square to the course (the
         gates of a slalom are parallel and square to the course). Of the gates ahead
@@ -223,6 +224,7 @@ class TrackerEstimates:
                     self._free(tid, t)
             self.stage, self.locked = stage, False
             self._looked = {}
+        course = self._course()
         for tid, (m, _) in moved.items():
             if m[0] < -self.BEHIND and tid not in self.slot_of:
                 self.retired.add(tid)
@@ -344,7 +346,7 @@ class TrackerEstimates:
             self._bind_free(tracks, t)
         elif self.mode == "gates":
             self._odo = tuple(float(v) for v in odo)
-            self._bind_gates(moved, t, stage, self._course())
+            self._bind_gates(moved, t, stage)
         else:
             self._bind_card(tracks, t, odo)
         mean = np.zeros((self.B, 2))
