@@ -12,7 +12,7 @@ binds tracks to beacon slots:
   robot knows how many gates the course has and the competition's gate geometry (a gate
   is two posts GATE_WIDTH apart; posts of different gates are farther apart than that),
   not where the posts are. The current stage's two slots are bound to the pair of
-  confirmed tracks ahead that looks most like the next gate. Status: 40 of 100 random
+  confirmed tracks ahead that looks most like the next gate. Status: 46 of 100 random
   snake layouts succeed (docs/layouts-anonymous/); with perfect association in place of
   the tracker, 39 of 40 -- the tracker's mixing of posts nearly on one line of sight is
   what fails (README, "The closed loop").
@@ -181,6 +181,12 @@ class TrackerEstimates:
     PASSED_MARGIN = 0.4
     #: m: tracks estimated farther than this are not considered for the next gate
     MAX_RANGE = 5.0
+    #: m: the next gate's midpoint lies at most this far beyond the gate passed last, along
+    #: the course (a slalom's gates are 1.3-1.8 m apart, beaconbot.layouts): a pair
+    #: farther on is the gate after next, seen while the next one's posts are not yet well
+    #: known. Without this rule the robot skipped that gate and drove on to the one after
+    #: (0 switches it off)
+    GATE_SPACING_MAX = 2.2
     #: s: a candidate partner position in view this long without a partner: nothing there
     LOOK_S = 1.6
 
@@ -196,7 +202,8 @@ class TrackerEstimates:
         heading. A gate is two well-known posts (position standard
         deviation below PAIR_SIGMA, range below MAX_RANGE, beyond the line of the gate
         passed last) GATE_WIDTH apart on a line within SQUARE of square to the course (the
-        gates of a slalom are parallel and square to the course). Of the gates ahead
+        gates of a slalom are parallel and square to the course), with its midpoint at
+        most GATE_SPACING_MAX beyond the gate passed last. Of the gates ahead
         (midpoint x' > 0) the one with the nearest midpoint is next. Until the robot
         is within LOCK_RANGE of it, the pair is re-chosen at every call (estimates improve
         with parallax) with a REPAIR_MARGIN of hysteresis; then it is final while both
@@ -249,6 +256,9 @@ class TrackerEstimates:
             if not lo <= math.hypot(dx, dy) <= hi:
                 return None
             cx, cy = 0.5 * (pi[0] + pj[0]), 0.5 * (pi[1] + pj[1])
+            if self._passed_at is not None and self.GATE_SPACING_MAX > 0 and \
+                    self._along((cx, cy)) > self.GATE_SPACING_MAX:
+                return None
             return math.hypot(cx, cy) if cx > 0.0 else None
 
         if self.locked and len(cur) == 2:
@@ -302,11 +312,14 @@ class TrackerEstimates:
         PASSED_MARGIN beyond the line of the gate passed last (along the course heading).
         This keeps the posts of a passed gate, seen again as new tracks after a turn, from
         being taken for the next gate."""
-        if self._passed_at is None:
-            return True
+        return self._passed_at is None or self._along(m) > self.PASSED_MARGIN
+
+    def _along(self, m) -> float:
+        """How far (m) body-frame point m lies beyond the line of the gate passed last,
+        along the course heading (call only once a gate was passed)."""
         q = self._to_odo(m) - self._passed_at
         h = self.course_heading
-        return q[0] * math.cos(h) + q[1] * math.sin(h) > self.PASSED_MARGIN
+        return float(q[0] * math.cos(h) + q[1] * math.sin(h))
 
     def _look_for_partner(self, moved, tid: int, course: float, t: float) -> None:
         m = moved[tid][0]

@@ -251,3 +251,32 @@ def test_gates_mode_looks_for_the_partner_of_a_lone_post_first():
     assert not est.known.any() and ad.slot_of == {}
     assert est.look is not None and abs(est.look[0] - 1.2) < 1e-9
     assert abs(abs(est.look[1] - 0.5) - 0.875) < 1e-9
+
+
+def test_gates_mode_does_not_skip_to_the_gate_after_next():
+    """After a gate is passed, a pair more than GATE_SPACING_MAX beyond it is the gate after
+    next (the next one's posts are not yet located): it is not bound, and the robot
+    explores on; a pair within that distance is."""
+    from beaconbot.tracker_estimates import TrackerEstimates
+    good = 0.05 ** 2 * np.eye(2)
+    ad = TrackerEstimates(6, mode="gates", stages=[(0, 1), (2, 3), (4, 5)], camera_d=D)
+    gate0 = [(1, (1.5, -0.4), good), (2, (1.5, 0.4), good)]
+    ad.estimates(_FakeTracker(gate0), 1.0, stage=0)
+    assert ad.slot_of == {1: 0, 2: 1}
+    # passed gate 0 at x = 1.5; the robot is at x = 1.6. Gate 1 (at x = 3.0) is not yet
+    # tracked; gate 2 at x = 4.5 is, 3.0 m beyond the passed gate
+    far = [(5, (4.5 - 1.6, -0.4), good), (6, (4.5 - 1.6, 0.4), good)]
+    est = ad.estimates(_FakeTracker([(i, (m[0] - 1.6, m[1]), P) for i, m, P in gate0] + far),
+                       5.0, stage=1, odo=(1.6, 0.0, 0.0))
+    assert ad.slot_of == {} and not est.known.any()
+    # gate 1 comes into view, 1.5 m beyond the passed gate: it is bound
+    near = [(3, (3.0 - 1.6, -0.4), good), (4, (3.0 - 1.6, 0.4), good)]
+    est = ad.estimates(_FakeTracker(near + far), 5.2, stage=1, odo=(1.6, 0.0, 0.0))
+    assert ad.slot_of == {3: 2, 4: 3}
+    # switched off, the far gate is taken at once (the old behaviour)
+    ad2 = TrackerEstimates(6, mode="gates", stages=[(0, 1), (2, 3), (4, 5)], camera_d=D)
+    ad2.GATE_SPACING_MAX = 0.0
+    ad2.estimates(_FakeTracker(gate0), 1.0, stage=0)
+    ad2.estimates(_FakeTracker([(i, (m[0] - 1.6, m[1]), P) for i, m, P in gate0] + far),
+                  5.0, stage=1, odo=(1.6, 0.0, 0.0))
+    assert ad2.slot_of == {5: 2, 6: 3}
