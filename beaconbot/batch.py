@@ -48,7 +48,7 @@ from beaconbot.camera import BearingSensor, CameraGeometry
 from beaconbot.control import ControlConfig, WheelSpeedController
 from beaconbot.errors import BeaconbotError
 from beaconbot.estimation import make_batch_filter, prior_from_bearing
-from beaconbot.estimation.core import compose_step, encoder_step, polar_cov
+from beaconbot.estimation.core import compose_step, encoder_step, odometry_steps, polar_cov
 from beaconbot.mj import Robot, check_model, extract_params
 from beaconbot.runner import camera_offset, control_substeps
 from beaconbot.scenario import Scenario
@@ -357,15 +357,7 @@ def run_batch(sc: Scenario, specs: list[EpisodeSpec], *, duration: float | None 
         q = qpos[:, wq].copy()
         ds_l, ds_r = p.rho * (q[:, 0] - q_prev[:, 0]), p.rho * (q[:, 1] - q_prev[:, 1])
         q_prev = q
-        th = (ds_r - ds_l) / p.l
-        ds = 0.5 * (ds_r + ds_l)
-        small = np.abs(th) <= 1e-9
-        ths = np.where(small, 1.0, th)
-        sinc = np.where(small, 1.0, np.sin(th) / ths)
-        cosc = np.where(small, 0.5 * th, (1 - np.cos(th)) / ths)
-        c, sn = np.cos(th), np.sin(th)
-        acc_u = np.stack([c * acc_u[:, 0] + sn * acc_u[:, 1] - ds * sinc,
-                          -sn * acc_u[:, 0] + c * acc_u[:, 1] + ds * cosc], -1)
+        th, acc_u = odometry_steps(ds_l, ds_r, p.l, acc_u)
         acc_th += th
         # --- camera (per-episode generators), filters
         if s.capture[k] or s.arrive[k]:

@@ -8,7 +8,8 @@ layout (world positions, m) and start pose (x m, y m, heading rad) -- `EpisodeSp
 Every control step does what `runner.run_episode` does for this task, in the same order
 (the runner function each part mirrors is named in its comment):
 
-    encoders -> odometry increment            estimation.core.encoder_step/compose_step
+    encoders -> odometry increment            estimation.core.odometry_steps (encoder_step
+                                              and compose_step for N episodes)
     camera   -> bearings of the lit beacons   camera.BearingSensor, one per episode, with
                 (occlusion by mj_ray)          line of sight from Batch.ray (runner._RayOccluder)
     filter   -> the scenario's control filter (ControlConfig.filter, default mpekf), one
@@ -77,7 +78,7 @@ from beaconbot.camera import BearingSensor, CameraGeometry, world_to_body
 from beaconbot.control import ControlConfig, WheelSpeedController
 from beaconbot.errors import BeaconbotError
 from beaconbot.estimation import make_batch_filter
-from beaconbot.estimation.core import polar_cov
+from beaconbot.estimation.core import odometry_steps, polar_cov
 from beaconbot.mj import Robot, check_model, extract_params
 from beaconbot.runner import (STUCK_AFTER, STUCK_FRACTION, STUCK_MIN_REF, TRAJECTORY_COLUMNS,
                               camera_offset, control_substeps)
@@ -439,16 +440,7 @@ def run_batch_loop(sc: Scenario, specs: list[EpisodeSpec], *, duration: float | 
         q = qpos[:, wq].copy()
         ds_l, ds_r = p.rho * (q[:, 0] - q_prev[:, 0]), p.rho * (q[:, 1] - q_prev[:, 1])
         q_prev = q
-        th = (ds_r - ds_l) / p.l
-        ds = 0.5 * (ds_r + ds_l)
-        big = np.abs(th) > 1e-9
-        th_ = np.where(big, th, 1.0)
-        sinc = np.where(big, np.sin(th) / th_, 1.0)
-        cosc = np.where(big, (1 - np.cos(th)) / th_, 0.5 * th)
-        ux, uy = -ds * sinc, ds * cosc
-        c, sn = np.cos(th), np.sin(th)
-        acc_u = np.stack([c * acc_u[:, 0] + sn * acc_u[:, 1] + ux,
-                          -sn * acc_u[:, 0] + c * acc_u[:, 1] + uy], -1)
+        th, acc_u = odometry_steps(ds_l, ds_r, p.l, acc_u)
         acc_th = acc_th + th
         # --- camera: line of sight by Batch.ray, then each episode's own sensor
         has = np.zeros(N, bool)

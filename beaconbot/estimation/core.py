@@ -68,6 +68,21 @@ def compose_step(u0: float, u1: float, th: float, ux: float, uy: float):
     return c * u0 + s * u1 + ux, -s * u0 + c * u1 + uy
 
 
+def odometry_steps(ds_l, ds_r, track: float, acc_u):
+    """`encoder_step` then `compose_step` for N episodes at once (the batch engines):
+    ds_l, ds_r (N,) m rolled by each wheel, acc_u (N, 2) the translation accumulated so
+    far. Returns (th (N,) rad, the new accumulated translation (N, 2))."""
+    th = (ds_r - ds_l) / track
+    ds = 0.5 * (ds_r + ds_l)
+    big = np.abs(th) > 1e-9
+    th_ = np.where(big, th, 1.0)
+    sinc = np.where(big, np.sin(th) / th_, 1.0)
+    cosc = np.where(big, (1 - np.cos(th)) / th_, 0.5 * th)
+    c, s = np.cos(th), np.sin(th)
+    return th, np.stack([c * acc_u[:, 0] + s * acc_u[:, 1] - ds * sinc,
+                         -s * acc_u[:, 0] + c * acc_u[:, 1] + ds * cosc], -1)
+
+
 def screen(bearing, camera: CameraGeometry, present=None) -> np.ndarray:
     """Check bearings (rad, shape (N,)) before any filter sees them.
 
