@@ -537,12 +537,13 @@ def run_episode(scenario: Scenario, *, seed: int | None = None, control: Control
         if meas or (tracker is not None and arrived):
             c, s = math.cos(acc_th), math.sin(acc_th)
             Phi = np.array([[c, s], [-s, c]])
+            u_acc = np.array([au0, au1])     # read, never kept, by predict_transition
             for fl in bank.values():
                 for f in fl:
                     if f is not None:
-                        f.predict_transition(Phi, np.array([au0, au1]))
+                        f.predict_transition(Phi, u_acc)
             if tracker is not None:
-                tracker.predict_transition(Phi, np.array([au0, au1]))
+                tracker.predict_transition(Phi, u_acc)
                 by_t: dict[float, list] = {}
                 for m in meas:
                     by_t.setdefault(m.t, []).append(m.bearing)
