@@ -29,8 +29,8 @@ from beaconbot import batch_loop
 from beaconbot.control import ControlConfig
 from beaconbot.errors import BeaconbotError
 from beaconbot.outputs import atomic_write_text
-from beaconbot.scenario import BEACON_RADIUS, Scenario
-from beaconbot.tasks import lower_bound_time
+from beaconbot.scenario import Scenario
+from beaconbot.tasks import lower_bound_time, touch_reach
 
 CHUNK = 1024
 
@@ -55,7 +55,7 @@ def run_loop_montecarlo(sc: Scenario, runs: int, *, seed: int | None = None,
     specs = batch_loop.beacon_specs(sc, runs, seed=seed, random_layout=random_layout)
     setup = batch_loop._setup(sc, duration)      # checks the scenario before any work
     cfg = ControlConfig(**sc.control)
-    planner_reach = setup.world.hull.x_max + BEACON_RADIUS     # tasks.Planner.reach
+    planner_reach = touch_reach(setup.world.hull)
     rows, wall, steps = [], 0.0, 0
     t0 = time.perf_counter()
     for c0 in range(0, runs, CHUNK):

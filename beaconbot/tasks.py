@@ -388,7 +388,7 @@ class Planner:
     @property
     def reach(self) -> float:
         """m: distance from O' to a beacon centre when the hull's front touches it."""
-        return self.hull.x_max + BEACON_RADIUS
+        return touch_reach(self.hull)
 
     def _search(self):
         return self.SEARCH_PSI, 0.0
@@ -799,6 +799,12 @@ def _point_segment(p, a, b):
     u = float(np.clip((p - a) @ ab / max(ab @ ab, 1e-12), 0.0, 1.0))
     q = a + u * ab
     return q, float(np.hypot(*(p - q)))
+
+
+def touch_reach(hull: Footprint) -> float:
+    """m: distance from O' to a beacon centre when the hull's front touches it (the
+    planner's `reach`, and the touch distance of `lower_bound_time`)."""
+    return hull.x_max + BEACON_RADIUS
 
 
 def lower_bound_time(sc: Scenario, *, reach: float, v_max: float, omega_max: float) -> float | None:
