@@ -270,11 +270,10 @@ def _section_batch(cfg: BenchConfig) -> dict:
 def _section_batch_estimate(cfg: BenchConfig) -> dict:
     from beaconbot import batch
 
-    out = batch.benchmark(ESTIMATE_SCENARIO, n=cfg.batch_n,
-                          one_by_one=cfg.batch_estimate_one_by_one,
-                          duration=cfg.batch_estimate_duration, nthread=cfg.threads,
-                          rounds=cfg.batch_rounds)
-    return out
+    return batch.benchmark(ESTIMATE_SCENARIO, n=cfg.batch_n,
+                           one_by_one=cfg.batch_estimate_one_by_one,
+                           duration=cfg.batch_estimate_duration, nthread=cfg.threads,
+                           rounds=cfg.batch_rounds)
 
 
 SECTIONS = {"physics": _section_physics,
