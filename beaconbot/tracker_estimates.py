@@ -12,10 +12,10 @@ binds tracks to beacon slots:
   robot knows how many gates the course has and the competition's gate geometry (a gate
   is two posts GATE_WIDTH apart; posts of different gates are farther apart than that),
   not where the posts are. The current stage's two slots are bound to the pair of
-  confirmed tracks ahead that looks most like the next gate. Status: 46 of 100 random
-  snake layouts succeed (docs/layouts-anonymous/); with perfect association in place of
-  the tracker, 39 of 40 -- the tracker's mixing of posts nearly on one line of sight is
-  what fails (README, "The closed loop").
+  confirmed tracks ahead that looks most like the next gate, or to one well-known post
+  and a virtual partner on the side where its poorly known partner can be (a "half
+  gate"). Status: see README, "The closed loop" (docs/layouts-anonymous/); the
+  tracker's mixing of posts nearly on one line of sight is what fails.
 - "card" mode (not used by the runner: our scenarios' card positions ARE the true ones):
   tracks are matched to the course card by geometry. The card gives nominal world
   positions of the beacons (`card_world`, m) and
@@ -100,6 +100,9 @@ class TrackerEstimates:
         self._no_partner: set[int] = set()  # lone tracks looked around in vain
         self._look_t = None
         self._passed_at = None             # odometry-frame midpoint of the gate passed last
+        self.virtual = None                # (slot, anchor track id, side): a half gate
+        self._half = None
+        self._since_hit: dict[int, int] = {}  # track id -> frames since its last bearing
         self._odo = (0.0, 0.0, 0.0)
 
     @classmethod
@@ -211,12 +214,24 @@ class TrackerEstimates:
         are retired for good, as are tracks left behind the robot, so a passed gate is
         never chosen again.
 
-        With no gate found and a well-known post within LOOK_RANGE, `look` is set to where
-        its partner would be (0.85 m either way along its gate line) and not yet looked at:
-        the planner turns to bring that point into view. A point counts as looked at after
-        LOOK_S in the field of view.
+        With no gate found, the nearest well-known post within LOOK_RANGE (and within
+        GATE_SPACING_MAX beyond the gate passed last) is a gate whose partner is not well
+        known yet. Its far post is typically outside the 60 deg view by the time the
+        near one is located, and the bearings it gets while the robot turns to look
+        carry no parallax, so its range may never firm up. Then:
+
+        - **Half gate**: if the post is an anchor (HALF_SIGMA, HALF_FRESH) and some track
+          can be its partner on one side (`_partner_side`), the stage's slots are the post
+          and a virtual partner GATE_NOMINAL from it along the gate line (square to the
+          course) on that side: the robot drives through at half a gate's width from the
+          known post. The real pair takes over as soon as the partner is well known; a
+          half gate within LOCK_RANGE is final like a pair.
+        - Else `look` is set to where its partner would be (0.85 m either way along its
+          gate line) and not yet looked at: the planner turns to bring that point into
+          view. A point counts as looked at after LOOK_S in the field of view.
         """
         self.look = None
+        self.virtual = None
         if stage != self.stage:
             self.course_heading = self._odo[2]
             passed = [moved[k][0] for k, s in self.slot_of.items()
@@ -229,7 +244,7 @@ class TrackerEstimates:
                 for tid in [k for k, s in self.slot_of.items() if s in st]:
                     self.retired.add(tid)
                     self._free(tid, t)
-            self.stage, self.locked = stage, False
+            self.stage, self.locked, self._half = stage, False, None
             self._looked = {}
         course = self._course()
         for tid, (m, _) in moved.items():
@@ -263,7 +278,11 @@ class TrackerEstimates:
 
         if self.locked and len(cur) == 2:
             return
+        if self.locked and self._half is not None and self._half[1] in self.slot_of:
+            self.virtual = self._half
+            return
         self.locked = False
+        self._half = None
         best, best_d, cur_d = None, math.inf, None
         for n, i in enumerate(good):
             for j in good[n + 1:]:
@@ -281,16 +300,39 @@ class TrackerEstimates:
         # Look for it first (unless both places were looked at in vain: then it is no post)
         lone = [k for k in good if k not in self._no_partner
                 and (best is None or k not in best)
-                and math.hypot(*moved[k][0]) < min(self.LOOK_RANGE, best_d - 0.2)]
+                and math.hypot(*moved[k][0]) < min(self.LOOK_RANGE, best_d - 0.2)
+                and (self._passed_at is None or self.GATE_SPACING_MAX <= 0
+                     or self._along(moved[k][0]) <= self.GATE_SPACING_MAX)]
+        half = None
         if lone:
             best = None
+            near = min(lone, key=lambda k: math.hypot(*moved[k][0]))
+            side = (self._partner_side(moved, near, course) if self.HALF_GATES and
+                    float(np.linalg.eigvalsh(moved[near][1])[-1]) < self.HALF_SIGMA ** 2
+                    and self._since_hit.get(near, 0) <= self.HALF_FRESH else None)
+            if side is not None:
+                half = (near, side)
         for tid in cur:
             if best is None or tid not in best:
-                self._free(tid, t)
+                if half is None or tid != half[0]:
+                    self._free(tid, t)
+        if half is not None:
+            near, side = half
+            # slot a takes the post on the right: the anchor is on the right when its
+            # partner is on its left (side +1)
+            sa, sb = (a, b) if side > 0 else (b, a)
+            for k in [k for k, s in self.slot_of.items() if s in (a, b) and k != near]:
+                self._free(k, t)
+            if self.slot_of.get(near) != sa:
+                self.slot_of.pop(near, None)
+                self.slot_of[near] = sa
+                self._used[sa] = True
+            self.virtual = self._half = (sb, near, side)
+            self.locked = math.hypot(*moved[near][0]) < self.LOCK_RANGE
+            return
         if best is None:
             if lone:
-                self._look_for_partner(moved, min(lone, key=lambda k: math.hypot(*moved[k][0])),
-                                       course, t)
+                self._look_for_partner(moved, near, course, t)
             return
         i, j = best
         # slot a takes the post on the right (smaller y'), so a pair keeps its orientation
@@ -302,6 +344,51 @@ class TrackerEstimates:
                 self.slot_of[tid] = slot
                 self._used[slot] = True
         self.locked = best_d < self.LOCK_RANGE
+
+    #: half gates (see `_bind_gates`): on (False: look for the partner instead)
+    HALF_GATES = True
+    #: m: the virtual partner lies this far from its post along the gate line (the middle
+    #: of the competition's 0.7-1.0 m gate widths)
+    GATE_NOMINAL = 0.85
+    #: m: an anchor post is this well known (largest standard deviation) ...
+    HALF_SIGMA = 0.1
+    #: frames: ... and had a bearing at most this many frames ago (a track coasting out of
+    #: view may have collapsed onto a crossing of two posts' lines of sight)
+    HALF_FRESH = 3
+    #: m: slack added to both tracks' covariances when testing where the partner can be
+    HALF_SLACK = 0.15
+
+    def _partner_side(self, moved, tid: int, course: float):
+        """+1 (to the left of post `tid` along its gate line) or -1 (to the right): the side
+        where another confirmed track can be its partner, or None.
+
+        "Can be": the track's position is within chi^2_2(0.99) (Mahalanobis, under both
+        tracks' covariances plus HALF_SLACK^2 I) of the segment GATE_WIDTH away from the
+        post along a gate line within 20 deg of square to the course. A well-known track
+        (PAIR_SIGMA) there outranks a poorly known one -- a track known only in bearing
+        fits wherever its line of sight passes -- and between equals the smaller distance
+        wins."""
+        m0, P0 = moved[tid]
+        lo, hi = GATE_WIDTH
+        best = {}
+        for k, (m, P) in moved.items():
+            if k == tid or k in self.retired or m[0] <= 0.0:
+                continue
+            # a well-known track counts before any poorly known one (which fits anything)
+            rank = 0 if self._good(P) else 1
+            A = np.linalg.inv(P + P0 + self.HALF_SLACK ** 2 * np.eye(2))
+            for dth in (-0.35, 0.0, 0.35):
+                g = np.array([-math.sin(course + dth), math.cos(course + dth)])
+                for side in (1, -1):
+                    p1 = m0 + side * lo * g
+                    d = side * (hi - lo) * g
+                    e = m - p1
+                    tt = min(1.0, max(0.0, float(d @ A @ e) / float(d @ A @ d)))
+                    r = e - tt * d
+                    d2 = float(r @ A @ r)
+                    if d2 <= CHI2_2_99 and (rank, d2) < best.get(side, (2, math.inf)):
+                        best[side] = (rank, d2)
+        return min(best, key=best.get) if best else None
 
     def _to_odo(self, m) -> np.ndarray:
         """Body-frame point -> odometry frame (the start frame, by dead reckoning)."""
@@ -359,6 +446,7 @@ class TrackerEstimates:
             self._bind_free(tracks, t)
         elif self.mode == "gates":
             self._odo = tuple(float(v) for v in odo)
+            self._since_hit = {tid: tracker.track(tid).since_hit for tid in moved}
             self._bind_gates(moved, t, stage)
         else:
             self._bind_card(tracks, t, odo)
@@ -375,6 +463,16 @@ class TrackerEstimates:
             tr = tracker.track(tid)
             last[slot] = tr.last_seen
             missed[slot] = tr.since_hit
+        if self.mode == "gates" and self.virtual is not None:
+            slot, anchor, side = self.virtual
+            k = self.slot_of.get(anchor)
+            if k is not None and known[k]:
+                c0 = self._course()
+                g = np.array([-math.sin(c0), math.cos(c0)])
+                mean[slot] = mean[k] + side * self.GATE_NOMINAL * g
+                known[slot] = True
+                last[slot] = last[k]
+                missed[slot] = missed[k]
         obstacles = None
         if self.mode == "gates":
             obstacles = np.array([m for m, _ in moved.values()], float).reshape(-1, 2)

@@ -280,3 +280,46 @@ def test_gates_mode_does_not_skip_to_the_gate_after_next():
     ad2.estimates(_FakeTracker([(i, (m[0] - 1.6, m[1]), P) for i, m, P in gate0] + far),
                   5.0, stage=1, odo=(1.6, 0.0, 0.0))
     assert ad2.slot_of == {5: 2, 6: 3}
+
+
+def _along_sight(m, sd_range, sd_across=0.01):
+    """Covariance of a bearing-only track at body point m: sd_range along the line of sight
+    from O', sd_across across it."""
+    u = np.asarray(m, float) / np.hypot(*m)
+    v = np.array([-u[1], u[0]])
+    return sd_range ** 2 * np.outer(u, u) + sd_across ** 2 * np.outer(v, v)
+
+
+def test_gates_mode_passes_a_half_gate_on_the_side_of_the_partners_sight_line():
+    """A well-known post whose partner is known only in bearing (its range still poor) is a
+    half gate: the partner slot is put GATE_NOMINAL along the gate line on the side where
+    the poorly known track can be the partner, so the robot drives through the gate on
+    that side instead of exploring past it. When the partner's range firms up, the real
+    pair takes over."""
+    from beaconbot.tracker_estimates import TrackerEstimates
+    good = 0.05 ** 2 * np.eye(2)
+    post, partner = (1.2, 0.5), (1.4, 1.5)        # the partner's estimate: 0.2 m too far
+    tracks = [(1, post, good), (2, partner, _along_sight(partner, 0.5))]
+    ad = TrackerEstimates(4, mode="gates", stages=[(0, 1), (2, 3)], camera_d=D,
+                          fov_half=math.radians(30))
+    est = ad.estimates(_FakeTracker(tracks), 1.0, stage=0)
+    assert est.look is None and est.known.tolist() == [True, True, False, False]
+    assert ad.slot_of == {1: 0}                   # the post on the right takes slot a
+    np.testing.assert_allclose(est.mean[0], post)
+    np.testing.assert_allclose(est.mean[1], (1.2, 0.5 + TrackerEstimates.GATE_NOMINAL))
+    # mirrored: the partner's sight line on the right of the post
+    mirror = [(1, (1.2, -0.5), good), (2, (1.4, -1.5), _along_sight((1.4, -1.5), 0.5))]
+    ad_m = TrackerEstimates(4, mode="gates", stages=[(0, 1), (2, 3)], camera_d=D)
+    est = ad_m.estimates(_FakeTracker(mirror), 1.0, stage=0)
+    assert ad_m.slot_of == {1: 1}
+    np.testing.assert_allclose(est.mean[0], (1.2, -0.5 - TrackerEstimates.GATE_NOMINAL))
+    # the partner's range firms up: the real pair is bound, no virtual post is left
+    est = ad.estimates(_FakeTracker([(1, post, good), (2, (1.2, 1.35), good)]), 1.2, stage=0)
+    assert ad.slot_of == {1: 0, 2: 1} and ad.virtual is None
+    np.testing.assert_allclose(est.mean[1], (1.2, 1.35))
+    # switched off: the lone post makes the robot look for its partner (the old behaviour)
+    ad_off = TrackerEstimates(4, mode="gates", stages=[(0, 1), (2, 3)], camera_d=D,
+                              fov_half=math.radians(30))
+    ad_off.HALF_GATES = False
+    est = ad_off.estimates(_FakeTracker(tracks), 1.0, stage=0)
+    assert not est.known.any() and est.look is not None
