@@ -321,8 +321,6 @@ class TrackerEstimates:
             # slot a takes the post on the right: the anchor is on the right when its
             # partner is on its left (side +1)
             sa, sb = (a, b) if side > 0 else (b, a)
-            for k in [k for k, s in self.slot_of.items() if s in (a, b) and k != near]:
-                self._free(k, t)
             if self.slot_of.get(near) != sa:
                 self.slot_of.pop(near, None)
                 self.slot_of[near] = sa
