@@ -338,8 +338,8 @@ class Estimates:
     #: known to the robot -- no image came -- and is no evidence that a beacon went dark)
     missed: np.ndarray | None = None
     cov: np.ndarray | None = None        # (B, 2, 2) m^2, body frame: task map only
-    #: rad, body frame: the course direction (anonymous snake: the heading held when the
-    #: current gate's stage began, by odometry)
+    #: rad, body frame: the course direction (anonymous snake: the start heading, by
+    #: odometry -- see TrackerEstimates.STRAIGHT_COURSE)
     course: float | None = None
     #: (2,) m, body frame: a point to bring into view (where a lone post's partner may be)
     look: np.ndarray | None = None
@@ -621,9 +621,8 @@ class Planner:
 
     def _explore(self, est: Estimates):
         """Anonymous snake, next gate not yet resolved (its posts' ranges are still poor):
-        drive on slowly along the course direction -- the heading held when the stage
-        began (the start heading for the first gate, the heading through the last gate
-        after that) -- turned aside just enough to keep every track's line of sight clear
+        drive on slowly along the course direction (`est.course`, the slalom's direction:
+        the start heading) -- turned aside just enough to keep every track's line of sight clear
         by the hull's half width plus EXPLORE_MARGIN at the track's estimated range (at
         least EXPLORE_NEAR). Moving across the posts' lines of sight gives the parallax
         their ranges need; turning in place would give none. (A weave of +-0.4 rad about

@@ -92,7 +92,7 @@ class TrackerEstimates:
         self.stage = 0
         self.retired: set[int] = set()     # tracks of gates already passed, or left behind
         self.locked = False                # the current gate's pair is final (robot close)
-        self.course_heading = 0.0          # odometry heading when the stage began (rad)
+        self.course_heading = 0.0          # odometry heading of the course (rad)
         self.camera_d = float(camera_d)    # m: camera at x' = -camera_d
         self.fov_half = float(fov_half)    # rad
         self.look = None                   # (2,) body point to bring into view, or None
@@ -201,8 +201,8 @@ class TrackerEstimates:
         that looks like the next gate.
 
         moved: track id -> (mean (2,) m, cov) in the body frame now. The course direction
-        (rad, body frame, `_course`) is read after a stage change has set the new course
-        heading. A gate is two well-known posts (position standard
+        (rad, body frame, `_course`: the start heading, STRAIGHT_COURSE) is read after a
+        stage change (which sets the new course heading when STRAIGHT_COURSE is off). A gate is two well-known posts (position standard
         deviation below PAIR_SIGMA, range below MAX_RANGE, beyond the line of the gate
         passed last) GATE_WIDTH apart on a line within SQUARE of square to the course (the
         gates of a slalom are parallel and square to the course), with its midpoint at
@@ -233,7 +233,8 @@ class TrackerEstimates:
         self.look = None
         self.virtual = None
         if stage != self.stage:
-            self.course_heading = self._odo[2]
+            if not self.STRAIGHT_COURSE:
+                self.course_heading = self._odo[2]
             passed = [moved[k][0] for k, s in self.slot_of.items()
                       if s in self.stages[self.stage] and k in moved]
             if passed:
@@ -355,6 +356,12 @@ class TrackerEstimates:
     HALF_FRESH = 3
     #: m: slack added to both tracks' covariances when testing where the partner can be
     HALF_SLACK = 0.15
+    #: the slalom is straight: its course is the start heading for every gate (the robot
+    #: starts facing along it; odometry keeps that heading to a fraction of a degree). With
+    #: False the course is the robot's own heading when each stage began, which through a
+    #: gate may be 30 deg askew: the robot then explored off the slalom past the next gate
+    #: (snake, layouts 0-99: 51 -> 57 of 100; 100-199: 48 -> 50)
+    STRAIGHT_COURSE = True
 
     def _partner_side(self, moved, tid: int, course: float):
         """+1 (to the left of post `tid` along its gate line) or -1 (to the right): the side
@@ -479,8 +486,8 @@ class TrackerEstimates:
                          look=self.look if self.mode == "gates" else None)
 
     def _course(self) -> float:
-        """The course direction in the body frame now (rad): the heading the robot had when
-        the current stage began (the start heading for the first), by odometry."""
+        """The course direction in the body frame now (rad), by odometry: the start heading
+        (STRAIGHT_COURSE), else the heading the robot had when the current stage began."""
         return wrap_angle_float(self.course_heading - self._odo[2])
 
 

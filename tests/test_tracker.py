@@ -323,3 +323,19 @@ def test_gates_mode_passes_a_half_gate_on_the_side_of_the_partners_sight_line():
     ad_off.HALF_GATES = False
     est = ad_off.estimates(_FakeTracker(tracks), 1.0, stage=0)
     assert not est.known.any() and est.look is not None
+
+
+def test_gates_mode_keeps_the_start_heading_as_the_course_of_a_straight_slalom():
+    """The course direction after a gate is the start heading (the slalom is straight), not
+    the robot's own heading through the gate, which may be askew; switched off, it is."""
+    from beaconbot.tracker_estimates import TrackerEstimates
+    good = 0.05 ** 2 * np.eye(2)
+    gate0 = [(1, (1.5, -0.4), good), (2, (1.5, 0.4), good)]
+    for straight, want in ((True, -0.4), (False, 0.0)):
+        ad = TrackerEstimates(4, mode="gates", stages=[(0, 1), (2, 3)], camera_d=D)
+        ad.STRAIGHT_COURSE = straight
+        ad.estimates(_FakeTracker(gate0), 1.0, stage=0)
+        # through gate 0 at a heading of 0.4 rad: the robot's course reads -0.4 rad in its
+        # own frame when the slalom is straight, 0 when it follows the robot's heading
+        est = ad.estimates(_FakeTracker([]), 5.0, stage=1, odo=(1.7, 0.1, 0.4))
+        assert est.course == pytest.approx(want)
