@@ -202,8 +202,9 @@ class TrackerEstimates:
 
         moved: track id -> (mean (2,) m, cov) in the body frame now. The course direction
         (rad, body frame, `_course`: the start heading, STRAIGHT_COURSE) is read after a
-        stage change (which sets the new course heading when STRAIGHT_COURSE is off). A gate is two well-known posts (position standard
-        deviation below PAIR_SIGMA, range below MAX_RANGE, beyond the line of the gate
+        stage change (which sets the new course heading when STRAIGHT_COURSE is off).
+        A gate is two well-known posts (position standard deviation below PAIR_SIGMA,
+        range below MAX_RANGE, beyond the line of the gate
         passed last) GATE_WIDTH apart on a line within SQUARE of square to the course (the
         gates of a slalom are parallel and square to the course), with its midpoint at
         most GATE_SPACING_MAX beyond the gate passed last. Of the gates ahead
