@@ -622,8 +622,8 @@ class Planner:
     def _explore(self, est: Estimates):
         """Anonymous snake, next gate not yet resolved (its posts' ranges are still poor):
         drive on slowly along the course direction (`est.course`, the slalom's direction:
-        the start heading) -- turned aside just enough to keep every track's line of sight clear
-        by the hull's half width plus EXPLORE_MARGIN at the track's estimated range (at
+        the start heading) -- turned aside just enough to keep every track's line of sight
+        clear by the hull's half width plus EXPLORE_MARGIN at the track's estimated range (at
         least EXPLORE_NEAR). Moving across the posts' lines of sight gives the parallax
         their ranges need; turning in place would give none. (A weave of +-0.4 rad about
         the course direction, for more parallax, lowered success on 100 random layouts

@@ -52,6 +52,12 @@ GATE_WIDTH = (0.55, 1.2)
 PAIR_SIGMA = 0.25
 
 
+def _gate_line(course: float) -> np.ndarray:
+    """Unit vector (2,) along a gate's line, square to the course direction (rad), to its
+    left (the gates of a slalom are square to the course)."""
+    return np.array([-math.sin(course), math.cos(course)])
+
+
 def pose_compose(start, odo) -> np.ndarray:
     """World pose (x, y, heading) of the robot from its start pose and the odometry pose
     (dead reckoning in the start frame)."""
@@ -101,8 +107,6 @@ class TrackerEstimates:
         self._look_t = None
         self._passed_at = None             # odometry-frame midpoint of the gate passed last
         self.virtual = None                # (slot, anchor track id, side): a half gate
-        self._half = None
-        self._since_hit: dict[int, int] = {}  # track id -> frames since its last bearing
         self._odo = (0.0, 0.0, 0.0)
 
     @classmethod
@@ -193,14 +197,17 @@ class TrackerEstimates:
     #: s: a candidate partner position in view this long without a partner: nothing there
     LOOK_S = 1.6
 
-    def _good(self, P) -> bool:
-        return float(np.linalg.eigvalsh(P)[-1]) < PAIR_SIGMA ** 2
+    @staticmethod
+    def _good(P, sigma: float = PAIR_SIGMA) -> bool:
+        """The position's largest standard deviation is below sigma (m)."""
+        return float(np.linalg.eigvalsh(P)[-1]) < sigma ** 2
 
-    def _bind_gates(self, moved: dict, t: float, stage: int) -> None:
+    def _bind_gates(self, moved: dict, t: float, stage: int, tracker) -> None:
         """"gates" mode: bind the current stage's two slots to the pair of confirmed tracks
         that looks like the next gate.
 
-        moved: track id -> (mean (2,) m, cov) in the body frame now. The course direction
+        moved: track id -> (mean (2,) m, cov) in the body frame now; tracker: the tracker
+        (for a track's frames since its last bearing). The course direction
         (rad, body frame, `_course`: the start heading, STRAIGHT_COURSE) is read after a
         stage change (which sets the new course heading when STRAIGHT_COURSE is off).
         A gate is two well-known posts (position standard deviation below PAIR_SIGMA,
@@ -232,7 +239,6 @@ class TrackerEstimates:
           view. A point counts as looked at after LOOK_S in the field of view.
         """
         self.look = None
-        self.virtual = None
         if stage != self.stage:
             if not self.STRAIGHT_COURSE:
                 self.course_heading = self._odo[2]
@@ -246,7 +252,7 @@ class TrackerEstimates:
                 for tid in [k for k, s in self.slot_of.items() if s in st]:
                     self.retired.add(tid)
                     self._free(tid, t)
-            self.stage, self.locked, self._half = stage, False, None
+            self.stage, self.locked, self.virtual = stage, False, None
             self._looked = {}
         course = self._course()
         for tid, (m, _) in moved.items():
@@ -273,18 +279,16 @@ class TrackerEstimates:
             if not lo <= math.hypot(dx, dy) <= hi:
                 return None
             cx, cy = 0.5 * (pi[0] + pj[0]), 0.5 * (pi[1] + pj[1])
-            if self._passed_at is not None and self.GATE_SPACING_MAX > 0 and \
-                    self._along((cx, cy)) > self.GATE_SPACING_MAX:
+            if not self._within_spacing((cx, cy)):
                 return None
             return math.hypot(cx, cy) if cx > 0.0 else None
 
         if self.locked and len(cur) == 2:
             return
-        if self.locked and self._half is not None and self._half[1] in self.slot_of:
-            self.virtual = self._half
+        if self.locked and self.virtual is not None and self.virtual[1] in self.slot_of:
             return
         self.locked = False
-        self._half = None
+        self.virtual = None
         best, best_d, cur_d = None, math.inf, None
         for n, i in enumerate(good):
             for j in good[n + 1:]:
@@ -303,15 +307,14 @@ class TrackerEstimates:
         lone = [k for k in good if k not in self._no_partner
                 and (best is None or k not in best)
                 and math.hypot(*moved[k][0]) < min(self.LOOK_RANGE, best_d - 0.2)
-                and (self._passed_at is None or self.GATE_SPACING_MAX <= 0
-                     or self._along(moved[k][0]) <= self.GATE_SPACING_MAX)]
+                and self._within_spacing(moved[k][0])]
         half = None
         if lone:
             best = None
             near = min(lone, key=lambda k: math.hypot(*moved[k][0]))
-            side = (self._partner_side(moved, near, course) if self.HALF_GATES and
-                    float(np.linalg.eigvalsh(moved[near][1])[-1]) < self.HALF_SIGMA ** 2
-                    and self._since_hit.get(near, 0) <= self.HALF_FRESH else None)
+            side = (self._partner_side(moved, near, course) if self.HALF_GATES
+                    and self._good(moved[near][1], self.HALF_SIGMA)
+                    and tracker.track(near).since_hit <= self.HALF_FRESH else None)
             if side is not None:
                 half = (near, side)
         for tid in cur:
@@ -327,7 +330,7 @@ class TrackerEstimates:
                 self.slot_of.pop(near, None)
                 self.slot_of[near] = sa
                 self._used[sa] = True
-            self.virtual = self._half = (sb, near, side)
+            self.virtual = (sb, near, side)
             self.locked = math.hypot(*moved[near][0]) < self.LOCK_RANGE
             return
         if best is None:
@@ -384,7 +387,7 @@ class TrackerEstimates:
             rank = 0 if self._good(P) else 1
             A = np.linalg.inv(P + P0 + self.HALF_SLACK ** 2 * np.eye(2))
             for dth in (-0.35, 0.0, 0.35):
-                g = np.array([-math.sin(course + dth), math.cos(course + dth)])
+                g = _gate_line(course + dth)
                 for side in (1, -1):
                     p1 = m0 + side * lo * g
                     d = side * (hi - lo) * g
@@ -407,6 +410,12 @@ class TrackerEstimates:
         being taken for the next gate."""
         return self._passed_at is None or self._along(m) > self.PASSED_MARGIN
 
+    def _within_spacing(self, m) -> bool:
+        """Body-frame point m is at most GATE_SPACING_MAX beyond the gate passed last
+        (always, before the first gate or with the rule switched off)."""
+        return (self._passed_at is None or self.GATE_SPACING_MAX <= 0
+                or self._along(m) <= self.GATE_SPACING_MAX)
+
     def _along(self, m) -> float:
         """How far (m) body-frame point m lies beyond the line of the gate passed last,
         along the course heading (call only once a gate was passed)."""
@@ -416,7 +425,7 @@ class TrackerEstimates:
 
     def _look_for_partner(self, moved, tid: int, course: float, t: float) -> None:
         m = moved[tid][0]
-        gx, gy = -math.sin(course), math.cos(course)
+        gx, gy = _gate_line(course)
         w = 0.5 * sum(GATE_WIDTH)
         dt = t - self._look_t if self._look_t is not None else 0.0
         self._look_t = t
@@ -452,8 +461,7 @@ class TrackerEstimates:
             self._bind_free(tracks, t)
         elif self.mode == "gates":
             self._odo = tuple(float(v) for v in odo)
-            self._since_hit = {tid: tracker.track(tid).since_hit for tid in moved}
-            self._bind_gates(moved, t, stage)
+            self._bind_gates(moved, t, stage, tracker)
         else:
             self._bind_card(tracks, t, odo)
         mean = np.zeros((self.B, 2))
@@ -473,9 +481,7 @@ class TrackerEstimates:
             slot, anchor, side = self.virtual
             k = self.slot_of.get(anchor)
             if k is not None and known[k]:
-                c0 = self._course()
-                g = np.array([-math.sin(c0), math.cos(c0)])
-                mean[slot] = mean[k] + side * self.GATE_NOMINAL * g
+                mean[slot] = mean[k] + side * self.GATE_NOMINAL * _gate_line(self._course())
                 known[slot] = True
                 last[slot] = last[k]
                 missed[slot] = missed[k]
