@@ -175,8 +175,14 @@ class TrackerEstimates:
     LOCK_RANGE = 1.0
     #: m: keep the current pair unless another valid pair's midpoint is this much closer
     REPAIR_MARGIN = 0.3
-    #: m: tracks this far behind the axle (x' < -BEHIND) belong to passed gates
+    #: m: tracks this far behind the axle along the course direction belong to passed gates
     BEHIND = 0.3
+    #: "behind" is measured along the course, not along the robot's heading x': while the
+    #: robot turns to look for a partner or swings through a half gate it may face 90 deg
+    #: or more off the course, and the next gates' posts then lie behind its axle
+    #: (retired by x' < -BEHIND, they were never bound again: the robot drove past them;
+    #: snake, layouts 0-99: 57 -> 59 of 100; 100-199: 50 -> 57). False: along x'.
+    BEHIND_ALONG_COURSE = True
 
     #: rad: a gate's line must be this close to square to the course direction (the gates of
     #: a slalom are parallel, and the robot drives through each one square to it)
@@ -219,8 +225,8 @@ class TrackerEstimates:
         is within LOCK_RANGE of it, the pair is re-chosen at every call (estimates improve
         with parallax) with a REPAIR_MARGIN of hysteresis; then it is final while both
         tracks live. When the planner moves on to the next stage the passed gate's tracks
-        are retired for good, as are tracks left behind the robot, so a passed gate is
-        never chosen again.
+        are retired for good, as are tracks left behind the robot (BEHIND along the course,
+        BEHIND_ALONG_COURSE), so a passed gate is never chosen again.
 
         With no gate found, the nearest well-known post within LOOK_RANGE (and within
         GATE_SPACING_MAX beyond the gate passed last) is a gate whose partner is not well
@@ -255,8 +261,10 @@ class TrackerEstimates:
             self.stage, self.locked, self.virtual = stage, False, None
             self._looked = {}
         course = self._course()
+        # the course direction (unit, body frame): a quarter turn clockwise of the gate line
+        ahead = _gate_line(course - math.pi / 2) if self.BEHIND_ALONG_COURSE else (1.0, 0.0)
         for tid, (m, _) in moved.items():
-            if m[0] < -self.BEHIND and tid not in self.slot_of:
+            if m[0] * ahead[0] + m[1] * ahead[1] < -self.BEHIND and tid not in self.slot_of:
                 self.retired.add(tid)
         if stage >= len(self.stages):
             return

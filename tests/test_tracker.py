@@ -339,3 +339,25 @@ def test_gates_mode_keeps_the_start_heading_as_the_course_of_a_straight_slalom()
         # own frame when the slalom is straight, 0 when it follows the robot's heading
         est = ad.estimates(_FakeTracker([]), 5.0, stage=1, odo=(1.7, 0.1, 0.4))
         assert est.course == pytest.approx(want)
+
+
+def test_gates_mode_does_not_retire_the_next_gate_when_the_robot_faces_away():
+    """Posts are "left behind" by their place along the course, not along the robot's
+    heading: with the robot turned 150 deg off the course (looking for a partner), the next
+    gate's posts lie behind its axle but ahead along the course. They stay candidates, and
+    are bound once the robot faces the course again; measured along the heading (switched
+    off) they are retired for good and never bound."""
+    from beaconbot.tracker_estimates import TrackerEstimates
+    good = 0.05 ** 2 * np.eye(2)
+    gate = [(1, (1.5, -0.4), good), (2, (1.5, 0.4), good)]   # 1.5 m ahead on the course
+    th = math.radians(150)                         # the robot's heading in the start frame
+    c, s = math.cos(th), math.sin(th)
+    turned = [(i, (c * x + s * y, -s * x + c * y), P) for i, (x, y), P in gate]
+    assert all(m[0] < -TrackerEstimates.BEHIND for _, m, _ in turned)   # behind the axle
+    for along, retired in ((True, set()), (False, {1, 2})):
+        ad = TrackerEstimates(4, mode="gates", stages=[(0, 1), (2, 3)], camera_d=D)
+        ad.BEHIND_ALONG_COURSE = along
+        ad.estimates(_FakeTracker(turned), 1.0, stage=0, odo=(0.0, 0.0, th))
+        assert ad.retired == retired
+        ad.estimates(_FakeTracker(gate), 2.0, stage=0, odo=(0.0, 0.0, 0.0))
+        assert (ad.slot_of == {1: 0, 2: 1}) is along
