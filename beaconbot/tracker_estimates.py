@@ -234,12 +234,14 @@ class TrackerEstimates:
         near one is located, and the bearings it gets while the robot turns to look
         carry no parallax, so its range may never firm up. Then:
 
-        - **Half gate**: if the post is an anchor (HALF_SIGMA, HALF_FRESH) and some track
-          can be its partner on one side (`_partner_side`), the stage's slots are the post
-          and a virtual partner GATE_NOMINAL from it along the gate line (square to the
-          course) on that side: the robot drives through at half a gate's width from the
-          known post. The real pair takes over as soon as the partner is well known; a
-          half gate within LOCK_RANGE is final like a pair.
+        - **Half gate**: if the post is an anchor (HALF_SIGMA, HALF_FRESH), the stage's
+          slots are the post and a virtual partner GATE_NOMINAL from it along the gate
+          line (square to the course) on the side of the course axis (`_half_side`:
+          HALF_SIDE "axis"; within AXIS_MARGIN of the axis, or with "witness", the side
+          where some track can be its partner, `_partner_side`, and with "witness" no half
+          gate if there is none): the robot drives through
+          at half a gate's width from the known post. The real pair takes over as soon as
+          the partner is well known; a half gate within LOCK_RANGE is final like a pair.
         - Else `look` is set to where its partner would be (0.85 m either way along its
           gate line) and not yet looked at: the planner turns to bring that point into
           view. A point counts as looked at after LOOK_S in the field of view.
@@ -320,9 +322,10 @@ class TrackerEstimates:
         if lone:
             best = None
             near = min(lone, key=lambda k: math.hypot(*moved[k][0]))
-            side = (self._partner_side(moved, near, course) if self.HALF_GATES
-                    and self._good(moved[near][1], self.HALF_SIGMA)
-                    and tracker.track(near).since_hit <= self.HALF_FRESH else None)
+            side = None
+            if (self.HALF_GATES and self._good(moved[near][1], self.HALF_SIGMA)
+                    and tracker.track(near).since_hit <= self.HALF_FRESH):
+                side = self._half_side(moved, near, course)
             if side is not None:
                 half = (near, side)
         for tid in cur:
@@ -368,6 +371,17 @@ class TrackerEstimates:
     HALF_FRESH = 3
     #: m: slack added to both tracks' covariances when testing where the partner can be
     HALF_SLACK = 0.15
+    #: the side of a half gate's virtual partner (`_half_side`): "axis", the course axis's
+    #: side of the post (a slalom's gates sit across the line the robot starts on, along
+    #: its start heading), or "witness", the side where another confirmed track can be the
+    #: partner (`_partner_side`). The witness is often a post of the next gate or a track
+    #: whose range is wrong. Snake, identities off, layouts 0-99 / 100-199: witness 59 / 57
+    #: of 100, axis 68 / 67; with association by the truth (oracle_association.py, 0-99)
+    #: witness 96, axis 87 with AXIS_MARGIN 0 and 93 with 0.05 (real tracker: 68 / 67).
+    HALF_SIDE = "axis"
+    #: m: a post this close to the axis may have its partner on either side (the axis just
+    #: misses some gates): there the witness decides, if there is one
+    AXIS_MARGIN = 0.05
     #: the slalom is straight: its course is the start heading for every gate (the robot
     #: starts facing along it; odometry keeps that heading to a fraction of a degree). With
     #: False the course is the robot's own heading when each stage began, which through a
@@ -406,6 +420,23 @@ class TrackerEstimates:
                     if d2 <= CHI2_2_99 and (rank, d2) < best.get(side, (2, math.inf)):
                         best[side] = (rank, d2)
         return min(best, key=best.get) if best else None
+
+    def _half_side(self, moved, tid: int, course: float):
+        """+1 or -1: the side of post `tid` (along its gate line) where its half gate's
+        virtual partner goes (HALF_SIDE), or None (no half gate: "witness" found none)."""
+        m = moved[tid][0]
+        if self.HALF_SIDE == "witness" or abs(self._to_odo(m)[1]) < self.AXIS_MARGIN:
+            side = self._partner_side(moved, tid, course)
+            if side is not None or self.HALF_SIDE == "witness":
+                return side
+        return self._axis_side(m)
+
+    def _axis_side(self, m) -> int:
+        """+1 (the partner to the left of the post at body point m, along its gate line) or
+        -1 (to the right): the side of the course axis. The axis is the line from the
+        start position along the start heading; the gates of a slalom sit across it, so a
+        post to the left of it has its partner to its right, and the other way round."""
+        return -1 if self._to_odo(m)[1] > 0.0 else 1     # the axis is the odometry x axis
 
     def _to_odo(self, m) -> np.ndarray:
         """Body-frame point -> odometry frame (the start frame, by dead reckoning)."""

@@ -240,11 +240,12 @@ def test_gates_mode_pairs_the_nearest_gate_and_retires_passed_posts():
 
 
 def test_gates_mode_looks_for_the_partner_of_a_lone_post_first():
-    """A well-known post nearer than any pair has its partner out of sight: no farther gate
-    is bound; `look` points to where the partner would be, and the planner turns there."""
+    """A post nearer than any pair, known well enough for a pair but not for a half gate's
+    anchor (HALF_SIGMA), has its partner out of sight: no farther gate is bound; `look`
+    points to where the partner would be, and the planner turns there."""
     from beaconbot.tracker_estimates import TrackerEstimates
-    good = 0.05 ** 2 * np.eye(2)
-    tracks = [(1, (1.2, 0.5), good), (2, (3.0, -0.4), good), (3, (3.0, 0.4), good)]
+    good, fair = 0.05 ** 2 * np.eye(2), 0.15 ** 2 * np.eye(2)
+    tracks = [(1, (1.2, 0.5), fair), (2, (3.0, -0.4), good), (3, (3.0, 0.4), good)]
     ad = TrackerEstimates(4, mode="gates", stages=[(0, 1), (2, 3)], camera_d=D,
                           fov_half=math.radians(30))
     est = ad.estimates(_FakeTracker(tracks), 1.0, stage=0)
@@ -302,6 +303,7 @@ def test_gates_mode_passes_a_half_gate_on_the_side_of_the_partners_sight_line():
     tracks = [(1, post, good), (2, partner, _along_sight(partner, 0.5))]
     ad = TrackerEstimates(4, mode="gates", stages=[(0, 1), (2, 3)], camera_d=D,
                           fov_half=math.radians(30))
+    ad.HALF_SIDE = "witness"
     est = ad.estimates(_FakeTracker(tracks), 1.0, stage=0)
     assert est.look is None and est.known.tolist() == [True, True, False, False]
     assert ad.slot_of == {1: 0}                   # the post on the right takes slot a
@@ -310,6 +312,7 @@ def test_gates_mode_passes_a_half_gate_on_the_side_of_the_partners_sight_line():
     # mirrored: the partner's sight line on the right of the post
     mirror = [(1, (1.2, -0.5), good), (2, (1.4, -1.5), _along_sight((1.4, -1.5), 0.5))]
     ad_m = TrackerEstimates(4, mode="gates", stages=[(0, 1), (2, 3)], camera_d=D)
+    ad_m.HALF_SIDE = "witness"
     est = ad_m.estimates(_FakeTracker(mirror), 1.0, stage=0)
     assert ad_m.slot_of == {1: 1}
     np.testing.assert_allclose(est.mean[0], (1.2, -0.5 - TrackerEstimates.GATE_NOMINAL))
@@ -323,6 +326,43 @@ def test_gates_mode_passes_a_half_gate_on_the_side_of_the_partners_sight_line():
     ad_off.HALF_GATES = False
     est = ad_off.estimates(_FakeTracker(tracks), 1.0, stage=0)
     assert not est.known.any() and est.look is not None
+
+
+def test_gates_mode_puts_a_half_gates_partner_on_the_course_axis_side():
+    """HALF_SIDE "axis": the virtual partner of a lone post goes to the side of the course
+    axis (the start line), whatever other tracks suggest: a post left of the axis has its
+    partner on its right, also after the robot has moved and turned; a post right of the
+    axis has it on its left. Only a post within AXIS_MARGIN of the axis goes by the
+    witness."""
+    from beaconbot.tracker_estimates import TrackerEstimates
+    good = 0.05 ** 2 * np.eye(2)
+    nominal = TrackerEstimates.GATE_NOMINAL
+    # a poorly known track on the far side would have been the witness for the left side
+    witness = (2, (1.4, 1.5), _along_sight((1.4, 1.5), 0.5))
+    ad = TrackerEstimates(4, mode="gates", stages=[(0, 1), (2, 3)], camera_d=D)
+    assert ad.HALF_SIDE == "axis"
+    est = ad.estimates(_FakeTracker([(1, (1.2, 0.5), good), witness]), 1.0, stage=0)
+    assert ad.slot_of == {1: 1} and ad.virtual[0] == 0     # the post on the left: slot b
+    np.testing.assert_allclose(est.mean[0], (1.2, 0.5 - nominal))
+    # the robot at (0.3, 0.6) in the start frame, turned 0.3 rad left: the post at
+    # start-frame (1.5, -0.1) is right of the axis, though left of the robot's heading
+    th = 0.3
+    c, s = math.cos(th), math.sin(th)
+    d = np.array([1.5 - 0.3, -0.1 - 0.6])
+    body = (c * d[0] + s * d[1], -s * d[0] + c * d[1])
+    ad2 = TrackerEstimates(4, mode="gates", stages=[(0, 1), (2, 3)], camera_d=D)
+    est = ad2.estimates(_FakeTracker([(1, body, good)]), 1.0, stage=0, odo=(0.3, 0.6, th))
+    assert ad2.slot_of == {1: 0} and ad2.virtual == (1, 1, 1)
+    # the partner lies GATE_NOMINAL along the gate line (square to the course), to the left
+    from beaconbot.tracker_estimates import pose_compose
+    start_frame = pose_compose((0.3, 0.6, th), (*est.mean[1], 0.0))[:2]
+    np.testing.assert_allclose(start_frame, (1.5, -0.1 + nominal), atol=1e-9)
+    # a post within AXIS_MARGIN of the axis: the witness decides (here: the left)
+    ad3 = TrackerEstimates(4, mode="gates", stages=[(0, 1), (2, 3)], camera_d=D)
+    near_axis = 0.5 * TrackerEstimates.AXIS_MARGIN
+    witness = (2, (1.4, near_axis + 1.0), _along_sight((1.4, near_axis + 1.0), 0.5))
+    ad3.estimates(_FakeTracker([(1, (1.2, near_axis), good), witness]), 1.0, stage=0)
+    assert ad3.slot_of == {1: 0} and ad3.virtual == (1, 1, 1)
 
 
 def test_gates_mode_keeps_the_start_heading_as_the_course_of_a_straight_slalom():
