@@ -345,6 +345,8 @@ class Estimates:
     look: np.ndarray | None = None
     #: (K, 2) m, body frame: every confirmed track, whatever its role (anonymous snake)
     obstacles: np.ndarray | None = None
+    #: the gate believed passed last was not passed: go back a stage (anonymous snake)
+    redo: bool = False
 
 
 @dataclass
@@ -505,6 +507,11 @@ class Planner:
             return 0.0, 1.0
         if sc.task in ("beacon", "gates"):
             self._sync_stage(t, est)
+        if est.redo and self.stage > 0:
+            # the gate believed passed last was not (TrackerEstimates: a half gate on a
+            # wrong anchor, with the real gate found just beyond it): it is to come again
+            self.stage -= 1
+            self._gate_prev_x = None
         if self.finished():
             if sc.task in ("beacon", "gates"):
                 # believed done, yet the run goes on: a stage was wrongly believed done.

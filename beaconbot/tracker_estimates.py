@@ -106,6 +106,8 @@ class TrackerEstimates:
         self._no_partner: set[int] = set()  # lone tracks looked around in vain
         self._look_t = None
         self._passed_at = None             # odometry-frame midpoint of the gate passed last
+        self._passes: list = []            # (the _passed_at before, was a half gate) a pass
+        self.redo = False                  # the half gate passed last was none: go back
         self.virtual = None                # (slot, anchor track id, side): a half gate
         self._odo = (0.0, 0.0, 0.0)
 
@@ -183,6 +185,10 @@ class TrackerEstimates:
     #: (retired by x' < -BEHIND, they were never bound again: the robot drove past them;
     #: snake, layouts 0-99: 57 -> 59 of 100; 100-199: 50 -> 57). False: along x'.
     BEHIND_ALONG_COURSE = True
+    #: m: gates are farther apart than this (the redo in `_bind_gates`; 0 switches it
+    #: off). Snake, identities off, layouts 0-99 / 100-199: 68 / 67 of 100 without, 71 / 71
+    #: with 0.9 m (72 / 71 with 1.1 m; the random layouts space gates 1.3-1.8 m)
+    REDO_SPACING = 0.9
 
     #: rad: a gate's line must be this close to square to the course direction (the gates of
     #: a slalom are parallel, and the robot drives through each one square to it)
@@ -245,9 +251,26 @@ class TrackerEstimates:
         - Else `look` is set to where its partner would be (0.85 m either way along its
           gate line) and not yet looked at: the planner turns to bring that point into
           view. A point counts as looked at after LOOK_S in the field of view.
+
+        **Redo.** A half gate on a wrong anchor may be "passed" short of the real gate.
+        If the gate passed last was a half gate and the gate found next (pair midpoint or
+        half-gate anchor; after the last stage, any well-known post) lies less than
+        REDO_SPACING beyond it, it is that same gate: nothing is bound, `redo` is set, and
+        the planner goes back a stage (Estimates.redo); at the stage before, the gate passed
+        before that is the last one passed again.
         """
         self.look = None
+        self.redo = False
+        if stage < self.stage and self._passes:
+            # the planner went back a stage (the redo below): the gate before is the last
+            # one passed again
+            self._passed_at, _ = self._passes.pop()
+            for tid in [k for k, s in self.slot_of.items() if s not in self.stages[stage]]:
+                self._free(tid, t)
+            self.stage, self.locked, self.virtual = stage, False, None
+            self._looked = {}
         if stage != self.stage:
+            self._passes.append((self._passed_at, self.virtual is not None))
             if not self.STRAIGHT_COURSE:
                 self.course_heading = self._odo[2]
             passed = [moved[k][0] for k, s in self.slot_of.items()
@@ -269,6 +292,12 @@ class TrackerEstimates:
             if m[0] * ahead[0] + m[1] * ahead[1] < -self.BEHIND and tid not in self.slot_of:
                 self.retired.add(tid)
         if stage >= len(self.stages):
+            # the last gate was a half gate: a well-known post just beyond it is its real
+            # gate (see the redo below)
+            self.redo = self._redo_due() and any(
+                tid not in self.retired and m[0] > 0.0 and self._good(P)
+                and self._beyond_passed(m) and self._along(m) < self.REDO_SPACING
+                for tid, (m, P) in moved.items())
             return
         a, b = self.stages[stage][:2]
         cur = tuple(sorted(k for k, s in self.slot_of.items() if s in (a, b)))
@@ -332,6 +361,15 @@ class TrackerEstimates:
             if best is None or tid not in best:
                 if half is None or tid != half[0]:
                     self._free(tid, t)
+        if self._redo_due():
+            # the gate passed last was a half gate: a gate found much nearer beyond it than
+            # gates are spaced is the same gate (the half gate's anchor was a wrong track,
+            # and the robot crossed a line short of the real gate): go back a stage
+            at = (moved[half[0]][0] if half is not None else
+                  0.5 * (moved[best[0]][0] + moved[best[1]][0]) if best is not None else None)
+            if at is not None and self._along(at) < self.REDO_SPACING:
+                self.redo = True
+                return
         if half is not None:
             near, side = half
             # slot a takes the post on the right: the anchor is on the right when its
@@ -431,6 +469,11 @@ class TrackerEstimates:
                 return side
         return self._axis_side(m)
 
+    def _redo_due(self) -> bool:
+        """The gate passed last was a half gate (and REDO_SPACING is on)."""
+        return (self.REDO_SPACING > 0 and bool(self._passes) and self._passes[-1][1]
+                and self._passed_at is not None)
+
     def _axis_side(self, m) -> int:
         """+1 (the partner to the left of the post at body point m, along its gate line) or
         -1 (to the right): the side of the course axis. The axis is the line from the
@@ -528,6 +571,7 @@ class TrackerEstimates:
         if self.mode == "gates":
             obstacles = np.array([m for m, _ in moved.values()], float).reshape(-1, 2)
         return Estimates(mean, known, last, missed=missed, obstacles=obstacles,
+                         redo=self.mode == "gates" and self.redo,
                          course=self._course() if self.mode == "gates" else None,
                          look=self.look if self.mode == "gates" else None)
 

@@ -401,3 +401,31 @@ def test_gates_mode_does_not_retire_the_next_gate_when_the_robot_faces_away():
         assert ad.retired == retired
         ad.estimates(_FakeTracker(gate), 2.0, stage=0, odo=(0.0, 0.0, 0.0))
         assert (ad.slot_of == {1: 0, 2: 1}) is along
+
+
+def test_gates_mode_goes_back_a_stage_when_a_half_gate_was_short_of_the_real_gate():
+    """A half gate on a wrong anchor can be "passed" short of the real gate. When the gate
+    found next lies much nearer beyond it than gates are spaced (REDO_SPACING), it is the
+    same gate: `redo` asks the planner to go back a stage, and at that stage the gate is
+    bound again; after a pass between real posts (a pair) nothing is redone."""
+    from beaconbot.tracker_estimates import TrackerEstimates
+    good = 0.05 ** 2 * np.eye(2)
+    ad = TrackerEstimates(6, mode="gates", stages=[(0, 1), (2, 3), (4, 5)], camera_d=D)
+    # stage 0: a lone post 0.8 m ahead (a wrong track): a half gate
+    ad.estimates(_FakeTracker([(1, (0.8, 0.3), good)]), 1.0, stage=0)
+    assert ad.virtual is not None
+    # "passed" at x = 0.8; the real gate's posts show up at x = 1.4 in the start frame
+    real = [(2, (1.4 - 0.9, -0.4), good), (3, (1.4 - 0.9, 0.45), good)]
+    anchor = [(1, (0.8 - 0.9, 0.3), good)]
+    est = ad.estimates(_FakeTracker(anchor + real), 2.0, stage=1, odo=(0.9, 0.0, 0.0))
+    assert est.redo and ad.slot_of == {}
+    est = ad.estimates(_FakeTracker(real), 2.1, stage=0, odo=(0.9, 0.0, 0.0))
+    assert not est.redo and ad.slot_of == {2: 0, 3: 1}
+    # through that pair: the next gate 1.5 m on is bound, no redo
+    nxt = [(4, (2.9 - 1.5, -0.4), good), (5, (2.9 - 1.5, 0.45), good)]
+    est = ad.estimates(_FakeTracker(nxt), 4.0, stage=1, odo=(1.5, 0.0, 0.0))
+    assert not est.redo and ad.slot_of == {4: 2, 5: 3}
+    # a pair just 0.6 m beyond a pair passed is not redone either
+    close = [(6, (3.5 - 3.0, -0.4), good), (7, (3.5 - 3.0, 0.45), good)]
+    est = ad.estimates(_FakeTracker(close), 6.0, stage=2, odo=(3.0, 0.0, 0.0))
+    assert not est.redo and ad.slot_of == {6: 4, 7: 5}
