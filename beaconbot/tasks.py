@@ -347,6 +347,8 @@ class Estimates:
     obstacles: np.ndarray | None = None
     #: the gate believed passed last was not passed: go back a stage (anonymous snake)
     redo: bool = False
+    #: m: the robot's distance to the left of the course axis, by odometry (anonymous snake)
+    axis_offset: float | None = None
 
 
 @dataclass
@@ -619,6 +621,12 @@ class Planner:
 
     GATE_SLOW = 0.6
     EXPLORE_SPEED = 0.45   # speed scale while the next gate is not yet resolved
+    #: m: while exploring, head for the course axis this far ahead (est.axis_offset; 0: off).
+    #: The gates sit across the axis (TrackerEstimates.HALF_SIDE), so from near it the next
+    #: gate's posts stay in view; 1.3 m off it a post can pass outside the 60 deg view
+    #: before it is located. Snake, identities off, layouts 0-99 / 100-199: 71 / 71 of 100
+    #: without, 74 / 72 with 3 m (72 on 0-99 with 1.5 m; 75 / 69 with 6 m): a small gain.
+    AXIS_LOOKAHEAD = 3.0
     EXPLORE_MARGIN = 0.1   # m: clearance kept from a track's line of sight while exploring
     EXPLORE_NEAR = 0.5     # m: a track's range is taken as at least this (clearance angle)
     EXPLORE_MAX_TURN = math.radians(70)   # rad: farthest off the course direction
@@ -634,7 +642,9 @@ class Planner:
         least EXPLORE_NEAR). Moving across the posts' lines of sight gives the parallax
         their ranges need; turning in place would give none. (A weave of +-0.4 rad about
         the course direction, for more parallax, lowered success on 100 random layouts
-        from 38 to 21.) Called only with est.course set (the tracker's "gates" mode)."""
+        from 38 to 21.) With est.axis_offset the direction aimed at is turned towards the
+        course axis (AXIS_LOOKAHEAD) and the clear direction nearest to it is taken.
+        Called only with est.course set (the tracker's "gates" mode)."""
         obs = est.obstacles if est.obstacles is not None else np.zeros((0, 2))
         if len(obs) and np.hypot(obs[:, 0], obs[:, 1]).min() < self.SWING_RADIUS:
             # a post beside the hull: turning would swing the rear into it; drive on straight
@@ -653,10 +663,13 @@ class Planner:
         ahead = np.abs(brg) < math.pi / 2
         lo, hi = (brg - half)[ahead], (brg + half)[ahead]
         best = None
-        for x in [0.0, *lo.tolist(), *hi.tolist()]:
+        x0 = 0.0
+        if est.axis_offset is not None and self.AXIS_LOOKAHEAD > 0:
+            x0 = -math.atan2(est.axis_offset, self.AXIS_LOOKAHEAD)
+        for x in [x0, *lo.tolist(), *hi.tolist()]:
             if abs(x) > self.EXPLORE_MAX_TURN or np.any((lo < x - 1e-9) & (x + 1e-9 < hi)):
                 continue
-            if best is None or abs(x) < abs(best):
+            if best is None or abs(x - x0) < abs(best - x0):
                 best = x
         if best is None:
             return self._search()

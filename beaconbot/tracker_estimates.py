@@ -572,6 +572,7 @@ class TrackerEstimates:
             obstacles = np.array([m for m, _ in moved.values()], float).reshape(-1, 2)
         return Estimates(mean, known, last, missed=missed, obstacles=obstacles,
                          redo=self.mode == "gates" and self.redo,
+                         axis_offset=self._odo[1] if self.mode == "gates" else None,
                          course=self._course() if self.mode == "gates" else None,
                          look=self.look if self.mode == "gates" else None)
 

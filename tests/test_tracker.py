@@ -429,3 +429,27 @@ def test_gates_mode_goes_back_a_stage_when_a_half_gate_was_short_of_the_real_gat
     close = [(6, (3.5 - 3.0, -0.4), good), (7, (3.5 - 3.0, 0.45), good)]
     est = ad.estimates(_FakeTracker(close), 6.0, stage=2, odo=(3.0, 0.0, 0.0))
     assert not est.redo and ad.slot_of == {6: 4, 7: 5}
+
+
+def test_snake_explore_heads_back_to_the_course_axis():
+    """Exploring with no gate resolved, the robot drives along the course turned towards
+    the course axis (Estimates.axis_offset): right when it is left of the axis, left when
+    right of it, straight on the axis or without an offset; AXIS_LOOKAHEAD 0 switches the
+    pull off."""
+    from beaconbot.scenario import load_scenario
+    from beaconbot.tasks import Estimates, Planner
+    from beaconbot.world import Footprint
+    sc = load_scenario("scenarios/snake-anonymous.toml")
+    pl = Planner(sc, Footprint(-0.1, 0.1, 0.08), math.radians(30), camera_d=D)
+    B = len(sc.beacons)
+
+    def explore(offset):
+        est = Estimates(np.zeros((B, 2)), np.zeros(B, bool), np.full(B, -np.inf),
+                        course=0.0, obstacles=np.zeros((0, 2)), axis_offset=offset)
+        return pl._explore(est)[0]
+
+    want = -math.atan2(0.5, Planner.AXIS_LOOKAHEAD)
+    assert explore(0.5) == pytest.approx(want) and explore(-0.5) == pytest.approx(-want)
+    assert explore(0.0) == 0.0 and explore(None) == 0.0
+    pl.AXIS_LOOKAHEAD = 0.0
+    assert explore(0.5) == 0.0
