@@ -245,9 +245,9 @@ class TrackerEstimates:
           line (square to the course) on the side of the course axis (`_half_side`:
           HALF_SIDE "axis"; within AXIS_MARGIN of the axis, or with "witness", the side
           where some track can be its partner, `_partner_side`, and with "witness" no half
-          gate if there is none): the robot drives through
-          at half a gate's width from the known post. The real pair takes over as soon as
-          the partner is well known; a half gate within LOCK_RANGE is final like a pair.
+          gate if there is none): the robot drives through at half a gate's width from
+          the known post. The real pair takes over as soon as the partner is well known;
+          a half gate within LOCK_RANGE is final like a pair.
         - Else `look` is set to where its partner would be (0.85 m either way along its
           gate line) and not yet looked at: the planner turns to bring that point into
           view. A point counts as looked at after LOOK_S in the field of view.
@@ -351,12 +351,10 @@ class TrackerEstimates:
         if lone:
             best = None
             near = min(lone, key=lambda k: math.hypot(*moved[k][0]))
-            side = None
             if (self.HALF_GATES and self._good(moved[near][1], self.HALF_SIGMA)
                     and tracker.track(near).since_hit <= self.HALF_FRESH):
                 side = self._half_side(moved, near, course)
-            if side is not None:
-                half = (near, side)
+                half = None if side is None else (near, side)
         for tid in cur:
             if best is None or tid not in best:
                 if half is None or tid != half[0]:
@@ -462,24 +460,25 @@ class TrackerEstimates:
     def _half_side(self, moved, tid: int, course: float):
         """+1 or -1: the side of post `tid` (along its gate line) where its half gate's
         virtual partner goes (HALF_SIDE), or None (no half gate: "witness" found none)."""
-        m = moved[tid][0]
-        if self.HALF_SIDE == "witness" or abs(self._to_odo(m)[1]) < self.AXIS_MARGIN:
+        off = self._off_axis(moved[tid][0])
+        if self.HALF_SIDE == "witness" or abs(off) < self.AXIS_MARGIN:
             side = self._partner_side(moved, tid, course)
             if side is not None or self.HALF_SIDE == "witness":
                 return side
-        return self._axis_side(m)
+        # the gates of a slalom sit across the axis: a post to the left of it has its
+        # partner to its right, and the other way round
+        return -1 if off > 0.0 else 1
 
     def _redo_due(self) -> bool:
         """The gate passed last was a half gate (and REDO_SPACING is on)."""
         return (self.REDO_SPACING > 0 and bool(self._passes) and self._passes[-1][1]
                 and self._passed_at is not None)
 
-    def _axis_side(self, m) -> int:
-        """+1 (the partner to the left of the post at body point m, along its gate line) or
-        -1 (to the right): the side of the course axis. The axis is the line from the
-        start position along the start heading; the gates of a slalom sit across it, so a
-        post to the left of it has its partner to its right, and the other way round."""
-        return -1 if self._to_odo(m)[1] > 0.0 else 1     # the axis is the odometry x axis
+    def _off_axis(self, m) -> float:
+        """How far (m) body-frame point m lies to the left of the course axis: the line
+        from the start position along the start heading, i.e. the odometry frame's x axis
+        (a straight slalom, as STRAIGHT_COURSE has it)."""
+        return float(self._to_odo(m)[1])
 
     def _to_odo(self, m) -> np.ndarray:
         """Body-frame point -> odometry frame (the start frame, by dead reckoning)."""
