@@ -240,9 +240,9 @@ class TrackerEstimates:
         near one is located, and the bearings it gets while the robot turns to look
         carry no parallax, so its range may never firm up. Then:
 
-        - **Half gate**: if the post is an anchor (HALF_SIGMA, HALF_FRESH), the stage's
-          slots are the post and a virtual partner GATE_NOMINAL from it along the gate
-          line (square to the course) on the side of the course axis (`_half_side`:
+        - **Half gate**: if the post is an anchor (HALF_SIGMA, HALF_FRESH, HALF_MIN_HITS),
+          the stage's slots are the post and a virtual partner GATE_NOMINAL from it along
+          the gate line (square to the course) on the side of the course axis (`_half_side`:
           HALF_SIDE "axis"; within AXIS_MARGIN of the axis, or with "witness", the side
           where some track can be its partner, `_partner_side`, and with "witness" no half
           gate if there is none): the robot drives through at half a gate's width from
@@ -352,7 +352,8 @@ class TrackerEstimates:
             best = None
             near = min(lone, key=lambda k: math.hypot(*moved[k][0]))
             if (self.HALF_GATES and self._good(moved[near][1], self.HALF_SIGMA)
-                    and tracker.track(near).since_hit <= self.HALF_FRESH):
+                    and tracker.track(near).since_hit <= self.HALF_FRESH
+                    and tracker.track(near).hits >= self.HALF_MIN_HITS):
                 side = self._half_side(moved, near, course)
                 half = None if side is None else (near, side)
         for tid in cur:
@@ -405,6 +406,10 @@ class TrackerEstimates:
     #: frames: ... and had a bearing at most this many frames ago (a track coasting out of
     #: view may have collapsed onto a crossing of two posts' lines of sight)
     HALF_FRESH = 3
+    #: ... and has had at least this many bearings (2 s at 5 Hz): a track confident after
+    #: a few bearings is more often a wrong one (snake, identities off, layouts 0-99 /
+    #: 100-199: 74 / 72 of 100 with no minimum, 76 / 76 with 10; 75 on 0-99 with 7, 71 with 20)
+    HALF_MIN_HITS = 10
     #: m: slack added to both tracks' covariances when testing where the partner can be
     HALF_SLACK = 0.15
     #: the side of a half gate's virtual partner (`_half_side`): "axis", the course axis's

@@ -208,15 +208,16 @@ def test_a_stale_wide_track_does_not_stop_new_tracks():
 class _FakeTracker:
     """Confirmed tracks given directly: (id, mean (2,), cov (2, 2)) in the body frame."""
 
-    def __init__(self, tracks):
+    def __init__(self, tracks, hits=100):
         self.tracks = tracks
+        self.hits = hits            # bearings every track has had
 
     def confirmed_tracks(self):
         return [(i, np.asarray(m, float), np.asarray(P, float)) for i, m, P in self.tracks]
 
     def track(self, tid):
         class T:
-            last_seen, since_hit = 0.0, 0
+            last_seen, since_hit, hits = 0.0, 0, self.hits
         return T()
 
 
@@ -453,3 +454,20 @@ def test_snake_explore_heads_back_to_the_course_axis():
     assert explore(0.0) == 0.0 and explore(None) == 0.0
     pl.AXIS_LOOKAHEAD = 0.0
     assert explore(0.5) == 0.0
+
+
+def test_gates_mode_takes_no_half_gate_on_a_young_anchor():
+    """A post known well but from fewer than HALF_MIN_HITS bearings anchors no half gate
+    (a track confident after a few bearings is more often a wrong one): the robot looks for
+    the partner instead; with enough bearings the half gate is taken."""
+    from beaconbot.tracker_estimates import TrackerEstimates
+    good = 0.05 ** 2 * np.eye(2)
+    post = [(1, (1.2, 0.5), good)]
+    young = TrackerEstimates(4, mode="gates", stages=[(0, 1), (2, 3)], camera_d=D,
+                             fov_half=math.radians(30))
+    est = young.estimates(_FakeTracker(post, hits=TrackerEstimates.HALF_MIN_HITS - 1), 1.0)
+    assert young.virtual is None and est.look is not None
+    old = TrackerEstimates(4, mode="gates", stages=[(0, 1), (2, 3)], camera_d=D,
+                           fov_half=math.radians(30))
+    est = old.estimates(_FakeTracker(post, hits=TrackerEstimates.HALF_MIN_HITS), 1.0)
+    assert old.virtual is not None and est.look is None
