@@ -286,27 +286,25 @@ class TrackerEstimates:
             self.stage, self.locked, self.virtual = stage, False, None
             self._looked = {}
         course = self._course()
-        # the course direction (unit, body frame): a quarter turn clockwise of the gate line
-        ahead = _gate_line(course - math.pi / 2) if self.BEHIND_ALONG_COURSE else (1.0, 0.0)
+        # the course direction (unit, body frame)
+        ahead = (math.cos(course), math.sin(course)) if self.BEHIND_ALONG_COURSE else (1.0, 0.0)
         for tid, (m, _) in moved.items():
             if m[0] * ahead[0] + m[1] * ahead[1] < -self.BEHIND and tid not in self.slot_of:
                 self.retired.add(tid)
-        if stage >= len(self.stages):
-            # the last gate was a half gate: a well-known post just beyond it is its real
-            # gate (see the redo below)
-            self.redo = self._redo_due() and any(
-                tid not in self.retired and m[0] > 0.0 and self._good(P)
-                and self._beyond_passed(m) and self._along(m) < self.REDO_SPACING
-                for tid, (m, P) in moved.items())
-            return
-        a, b = self.stages[stage][:2]
-        cur = tuple(sorted(k for k, s in self.slot_of.items() if s in (a, b)))
-        lo, hi = GATE_WIDTH
         # tracks whose range ran off to many metres (inverse depth near zero: no parallax
         # yet) say nothing about the next gate
         good = [tid for tid, (m, P) in moved.items() if tid not in self.retired and m[0] > 0.0
                 and math.hypot(m[0], m[1]) < self.MAX_RANGE and self._beyond_passed(m)
                 and self._good(P)]
+        if stage >= len(self.stages):
+            # the last gate was a half gate: a well-known post just beyond it is its real
+            # gate (see the redo below)
+            self.redo = self._redo_due() and any(
+                self._along(moved[k][0]) < self.REDO_SPACING for k in good)
+            return
+        a, b = self.stages[stage][:2]
+        cur = tuple(sorted(k for k, s in self.slot_of.items() if s in (a, b)))
+        lo, hi = GATE_WIDTH
         sq = math.sin(self.SQUARE)
 
         def gate(i, j):
@@ -351,9 +349,9 @@ class TrackerEstimates:
         if lone:
             best = None
             near = min(lone, key=lambda k: math.hypot(*moved[k][0]))
+            tr = tracker.track(near)
             if (self.HALF_GATES and self._good(moved[near][1], self.HALF_SIGMA)
-                    and tracker.track(near).since_hit <= self.HALF_FRESH
-                    and tracker.track(near).hits >= self.HALF_MIN_HITS):
+                    and tr.since_hit <= self.HALF_FRESH and tr.hits >= self.HALF_MIN_HITS):
                 side = self._half_side(moved, near, course)
                 half = None if side is None else (near, side)
         for tid in cur:
