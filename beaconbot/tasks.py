@@ -499,7 +499,20 @@ class Planner:
         logs: (1, x, y, nan, nan) a point aimed at, (2, x_O, y_O, x_C, y_C) the arc of (38)
         round centre O to the gate midpoint C, or None."""
         self.plan = None
-        return self._step(t, est)
+        psi, v_scale = self._step(t, est)
+        if est.course is not None:
+            v_scale *= min(1.0, self.ANON_STEP * self.scenario.camera.rate_hz / self.v_cruise)
+        return psi, v_scale
+
+    #: m: with anonymous bearings on the snake (est.course set: TrackerEstimates "gates"
+    #: mode) the robot moves at most this far per camera frame (0.3 m/s at 5 Hz; the
+    #: cruise speed is 0.7 m/s). Each frame's bearings are matched to tracks by their
+    #: predicted bearings, whose spread grows with the distance moved since the last frame
+    #: times the range uncertainty; and the slower robot turns on a tighter circle when a
+    #: gate is resolved late. Snake, identities off, layouts 0-99, by v_max (m/s):
+    #: 0.7: 76, 0.5: 75, 0.4: 81, 0.35: 80, 0.3: 84, 0.25: 83 of 100 (100-199: 0.7: 76,
+    #: 0.3: 80). The price is time: see README, "The closed loop"
+    ANON_STEP = 0.06
 
     def _step(self, t: float, est: Estimates):
         sc = self.scenario

@@ -29,14 +29,26 @@ The camera reports bearings without beacon identities, with missed detections an
    `gate` for a miss (then each bearing is matched to a track whenever it is gated).
    A track never gets more than one bearing per frame and a bearing never feeds two tracks.
 4. **Update** the assigned tracks with their bearing.
-5. **Confirm / delete.** A new track is tentative. Scans count only when the track's
+5. **Jump check.** Beacons are static, so a consistent track's mean moves, over a few
+   frames, by no more than its earlier covariance allows. A confirmed track whose mean
+   moved farther than that since its snapshot (taken every `jump_window` frames and moved
+   by ego-motion like the track) -- squared Mahalanobis distance under the snapshot's
+   covariance above `jump_gate` -- has taken another beacon's bearings (two lines of
+   sight that cross as the robot moves, or its own beacon leaving the view while another
+   one's bearing is near): it is put back to its snapshot. 40 (about 6 sigma) is far
+   beyond what a consistent linear filter moves; lower gates (13.8 = chi^2_2 at 0.999,
+   25) also undo legitimate steps of the EKF, whose linearisation is poor at short
+   range. Anonymous snake (layouts 0-99, with the planner's ANON_STEP): 86 of 100
+   without, 81 with 13.8, 89 with 25, 92 with 40, 90 with 100 (100-199: 79 without, 82
+   with 40); heap: 93 -> 96. 0 switches it off.
+6. **Confirm / delete.** A new track is tentative. Scans count only when the track's
    predicted bearing lies inside the field of view (less an edge margin of 2 sqrt(S),
    at most `edge_margin`): a tentative track is confirmed once it has M hits in its first
    N such scans (`confirm=(M, N)`, the initiating bearing counts as the first hit) and is
    pruned as soon as M can no longer be reached, or when it leaves the field of view
    unconfirmed. A confirmed track is deleted after `delete_after` consecutive in-view
    misses; out of view it is never deleted (misses are not counted), only propagated.
-6. **Initiate** a tentative track from every bearing left unassigned. A single bearing
+7. **Initiate** a tentative track from every bearing left unassigned. A single bearing
    carries no range, so the prior is range-parameterised along the line of sight: with the
    modified-polar filter it is Gaussian in inverse depth, q = (alpha, 1/prior_range) with
    sigma_rho = prior_sigma_range / prior_range^2 and sigma_beta = prior_sigma_bearing
@@ -50,6 +62,7 @@ Units: m, rad, s; body frame O'X'Y' (X' forward, Y' left), camera at x' = -d.
 
 from __future__ import annotations
 
+import copy
 import math
 from dataclasses import dataclass, field
 
@@ -80,6 +93,9 @@ class Track:
     confirmed_at: float | None = None
     in_view: bool = True        # predicted inside the field of view at the last frame
     since_hit: int = 0          # frames (any, in view or not) since its last bearing
+    snap: object = None         # a copy of the filter from up to `jump_window` frames ago
+    snap_age: int = 0           # frames since `snap` was taken
+    reverts: int = 0            # times the track was put back to its snapshot (a jump)
 
     @property
     def mean(self) -> np.ndarray:
@@ -118,6 +134,7 @@ class Tracker:
     max_range (m): optional; confirmed tracks estimated farther than this are dropped.
     assign_margin (rad): a track takes bearings only while its predicted bearing lies
     within this of the field of view.
+    jump_gate, jump_window (frames): the jump check (step 5); jump_gate 0 switches it off.
     init_exclusion: no new track starts from a bearing whose NIS with a confirmed track
     that got no bearing in this frame is below this (default 15.1 = chi^2_1 at 0.9999);
     0 switches it off. Only tracks predicted in view with a predicted bearing spread
@@ -136,7 +153,8 @@ class Tracker:
                  cost: str = "loglik", edge_margin: float = math.radians(3.0),
                  max_range: float | None = None, init_exclusion: float = 15.1,
                  exclusion_max_sd: float = math.radians(3.0),
-                 assign_margin: float = math.radians(20.0)):
+                 assign_margin: float = math.radians(20.0), jump_gate: float = 40.0,
+                 jump_window: int = 5):
         if filter not in self.FILTERS:
             raise ValueError(f"tracker filter must be one of {self.FILTERS}, got {filter!r}")
         if not sigma > 0:
@@ -169,6 +187,8 @@ class Tracker:
         self.init_exclusion = float(init_exclusion)
         self.exclusion_max_sd = float(exclusion_max_sd)
         self.assign_margin = float(assign_margin)
+        self.jump_gate = float(jump_gate)
+        self.jump_window = int(jump_window)
         self._prev: list[Track] = []
         self.tracks: list[Track] = []
         self._next_id = 0
@@ -183,6 +203,8 @@ class Tracker:
         u = np.asarray(u, float)
         for tr in self.tracks:
             tr.filt.predict_transition(Phi, u)
+            if tr.snap is not None:
+                tr.snap.predict_transition(Phi, u)
 
     # ------------------------------------------------------------------ tracks
     def _new_filter(self, alpha: float):
@@ -279,6 +301,9 @@ class Tracker:
                 tr.scans += 1
                 tr.misses += 1
 
+        if self.jump_gate > 0:
+            self._check_jumps()
+
         # confirmation, deletion, pruning
         self._prev = list(self.tracks)
         M, N = self.confirm
@@ -323,6 +348,28 @@ class Tracker:
             res.born.append(tr.id)
         return res
 
+    def _check_jumps(self) -> None:
+        """A beacon is static, so a consistent track's estimate moves, over a few frames,
+        by no more than its earlier uncertainty allows (the shift of the mean has
+        covariance P_before - P_now <= P_before). A confirmed track whose mean moved farther
+        than `jump_gate` (squared Mahalanobis distance under the covariance of its
+        snapshot) took another beacon's bearings: it is put back to its snapshot (moved
+        by the ego-motion since), and the bearings since are lost to it."""
+        for tr in self.tracks:
+            if not tr.confirmed:
+                continue
+            if tr.snap is not None:
+                e = tr.mean - tr.snap.mean[0]
+                d2 = float(e @ np.linalg.solve(tr.snap.cov[0], e))
+                if d2 > self.jump_gate:
+                    tr.filt = _clone(tr.snap)
+                    tr.reverts += 1
+                    tr.snap_age = 0
+                    continue
+            tr.snap_age += 1
+            if tr.snap is None or tr.snap_age >= self.jump_window:
+                tr.snap, tr.snap_age = _clone(tr.filt), 0
+
     # ------------------------------------------------------------------ output
     def drop(self, track_id: int) -> bool:
         """Forget a track (e.g. its beacon was touched and put out: a dead track close to
@@ -344,6 +391,15 @@ class Tracker:
 
     def tentative_tracks(self) -> list[tuple[int, np.ndarray, np.ndarray]]:
         return [(tr.id, tr.mean.copy(), tr.cov.copy()) for tr in self.tracks if not tr.confirmed]
+
+
+def _clone(filt):
+    """A copy of a filter with its own state arrays (the camera geometry is shared)."""
+    c = copy.copy(filt)
+    for k, v in vars(filt).items():
+        if isinstance(v, np.ndarray):
+            setattr(c, k, v.copy())
+    return c
 
 
 __all__ = ["Tracker", "Track", "FrameResult", "GATE_99"]

@@ -14,8 +14,8 @@ binds tracks to beacon slots:
   not where the posts are. The current stage's two slots are bound to the pair of
   confirmed tracks ahead that looks most like the next gate, or to one well-known post
   and a virtual partner on the side where its poorly known partner can be (a "half
-  gate"). Status: see README, "The closed loop" (docs/layouts-anonymous/); the
-  tracker's mixing of posts nearly on one line of sight is what fails.
+  gate"). Status: see README, "The closed loop" (docs/layouts-anonymous/); most of
+  what still fails is the tracker's mixing of posts nearly on one line of sight.
 - "card" mode (not used by the runner: our scenarios' card positions ARE the true ones):
   tracks are matched to the course card by geometry. The card gives nominal world
   positions of the beacons (`card_world`, m) and
@@ -106,7 +106,8 @@ class TrackerEstimates:
         self._no_partner: set[int] = set()  # lone tracks looked around in vain
         self._look_t = None
         self._passed_at = None             # odometry-frame midpoint of the gate passed last
-        self._passes: list = []            # (the _passed_at before, was a half gate) a pass
+        self._passed_centre = None         # odometry-frame centre of that gate (half: virtual)
+        self._passes: list = []            # (_passed_at, _passed_centre before, was half) a pass
         self.redo = False                  # the half gate passed last was none: go back
         self.virtual = None                # (slot, anchor track id, side): a half gate
         self._odo = (0.0, 0.0, 0.0)
@@ -264,13 +265,14 @@ class TrackerEstimates:
         if stage < self.stage and self._passes:
             # the planner went back a stage (the redo below): the gate before is the last
             # one passed again
-            self._passed_at, _ = self._passes.pop()
+            self._passed_at, self._passed_centre, _ = self._passes.pop()
             for tid in [k for k, s in self.slot_of.items() if s not in self.stages[stage]]:
                 self._free(tid, t)
             self.stage, self.locked, self.virtual = stage, False, None
             self._looked = {}
         if stage != self.stage:
-            self._passes.append((self._passed_at, self.virtual is not None))
+            course0 = self._course()
+            self._passes.append((self._passed_at, self._passed_centre, self.virtual is not None))
             if not self.STRAIGHT_COURSE:
                 self.course_heading = self._odo[2]
             passed = [moved[k][0] for k, s in self.slot_of.items()
@@ -279,6 +281,11 @@ class TrackerEstimates:
                 # the passed gate's line, in the odometry frame: the course goes on beyond it
                 self._passed_at = self._to_odo(0.5 * sum(passed) if len(passed) == 2
                                                else passed[0])
+                self._passed_centre = self._passed_at
+                if len(passed) == 1 and self.virtual is not None:
+                    # a half gate: its centre is half a nominal gate from the anchor
+                    self._passed_centre = self._to_odo(passed[0] + 0.5 * self.virtual[2]
+                                                       * self.GATE_NOMINAL * _gate_line(course0))
             for st in self.stages[:min(stage, len(self.stages))]:
                 for tid in [k for k, s in self.slot_of.items() if s in st]:
                     self.retired.add(tid)
@@ -421,6 +428,17 @@ class TrackerEstimates:
     #: m: a post this close to the axis may have its partner on either side (the axis just
     #: misses some gates): there the witness decides, if there is one
     AXIS_MARGIN = 0.05
+    #: a slalom alternates: a gate's centre lies across the course axis from the centre of
+    #: the gate before it. A half gate whose post is within GATE_NOMINAL / 2 of the axis,
+    #: whose axis side would centre it more than ALTERNATE_MARGIN on the same side as the
+    #: gate passed last, takes the other side (`_half_side`): the random layouts centre
+    #: gates 0.1-0.5 m either side, so the post nearer the axis may lie on the gate's own
+    #: side of it (snake, identities off, with ANON_STEP: layouts 0-99 / 100-199: 84 / 80
+    #: of 100 without, 86 / 79 with it; 6 half gates on the wrong side on 0-99 -> 0)
+    ALTERNATE = True
+    #: m: a gate centred this close to the axis is on neither side (a course may centre
+    #: some gates on the axis: scenarios/snake-anonymous.toml does)
+    ALTERNATE_MARGIN = 0.15
     #: the slalom is straight: its course is the start heading for every gate (the robot
     #: starts facing along it; odometry keeps that heading to a fraction of a degree). With
     #: False the course is the robot's own heading when each stage began, which through a
@@ -464,6 +482,14 @@ class TrackerEstimates:
         """+1 or -1: the side of post `tid` (along its gate line) where its half gate's
         virtual partner goes (HALF_SIDE), or None (no half gate: "witness" found none)."""
         off = self._off_axis(moved[tid][0])
+        prev = None if self._passed_centre is None else float(self._passed_centre[1])
+        # the axis side's centre of the gate (left of the axis, m)
+        centre = off + (-1 if off > 0.0 else 1) * 0.5 * self.GATE_NOMINAL
+        if (self.ALTERNATE and prev is not None and abs(off) < 0.5 * self.GATE_NOMINAL
+                and centre * prev > 0.0 and abs(centre) > self.ALTERNATE_MARGIN):
+            # the axis side would centre this gate on the same side as the gate passed
+            # last, the other side centres it across the axis: a slalom alternates
+            return 1 if off > 0.0 else -1
         if self.HALF_SIDE == "witness" or abs(off) < self.AXIS_MARGIN:
             side = self._partner_side(moved, tid, course)
             if side is not None or self.HALF_SIDE == "witness":
@@ -474,7 +500,7 @@ class TrackerEstimates:
 
     def _redo_due(self) -> bool:
         """The gate passed last was a half gate (and REDO_SPACING is on)."""
-        return (self.REDO_SPACING > 0 and bool(self._passes) and self._passes[-1][1]
+        return (self.REDO_SPACING > 0 and bool(self._passes) and self._passes[-1][2]
                 and self._passed_at is not None)
 
     def _off_axis(self, m) -> float:

@@ -139,6 +139,25 @@ def test_five_beacons_with_misses_and_clutter_are_all_tracked(seed):
         assert len({x for x in origins[tid] if x >= 0}) == 1
 
 
+@pytest.mark.parametrize("jump_gate", [0.0, 40.0])
+def test_a_track_dragged_off_its_beacon_is_put_back(jump_gate):
+    # a confirmed track, then ten frames whose one bearing lies 2.4 sqrt(S) to the same
+    # side of its prediction: inside the gate every frame, as another beacon's bearings
+    # are while the two lines of sight cross. Static robot: nothing but that pull moves it
+    tr, _, _ = _run([(2.0, 0.4)], lambda t: (0.3, 0.4 * math.sin(t)), T=4, jump_gate=jump_gate)
+    (tid, m0, _), = tr.confirmed_tracks()
+    track, t = tr.track(tid), tr.t
+    for _ in range(10):
+        t += 0.2
+        ahat, S = tr._predicted(track)
+        tr.update(t, [ahat + 2.4 * math.sqrt(S)])
+    moved = float(np.hypot(*(track.mean - m0)))
+    if jump_gate:
+        assert moved < 0.05 and track.reverts >= 1       # put back to its snapshot
+    else:
+        assert moved > 0.5 and track.reverts == 0        # dragged away
+
+
 def test_tracker_estimates_bind_tracks_to_card_slots_and_free_slots():
     from beaconbot.tracker_estimates import TrackerEstimates
     B = np.array([(3.5, 1.3), (4.5, 0.7), (5.5, 0.0), (4.5, -0.8), (3.5, -1.4)])
@@ -366,6 +385,37 @@ def test_gates_mode_puts_a_half_gates_partner_on_the_course_axis_side():
     assert ad3.slot_of == {1: 0} and ad3.virtual == (1, 1, 1)
 
 
+def test_gates_mode_alternates_a_half_gates_centre_across_the_axis():
+    """ALTERNATE: a lone post within GATE_NOMINAL / 2 of the axis could have its gate's
+    centre on either side of the axis; a slalom alternates, so the centre goes across the
+    axis from the centre of the gate passed last. Here gate 0 was centred 0.3 m right of
+    the axis and the next post is 0.1 m left of it: its partner goes to its left (the axis
+    rule alone would have put it on its right, centring the gate right of the axis again).
+    Switched off, the axis rule decides."""
+    from beaconbot.tracker_estimates import TrackerEstimates
+    good = 0.05 ** 2 * np.eye(2)
+    gate0 = [(1, (1.5, -0.75), good), (2, (1.5, 0.15), good)]
+    for alternate, side in ((True, 1), (False, -1)):
+        ad = TrackerEstimates(4, mode="gates", stages=[(0, 1), (2, 3)], camera_d=D)
+        ad.ALTERNATE = alternate
+        ad.estimates(_FakeTracker(gate0), 1.0, stage=0)
+        # through gate 0, the robot at (1.7, 0) in the start frame; the post at (3.0, 0.1)
+        behind = [(i, (m[0] - 1.7, m[1]), P) for i, m, P in gate0]
+        ad.estimates(_FakeTracker(behind + [(3, (1.3, 0.1), good)]), 5.0, stage=1,
+                     odo=(1.7, 0.0, 0.0))
+        assert ad.virtual is not None and ad.virtual[1:] == (3, side)
+    # a gate centred on the axis is on neither side (ALTERNATE_MARGIN): after a gate
+    # centred 0.4 m left of it, the post 0.4 m right of the axis keeps its partner on its
+    # left (the other side would centre the gate 0.8 m right of the axis)
+    gate0 = [(1, (1.5, 0.0), good), (2, (1.5, 0.8), good)]
+    ad = TrackerEstimates(4, mode="gates", stages=[(0, 1), (2, 3)], camera_d=D)
+    ad.estimates(_FakeTracker(gate0), 1.0, stage=0)
+    behind = [(i, (m[0] - 1.7, m[1]), P) for i, m, P in gate0]
+    ad.estimates(_FakeTracker(behind + [(3, (1.3, -0.4), good)]), 5.0, stage=1,
+                 odo=(1.7, 0.0, 0.0))
+    assert ad.virtual is not None and ad.virtual[1:] == (3, 1)
+
+
 def test_gates_mode_keeps_the_start_heading_as_the_course_of_a_straight_slalom():
     """The course direction after a gate is the start heading (the slalom is straight), not
     the robot's own heading through the gate, which may be askew; switched off, it is."""
@@ -471,3 +521,28 @@ def test_gates_mode_takes_no_half_gate_on_a_young_anchor():
                            fov_half=math.radians(30))
     est = old.estimates(_FakeTracker(post, hits=TrackerEstimates.HALF_MIN_HITS), 1.0)
     assert old.virtual is not None and est.look is None
+
+
+def test_snake_with_anonymous_bearings_moves_at_most_anon_step_a_frame():
+    """In the anonymous snake (est.course set) every speed the planner asks for is scaled
+    so that the robot moves at most ANON_STEP per camera frame; with identities
+    (est.course None) it is not."""
+    from beaconbot.scenario import load_scenario
+    from beaconbot.tasks import Estimates, Planner
+    from beaconbot.world import Footprint
+    sc = load_scenario("scenarios/snake-anonymous.toml")
+    B = len(sc.beacons)
+    pl = Planner(sc, Footprint(-0.1, 0.1, 0.08), math.radians(30), camera_d=D, v_cruise=0.7)
+    est = Estimates(np.zeros((B, 2)), np.zeros(B, bool), np.full(B, -np.inf),
+                    course=0.0, obstacles=np.zeros((0, 2)))
+    _, v = pl.step(0.0, est)
+    per_frame = v * pl.v_cruise / sc.camera.rate_hz
+    assert per_frame == pytest.approx(Planner.EXPLORE_SPEED * min(
+        pl.v_cruise / sc.camera.rate_hz, Planner.ANON_STEP))
+    assert per_frame <= Planner.ANON_STEP
+    # a known gate straight ahead, identities on (no course): full speed far from it
+    mean = np.zeros((B, 2))
+    mean[0], mean[1] = (3.0, -0.4), (3.0, 0.4)
+    known = np.zeros(B, bool)
+    known[:2] = True
+    assert pl.step(0.0, Estimates(mean, known, np.zeros(B)))[1] == 1.0
