@@ -426,7 +426,8 @@ class TrackerEstimates:
     #: witness 96, axis 87 with AXIS_MARGIN 0 and 93 with 0.05 (real tracker: 68 / 67).
     HALF_SIDE = "axis"
     #: m: a post this close to the axis may have its partner on either side (the axis just
-    #: misses some gates): there the witness decides, if there is one
+    #: misses some gates): there the witness decides, if there is one (after a gate centred
+    #: off the axis, ALTERNATE decides)
     AXIS_MARGIN = 0.05
     #: a slalom alternates: a gate's centre lies across the course axis from the centre of
     #: the gate before it. A half gate whose post is within GATE_NOMINAL / 2 of the axis,
@@ -434,7 +435,11 @@ class TrackerEstimates:
     #: gate passed last, takes the other side (`_half_side`): the random layouts centre
     #: gates 0.1-0.5 m either side, so the post nearer the axis may lie on the gate's own
     #: side of it (snake, identities off, with ANON_STEP: layouts 0-99 / 100-199: 84 / 80
-    #: of 100 without, 86 / 79 with it; 6 half gates on the wrong side on 0-99 -> 0)
+    #: of 100 without, 86 / 79 with it; 6 half gates on the wrong side on 0-99 -> 0). A
+    #: post within AXIS_MARGIN of the axis takes, after such a gate, the side that centres
+    #: it across the axis from that gate's centre, instead of the witness's side (which
+    #: put 1 of the 3 wrong-side half gates left on layouts 100-199 there; 92 / 83 of 100
+    #: either way, with the jump check)
     ALTERNATE = True
     #: m: a gate centred this close to the axis is on neither side (a course may centre
     #: some gates on the axis: scenarios/snake-anonymous.toml does)
@@ -480,16 +485,21 @@ class TrackerEstimates:
 
     def _half_side(self, moved, tid: int, course: float):
         """+1 or -1: the side of post `tid` (along its gate line) where its half gate's
-        virtual partner goes (HALF_SIDE), or None (no half gate: "witness" found none)."""
+        virtual partner goes (ALTERNATE, then HALF_SIDE), or None (no half gate: "witness"
+        found none)."""
         off = self._off_axis(moved[tid][0])
         prev = None if self._passed_centre is None else float(self._passed_centre[1])
         # the axis side's centre of the gate (left of the axis, m)
         centre = off + (-1 if off > 0.0 else 1) * 0.5 * self.GATE_NOMINAL
         if (self.ALTERNATE and prev is not None and abs(off) < 0.5 * self.GATE_NOMINAL
-                and centre * prev > 0.0 and abs(centre) > self.ALTERNATE_MARGIN):
-            # the axis side would centre this gate on the same side as the gate passed
-            # last, the other side centres it across the axis: a slalom alternates
-            return 1 if off > 0.0 else -1
+                and abs(prev) > self.ALTERNATE_MARGIN):
+            if centre * prev > 0.0 and abs(centre) > self.ALTERNATE_MARGIN:
+                # the axis side would centre this gate on the same side as the gate passed
+                # last, the other side centres it across the axis: a slalom alternates
+                return 1 if off > 0.0 else -1
+            if abs(off) < self.AXIS_MARGIN:
+                # on the axis either side centres the gate off it: across from the last
+                return -1 if prev > 0.0 else 1
         if self.HALF_SIDE == "witness" or abs(off) < self.AXIS_MARGIN:
             side = self._partner_side(moved, tid, course)
             if side is not None or self.HALF_SIDE == "witness":

@@ -414,6 +414,18 @@ def test_gates_mode_alternates_a_half_gates_centre_across_the_axis():
     ad.estimates(_FakeTracker(behind + [(3, (1.3, -0.4), good)]), 5.0, stage=1,
                  odo=(1.7, 0.0, 0.0))
     assert ad.virtual is not None and ad.virtual[1:] == (3, 1)
+    # a post on the axis (within AXIS_MARGIN), a witness on its right: after a gate
+    # centred right of the axis the centre goes left of it, whatever the witness says
+    gate0 = [(1, (1.5, -0.75), good), (2, (1.5, 0.15), good)]
+    witness = (4, (1.5, -1.0), _along_sight((1.5, -1.0), 0.5))
+    for alternate, side in ((True, 1), (False, -1)):
+        ad = TrackerEstimates(4, mode="gates", stages=[(0, 1), (2, 3)], camera_d=D)
+        ad.ALTERNATE = alternate
+        ad.estimates(_FakeTracker(gate0), 1.0, stage=0)
+        behind = [(i, (m[0] - 1.7, m[1]), P) for i, m, P in gate0]
+        ad.estimates(_FakeTracker(behind + [(3, (1.3, 0.02), good), witness]), 5.0, stage=1,
+                     odo=(1.7, 0.0, 0.0))
+        assert ad.virtual is not None and ad.virtual[1:] == (3, side)
 
 
 def test_gates_mode_keeps_the_start_heading_as_the_course_of_a_straight_slalom():
