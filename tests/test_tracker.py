@@ -394,38 +394,31 @@ def test_gates_mode_alternates_a_half_gates_centre_across_the_axis():
     Switched off, the axis rule decides."""
     from beaconbot.tracker_estimates import TrackerEstimates
     good = 0.05 ** 2 * np.eye(2)
-    gate0 = [(1, (1.5, -0.75), good), (2, (1.5, 0.15), good)]
-    for alternate, side in ((True, 1), (False, -1)):
+
+    def side_after(gate0_y, post_y, alternate=True, others=()):
+        """The half-gate side of a post at start-frame (3.0, post_y), with the robot at
+        (1.7, 0) just through gate 0 (posts at x = 1.5, y = gate0_y)."""
         ad = TrackerEstimates(4, mode="gates", stages=[(0, 1), (2, 3)], camera_d=D)
         ad.ALTERNATE = alternate
+        gate0 = [(1, (1.5, gate0_y[0]), good), (2, (1.5, gate0_y[1]), good)]
         ad.estimates(_FakeTracker(gate0), 1.0, stage=0)
-        # through gate 0, the robot at (1.7, 0) in the start frame; the post at (3.0, 0.1)
         behind = [(i, (m[0] - 1.7, m[1]), P) for i, m, P in gate0]
-        ad.estimates(_FakeTracker(behind + [(3, (1.3, 0.1), good)]), 5.0, stage=1,
-                     odo=(1.7, 0.0, 0.0))
-        assert ad.virtual is not None and ad.virtual[1:] == (3, side)
+        ad.estimates(_FakeTracker(behind + [(3, (1.3, post_y), good), *others]), 5.0,
+                     stage=1, odo=(1.7, 0.0, 0.0))
+        assert ad.virtual is not None and ad.virtual[1] == 3
+        return ad.virtual[2]
+
+    assert side_after((-0.75, 0.15), 0.1) == 1
+    assert side_after((-0.75, 0.15), 0.1, alternate=False) == -1
     # a gate centred on the axis is on neither side (ALTERNATE_MARGIN): after a gate
     # centred 0.4 m left of it, the post 0.4 m right of the axis keeps its partner on its
     # left (the other side would centre the gate 0.8 m right of the axis)
-    gate0 = [(1, (1.5, 0.0), good), (2, (1.5, 0.8), good)]
-    ad = TrackerEstimates(4, mode="gates", stages=[(0, 1), (2, 3)], camera_d=D)
-    ad.estimates(_FakeTracker(gate0), 1.0, stage=0)
-    behind = [(i, (m[0] - 1.7, m[1]), P) for i, m, P in gate0]
-    ad.estimates(_FakeTracker(behind + [(3, (1.3, -0.4), good)]), 5.0, stage=1,
-                 odo=(1.7, 0.0, 0.0))
-    assert ad.virtual is not None and ad.virtual[1:] == (3, 1)
+    assert side_after((0.0, 0.8), -0.4) == 1
     # a post on the axis (within AXIS_MARGIN), a witness on its right: after a gate
     # centred right of the axis the centre goes left of it, whatever the witness says
-    gate0 = [(1, (1.5, -0.75), good), (2, (1.5, 0.15), good)]
     witness = (4, (1.5, -1.0), _along_sight((1.5, -1.0), 0.5))
-    for alternate, side in ((True, 1), (False, -1)):
-        ad = TrackerEstimates(4, mode="gates", stages=[(0, 1), (2, 3)], camera_d=D)
-        ad.ALTERNATE = alternate
-        ad.estimates(_FakeTracker(gate0), 1.0, stage=0)
-        behind = [(i, (m[0] - 1.7, m[1]), P) for i, m, P in gate0]
-        ad.estimates(_FakeTracker(behind + [(3, (1.3, 0.02), good), witness]), 5.0, stage=1,
-                     odo=(1.7, 0.0, 0.0))
-        assert ad.virtual is not None and ad.virtual[1:] == (3, side)
+    assert side_after((-0.75, 0.15), 0.02, others=[witness]) == 1
+    assert side_after((-0.75, 0.15), 0.02, alternate=False, others=[witness]) == -1
 
 
 def test_gates_mode_keeps_the_start_heading_as_the_course_of_a_straight_slalom():
