@@ -62,7 +62,6 @@ Units: m, rad, s; body frame O'X'Y' (X' forward, Y' left), camera at x' = -d.
 
 from __future__ import annotations
 
-import copy
 import math
 from dataclasses import dataclass, field
 
@@ -362,13 +361,13 @@ class Tracker:
                 e = tr.mean - tr.snap.mean[0]
                 d2 = float(e @ np.linalg.solve(tr.snap.cov[0], e))
                 if d2 > self.jump_gate:
-                    tr.filt = _clone(tr.snap)
+                    tr.filt = tr.snap.copy()
                     tr.reverts += 1
                     tr.snap_age = 0
                     continue
             tr.snap_age += 1
             if tr.snap is None or tr.snap_age >= self.jump_window:
-                tr.snap, tr.snap_age = _clone(tr.filt), 0
+                tr.snap, tr.snap_age = tr.filt.copy(), 0
 
     # ------------------------------------------------------------------ output
     def drop(self, track_id: int) -> bool:
@@ -391,15 +390,6 @@ class Tracker:
 
     def tentative_tracks(self) -> list[tuple[int, np.ndarray, np.ndarray]]:
         return [(tr.id, tr.mean.copy(), tr.cov.copy()) for tr in self.tracks if not tr.confirmed]
-
-
-def _clone(filt):
-    """A copy of a filter with its own state arrays (the camera geometry is shared)."""
-    c = copy.copy(filt)
-    for k, v in vars(filt).items():
-        if isinstance(v, np.ndarray):
-            setattr(c, k, v.copy())
-    return c
 
 
 __all__ = ["Tracker", "Track", "FrameResult", "GATE_99"]

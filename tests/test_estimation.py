@@ -81,6 +81,25 @@ def test_ekf_and_ukf_agree_when_the_problem_is_nearly_linear():
 
 
 @pytest.mark.parametrize("name", FILTER_NAMES)
+def test_a_batch_filters_copy_is_independent(name):
+    """BatchFilter.copy (the tracker's snapshots): stepping the original leaves the copy's
+    state and counters as they were, and stepping the copy alike gives the same numbers."""
+    m0 = np.array([[1.4, 0.5], [1.0, 0.2]])
+    b = make_batch_filter(name, m0, np.broadcast_to(polar_cov(0.3, 1.4, 0.3, 0.05), (2, 2, 2)),
+                          CAM)
+    c = b.copy()
+    mean0, cov0, acc0 = c.mean.copy(), c.cov.copy(), c.accepted
+    for f in (b, c):
+        f.predict(0.05, 0.4, 0.2)
+        f.update(np.array([0.35, 0.2]), SIG)
+        if f is b:
+            assert np.array_equal(c.mean, mean0) and np.array_equal(c.cov, cov0)
+            assert c.accepted == acc0 and c.rejected is not b.rejected
+    assert np.array_equal(b.mean, c.mean) and np.array_equal(b.cov, c.cov)
+    assert b.accepted == c.accepted
+
+
+@pytest.mark.parametrize("name", FILTER_NAMES)
 def test_vectorised_filter_matches_single_run_filter(name):
     """ekf / ukf: numpy batch vs filterpy; paper / mpekf: batch with N = 3 vs N = 1."""
     rng = np.random.default_rng(5)

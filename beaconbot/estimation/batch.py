@@ -20,6 +20,8 @@ bit). The UKF needs one number.
 
 from __future__ import annotations
 
+import copy
+
 import numpy as np
 
 from beaconbot.camera import CameraGeometry, wrap_angle
@@ -57,6 +59,16 @@ class BatchFilter:
     @property
     def n(self) -> int:
         return self.x.shape[0]
+
+    def copy(self) -> "BatchFilter":
+        """An independent copy: its own state arrays and counters (the camera geometry,
+        which never changes, is shared)."""
+        c = copy.copy(self)
+        for k, v in vars(self).items():
+            if isinstance(v, np.ndarray):
+                setattr(c, k, v.copy())
+        c.rejected = dict(self.rejected)
+        return c
 
     @property
     def mean(self) -> np.ndarray:
