@@ -106,8 +106,8 @@ class TrackerEstimates:
         self._no_partner: set[int] = set()  # lone tracks looked around in vain
         self._look_t = None
         self._passed_at = None             # odometry-frame midpoint of the gate passed last
-        self._passed_centre = None         # odometry-frame centre of that gate (half: virtual)
-        self._passes: list = []            # (_passed_at, _passed_centre before, was half) a pass
+        self._passed_off = None            # m: that gate's centre left of the course axis
+        self._passes: list = []            # (_passed_at, _passed_off before, was half) a pass
         self.redo = False                  # the half gate passed last was none: go back
         self.virtual = None                # (slot, anchor track id, side): a half gate
         self._odo = (0.0, 0.0, 0.0)
@@ -265,27 +265,26 @@ class TrackerEstimates:
         if stage < self.stage and self._passes:
             # the planner went back a stage (the redo below): the gate before is the last
             # one passed again
-            self._passed_at, self._passed_centre, _ = self._passes.pop()
+            self._passed_at, self._passed_off, _ = self._passes.pop()
             for tid in [k for k, s in self.slot_of.items() if s not in self.stages[stage]]:
                 self._free(tid, t)
             self.stage, self.locked, self.virtual = stage, False, None
             self._looked = {}
         if stage != self.stage:
-            course0 = self._course()
-            self._passes.append((self._passed_at, self._passed_centre, self.virtual is not None))
-            if not self.STRAIGHT_COURSE:
-                self.course_heading = self._odo[2]
+            self._passes.append((self._passed_at, self._passed_off, self.virtual is not None))
             passed = [moved[k][0] for k, s in self.slot_of.items()
                       if s in self.stages[self.stage] and k in moved]
             if passed:
                 # the passed gate's line, in the odometry frame: the course goes on beyond it
                 self._passed_at = self._to_odo(0.5 * sum(passed) if len(passed) == 2
                                                else passed[0])
-                self._passed_centre = self._passed_at
                 if len(passed) == 1 and self.virtual is not None:
-                    # a half gate: its centre is half a nominal gate from the anchor
-                    self._passed_centre = self._to_odo(passed[0] + 0.5 * self.virtual[2]
-                                                       * self.GATE_NOMINAL * _gate_line(course0))
+                    # a half gate: its other post is the virtual one
+                    passed.append(self._virtual_post(passed[0], self.virtual[2]))
+                self._passed_off = self._off_axis(0.5 * sum(passed) if len(passed) == 2
+                                                  else passed[0])
+            if not self.STRAIGHT_COURSE:
+                self.course_heading = self._odo[2]
             for st in self.stages[:min(stage, len(self.stages))]:
                 for tid in [k for k, s in self.slot_of.items() if s in st]:
                     self.retired.add(tid)
@@ -488,7 +487,7 @@ class TrackerEstimates:
         virtual partner goes (ALTERNATE, then HALF_SIDE), or None (no half gate: "witness"
         found none)."""
         off = self._off_axis(moved[tid][0])
-        prev = None if self._passed_centre is None else float(self._passed_centre[1])
+        prev = self._passed_off
         # the axis side's centre of the gate (left of the axis, m)
         centre = off + (-1 if off > 0.0 else 1) * 0.5 * self.GATE_NOMINAL
         if (self.ALTERNATE and prev is not None and abs(off) < 0.5 * self.GATE_NOMINAL
@@ -507,6 +506,11 @@ class TrackerEstimates:
         # the gates of a slalom sit across the axis: a post to the left of it has its
         # partner to its right, and the other way round
         return -1 if off > 0.0 else 1
+
+    def _virtual_post(self, anchor, side: int) -> np.ndarray:
+        """Body-frame position (2,) m of a half gate's virtual post: GATE_NOMINAL from its
+        anchor (body frame, m) along the gate line, to its left (side +1) or right (-1)."""
+        return anchor + side * self.GATE_NOMINAL * _gate_line(self._course())
 
     def _redo_due(self) -> bool:
         """The gate passed last was a half gate (and REDO_SPACING is on)."""
@@ -601,7 +605,7 @@ class TrackerEstimates:
             slot, anchor, side = self.virtual
             k = self.slot_of.get(anchor)
             if k is not None and known[k]:
-                mean[slot] = mean[k] + side * self.GATE_NOMINAL * _gate_line(self._course())
+                mean[slot] = self._virtual_post(mean[k], side)
                 known[slot] = True
                 last[slot] = last[k]
                 missed[slot] = missed[k]
