@@ -549,6 +549,9 @@ def run_episode(scenario: Scenario, *, seed: int | None = None, control: Control
                     by_t.setdefault(m.t, []).append(m.bearing)
                 for tf in sorted(by_t) or [t_now]:
                     tracker.update(tf, by_t.get(tf, []))
+                    # the same frame, with the pose it was taken from, for the bearings'
+                    # evidence on a half gate's side (TrackerEstimates.HALF_EVIDENCE)
+                    slots.frame((ox, oy, oth), by_t.get(tf, []))
             acc_th, au0, au1 = 0.0, 0.0, 0.0
             truth = world_to_body(bw, pose)
             for m in meas:

@@ -35,6 +35,7 @@ for its per-beacon filters).
 from __future__ import annotations
 
 import math
+from collections import deque
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment
@@ -58,6 +59,51 @@ def _gate_line(course: float) -> np.ndarray:
     return np.array([-math.sin(course), math.cos(course)])
 
 
+def partner_evidence(frames, anchor, line, *, camera_d: float, half_fov: float, tol: float,
+                     p_detect: float, p_other: float, widths) -> dict:
+    """How well the recent bearings support a gate partner of a post on either side.
+
+    frames: sequence of (odometry pose (x, y, heading) at the frame, bearings (D,) rad);
+    anchor (2,): the post, odometry frame (m); line (2,): unit vector along its gate line
+    (side +1 is along it); widths (W,) m: the candidate gate widths. A partner on side s
+    at width w sits at anchor + s w line, and in every frame where that point was in view
+    (not within 2 tol of the anchor's own bearing) it should have had a bearing within tol
+    of where it was seen from (probability p_detect), where another bearing lands with
+    probability p_other. Returns {s: (log-likelihood ratio, w)} for s = +1, -1: the largest
+    over widths of sum over those frames of log(p_detect / p_other) per hit and
+    log((1 - p_detect) / (1 - p_other)) per miss (0 with no frame in view).
+
+    A lone post whose partner's range is poorly known (its bearings carry no parallax, or
+    the tracker lost it) is thus paired by its bearings along the one line the partner
+    can be on -- a parallax test over the robot's recent motion, which needs no range."""
+    widths = np.asarray(widths, float)
+    if not len(frames):
+        return {s: (0.0, float(widths[len(widths) // 2])) for s in (1, -1)}
+    pose = np.array([f[0] for f in frames], float)                       # (F, 3)
+    cam = pose[:, :2] - camera_d * np.stack([np.cos(pose[:, 2]), np.sin(pose[:, 2])], -1)
+    a = np.asarray(anchor, float)
+    r_a = a - cam
+    b_anchor = np.angle(np.exp(1j * (np.arctan2(r_a[:, 1], r_a[:, 0]) - pose[:, 2])))
+    hit_llr = math.log(p_detect / p_other)
+    miss_llr = math.log((1.0 - p_detect) / (1.0 - p_other))
+    out = {}
+    for side in (1, -1):
+        q = a[None, :] + side * widths[:, None] * np.asarray(line, float)[None, :]   # (W, 2)
+        rel = q[None, :, :] - cam[:, None, :]                                       # (F, W, 2)
+        brg = np.angle(np.exp(1j * (np.arctan2(rel[..., 1], rel[..., 0]) - pose[:, 2:3])))
+        seen = (np.abs(brg) < half_fov - tol) & (np.abs(brg - b_anchor[:, None]) > 2 * tol)
+        hit = np.zeros_like(seen)
+        for k, (_, bs) in enumerate(frames):
+            bs = np.asarray(bs, float)
+            if len(bs):
+                hit[k] = (np.abs(np.angle(np.exp(1j * (bs[None, :] - brg[k][:, None]))))
+                          < tol).any(1)
+        llr = np.where(seen, np.where(hit, hit_llr, miss_llr), 0.0).sum(0)          # (W,)
+        j = int(np.argmax(llr))
+        out[side] = (float(llr[j]), float(widths[j]))
+    return out
+
+
 def pose_compose(start, odo) -> np.ndarray:
     """World pose (x, y, heading) of the robot from its start pose and the odometry pose
     (dead reckoning in the start frame)."""
@@ -76,7 +122,7 @@ class TrackerEstimates:
     def __init__(self, n_beacons: int, *, mode: str = "free", card_world=None,
                  start=(0.0, 0.0, 0.0), card_sigma: float = 0.3, gate: float = CHI2_2_99,
                  keep_gate: float = 4 * CHI2_2_99, stages=None, camera_d: float = 0.0,
-                 fov_half: float = math.pi / 4):
+                 fov_half: float = math.pi / 4, p_detect: float = 0.9):
         if mode not in ("free", "card", "gates"):
             raise ValueError(f"mode must be 'free', 'card' or 'gates', got {mode!r}")
         if mode == "gates" and not stages:
@@ -101,6 +147,7 @@ class TrackerEstimates:
         self.course_heading = 0.0          # odometry heading of the course (rad)
         self.camera_d = float(camera_d)    # m: camera at x' = -camera_d
         self.fov_half = float(fov_half)    # rad
+        self.p_detect = float(p_detect)    # the camera's probability of detection
         self.look = None                   # (2,) body point to bring into view, or None
         self._looked: dict = {}            # (track id, side) -> s in view
         self._no_partner: set[int] = set()  # lone tracks looked around in vain
@@ -111,6 +158,7 @@ class TrackerEstimates:
         self.redo = False                  # the half gate passed last was none: go back
         self.virtual = None                # (slot, anchor track id, side): a half gate
         self._odo = (0.0, 0.0, 0.0)
+        self._frames: deque = deque(maxlen=self.EVIDENCE_FRAMES)   # (odometry pose, bearings)
 
     @classmethod
     def for_scenario(cls, scenario, *, card_sigma: float = 0.3, camera_d: float = 0.0,
@@ -125,7 +173,8 @@ class TrackerEstimates:
             return cls(B, mode="gates", stages=[s.beacons for s in scenario.stages],
                        camera_d=camera_d,
                        fov_half=(math.radians(0.5 * scenario.camera.fov_deg)
-                                 if fov_half is None else fov_half))
+                                 if fov_half is None else fov_half),
+                       p_detect=min(max(scenario.camera.detection_probability, 0.05), 0.99))
         card = np.array([b.pos for b in scenario.beacons], float).reshape(B, 2)
         return cls(B, mode="card", card_world=card, start=scenario.robot.start,
                    card_sigma=card_sigma)
@@ -243,10 +292,13 @@ class TrackerEstimates:
 
         - **Half gate**: if the post is an anchor (HALF_SIGMA, HALF_FRESH, HALF_MIN_HITS),
           the stage's slots are the post and a virtual partner GATE_NOMINAL from it along
-          the gate line (square to the course) on the side of the course axis (`_half_side`:
-          HALF_SIDE "axis"; within AXIS_MARGIN of the axis, or with "witness", the side
-          where some track can be its partner, `_partner_side`, and with "witness" no half
-          gate if there is none): the robot drives through at half a gate's width from
+          the gate line (square to the course) on the side that centres the gate across
+          the axis from the gate passed last (ALTERNATE), else on the side where the
+          recent bearings put the partner (HALF_EVIDENCE, `partner_evidence`), else on
+          the side of the course axis (`_half_side`: HALF_SIDE "axis"; within
+          AXIS_MARGIN of the axis, or with "witness", the side where some track can be
+          its partner, `_partner_side`, and with "witness" no half gate if there is
+          none): the robot drives through at half a gate's width from
           the known post. The real pair takes over as soon as the partner is well known;
           a half gate within LOCK_RANGE is final like a pair.
         - Else `look` is set to where its partner would be (0.85 m either way along its
@@ -482,10 +534,59 @@ class TrackerEstimates:
                         best[side] = (rank, d2)
         return min(best, key=best.get) if best else None
 
+    #: a half gate's side by the bearings' evidence (`_evidence_side`), where alternation
+    #: does not decide (the first gate; after a gate centred on the axis): the random
+    #: layouts put the first gate's near post within 0.4 m of the axis on either side of
+    #: it, so there the axis rule is a coin toss, and the witness (a track whose line of
+    #: sight passes where the partner can be) is often a post of a later gate. Snake,
+    #: identities off, layouts 0-99 / 100-199: 92 / 83 of 100 without, 92 / 86 with it
+    #: (3 first gates on 100-199 passed on the wrong side -> 0, no new failure). Used
+    #: before alternation as well (its evidence overrode the alternation's side, which was
+    #: right, at 14 second gates): 78 / 79
+    HALF_EVIDENCE = True
+    #: frames of bearings kept for the evidence (8 s at 5 Hz)
+    EVIDENCE_FRAMES = 40
+    #: rad: a bearing this close to where the partner would be seen counts as its (2 sigma
+    #: of the 0.5 deg noise). The snake's rates are the same with 1, 1.5 and 2 deg; with 2
+    #: deg a post of the next gate, nearly in line with a partner position on the wrong
+    #: side over part of the drive, lent that side evidence (tests/test_tracker.py)
+    EVIDENCE_TOL = math.radians(1.0)
+    #: the chance that some other bearing (clutter, another post) lands within the
+    #: tolerance: one clutter bearing and 3-5 posts a frame in a 60 deg view (a guess on
+    #: the safe side: that is about 0.1 in a 2 deg window)
+    EVIDENCE_P_OTHER = 0.15
+    #: a side whose log-likelihood ratio is this large (log 100), and this much larger
+    #: than the other side's, is the half gate's side
+    EVIDENCE_LLR = 4.6
+
+    def frame(self, odo, bearings) -> None:
+        """Record one camera frame ("gates" mode): the odometry pose (x, y, heading) when
+        the tracker took it and its anonymous bearings (rad), for `_evidence_side`."""
+        if self.mode == "gates":
+            self._frames.append((tuple(float(v) for v in odo),
+                                 np.asarray(bearings, float).ravel().copy()))
+
+    def _evidence_side(self, moved, tid: int):
+        """+1 or -1: the side of post `tid` where the recent bearings put its partner
+        (`partner_evidence` over the last EVIDENCE_FRAMES frames, gate widths GATE_WIDTH,
+        the gate line square to the course), if one side's evidence is decisive
+        (EVIDENCE_LLR); else None."""
+        if not self.HALF_EVIDENCE or not self._frames:
+            return None
+        ev = partner_evidence(self._frames, self._to_odo(moved[tid][0]),
+                              _gate_line(self.course_heading), camera_d=self.camera_d,
+                              half_fov=self.fov_half, tol=self.EVIDENCE_TOL,
+                              p_detect=self.p_detect, p_other=self.EVIDENCE_P_OTHER,
+                              widths=np.arange(GATE_WIDTH[0], GATE_WIDTH[1] + 1e-9, 0.025))
+        best = max(ev, key=lambda k: ev[k][0])
+        if ev[best][0] >= self.EVIDENCE_LLR and ev[best][0] - ev[-best][0] >= self.EVIDENCE_LLR:
+            return best
+        return None
+
     def _half_side(self, moved, tid: int, course: float):
         """+1 or -1: the side of post `tid` (along its gate line) where its half gate's
-        virtual partner goes (ALTERNATE, then HALF_SIDE), or None (no half gate: "witness"
-        found none)."""
+        virtual partner goes (ALTERNATE, then HALF_EVIDENCE, then HALF_SIDE), or None (no
+        half gate: "witness" found none)."""
         off = self._off_axis(moved[tid][0])
         prev = self._passed_off
         # the axis side's centre of the gate (left of the axis, m)
@@ -499,6 +600,11 @@ class TrackerEstimates:
             if abs(off) < self.AXIS_MARGIN:
                 # on the axis either side centres the gate off it: across from the last
                 return -1 if prev > 0.0 else 1
+            if centre * prev < 0.0:
+                return -1 if off > 0.0 else 1      # the axis side alternates
+        side = self._evidence_side(moved, tid)
+        if side is not None:
+            return side
         if self.HALF_SIDE == "witness" or abs(off) < self.AXIS_MARGIN:
             side = self._partner_side(moved, tid, course)
             if side is not None or self.HALF_SIDE == "witness":

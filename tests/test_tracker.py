@@ -551,3 +551,68 @@ def test_snake_with_anonymous_bearings_moves_at_most_anon_step_a_frame():
     known = np.zeros(B, bool)
     known[:2] = True
     assert pl.step(0.0, Estimates(mean, known, np.zeros(B)))[1] == 1.0
+
+
+def _frames_along_x(posts, xs, *, seed=0, clutter=1.0, pd=0.9, d=D):
+    """Camera frames (odometry pose, bearings) of a robot driving along the x axis through
+    `xs` (m) and seeing `posts` (start frame) within +-30 deg, with 0.5 deg noise, misses
+    and uniform clutter."""
+    rng = np.random.default_rng(seed)
+    frames = []
+    for x in xs:
+        b = [math.atan2(py, px - x + d) for px, py in posts]
+        b = [a + rng.normal(0, math.radians(0.5)) for a in b
+             if abs(a) < math.radians(30) and rng.random() < pd]
+        b += rng.uniform(-math.radians(30), math.radians(30), rng.poisson(clutter)).tolist()
+        frames.append(((float(x), 0.0, 0.0), np.array(b)))
+    return frames
+
+
+def test_partner_evidence_finds_the_side_and_width_of_a_posts_partner():
+    """partner_evidence: the bearings of a drive towards a gate (posts 0.8 m apart, the
+    partner on the right of the post, the next gate's posts beyond) support a partner on
+    the right at about the right width and not one on the left; without the partner
+    neither side has evidence, though a post of the next gate is nearly in line with a
+    partner position on the left over part of the drive."""
+    from beaconbot.tracker_estimates import partner_evidence
+    post, partner = (1.5, -0.02), (1.5, -0.82)
+    others = [(3.0, 0.0), (3.0, 0.85)]
+
+    def evidence(posts, seed):
+        frames = _frames_along_x(posts, np.arange(-1.2, 0.3, 0.06), seed=seed)
+        return partner_evidence(frames, post, (0.0, 1.0), camera_d=D,
+                                half_fov=math.radians(30), tol=math.radians(1.0),
+                                p_detect=0.9, p_other=0.15,
+                                widths=np.arange(0.55, 1.2001, 0.025))
+
+    for seed in range(3):
+        ev = evidence([post, partner, *others], seed)
+        assert ev[-1][0] > 10.0 and ev[-1][0] - ev[1][0] > 10.0
+        assert abs(ev[-1][1] - 0.8) < 0.1
+        ev = evidence([post, *others], seed)
+        assert max(ev[1][0], ev[-1][0]) < 4.6
+
+
+def test_gates_mode_takes_a_first_half_gates_side_from_the_bearings():
+    """HALF_EVIDENCE: the first gate's post lies 0.02 m right of the axis, so the axis rule
+    would put its partner on the left; the frames recorded on the way (`frame`) saw the
+    partner on the right, and the half gate goes there. Switched off, the axis rule
+    decides."""
+    from beaconbot.tracker_estimates import TrackerEstimates
+    good = 0.05 ** 2 * np.eye(2)
+    post, partner = (1.5, -0.02), (1.5, -0.82)
+    xs = np.arange(-1.2, 0.3, 0.06)
+    sides = {}
+    for on in (True, False):
+        ad = TrackerEstimates(4, mode="gates", stages=[(0, 1), (2, 3)], camera_d=D,
+                              fov_half=math.radians(30))
+        ad.HALF_EVIDENCE = on
+        ad.AXIS_MARGIN = 0.0
+        for odo, b in _frames_along_x([post, partner], xs):
+            ad.frame(odo, b)
+        x = float(xs[-1])
+        ad.estimates(_FakeTracker([(1, (post[0] - x, post[1]), good)]), 3.0, stage=0,
+                     odo=(x, 0.0, 0.0))
+        assert ad.virtual is not None and ad.virtual[1] == 1
+        sides[on] = ad.virtual[2]
+    assert sides == {True: -1, False: 1}
