@@ -248,6 +248,17 @@ class TrackerEstimates:
     LOOK_RANGE = 2.0
     #: m: posts of the next gate lie this far beyond the last passed gate's line at least
     PASSED_MARGIN = 0.4
+    #: m: ... and this far beyond it when the gate passed last was a pair (both posts well
+    #: known, so its line is): gates are farther apart than REDO_SPACING. A track just
+    #: beyond a pair's line is most often a post of that gate seen again after the turn,
+    #: its range wrong: taken as the next gate's half-gate anchor, the robot "passed" it
+    #: at once and turned into the real post. After a half gate the margin stays
+    #: PASSED_MARGIN, for the redo needs the real gate found just beyond it. Snake,
+    #: identities off, layouts 0-99 / 100-199 / 200-399: 92 / 86 / 173 (of 200) with
+    #: PASSED_MARGIN after every gate, 92 / 89 / 184 with this (0.9 m after every gate,
+    #: half gates included: 86 / 92 / 179; the redo could no longer see the real gate).
+    #: 0 switches it off
+    PASSED_MARGIN_PAIR = 0.9
     #: m: tracks estimated farther than this are not considered for the next gate
     MAX_RANGE = 5.0
     #: m: the next gate's midpoint lies at most this far beyond the gate passed last, along
@@ -635,10 +646,16 @@ class TrackerEstimates:
 
     def _beyond_passed(self, m) -> bool:
         """The course only goes forward: a post of a gate to come lies at least
-        PASSED_MARGIN beyond the line of the gate passed last (along the course heading).
+        PASSED_MARGIN (PASSED_MARGIN_PAIR after a pair) beyond the line of the gate passed
+        last (along the course heading).
         This keeps the posts of a passed gate, seen again as new tracks after a turn, from
         being taken for the next gate."""
-        return self._passed_at is None or self._along(m) > self.PASSED_MARGIN
+        if self._passed_at is None:
+            return True
+        margin = self.PASSED_MARGIN
+        if self.PASSED_MARGIN_PAIR and self._passes and not self._passes[-1][2]:
+            margin = self.PASSED_MARGIN_PAIR
+        return self._along(m) > margin
 
     def _within_spacing(self, m) -> bool:
         """Body-frame point m is at most GATE_SPACING_MAX beyond the gate passed last

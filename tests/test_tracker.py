@@ -616,3 +616,28 @@ def test_gates_mode_takes_a_first_half_gates_side_from_the_bearings():
         assert ad.virtual is not None and ad.virtual[1] == 1
         sides[on] = ad.virtual[2]
     assert sides == {True: -1, False: 1}
+
+
+def test_gates_mode_takes_no_post_just_beyond_a_passed_pair_for_the_next_gate():
+    """PASSED_MARGIN_PAIR: after a gate passed as a pair, a well-known lone post 0.6 m
+    beyond its line (a post of that gate seen again, its range wrong) is not the next
+    gate's half-gate anchor -- gates are farther apart; one 1.4 m beyond is. Switched off,
+    the post 0.6 m beyond is taken."""
+    from beaconbot.tracker_estimates import TrackerEstimates
+    good = 0.05 ** 2 * np.eye(2)
+
+    def anchor_after_pair(post_x, margin):
+        ad = TrackerEstimates(4, mode="gates", stages=[(0, 1), (2, 3)], camera_d=D)
+        ad.PASSED_MARGIN_PAIR = margin
+        gate0 = [(1, (1.5, -0.4), good), (2, (1.5, 0.4), good)]
+        ad.estimates(_FakeTracker(gate0), 1.0, stage=0)
+        assert ad.slot_of == {1: 0, 2: 1} and ad.virtual is None
+        x = 1.7                                      # the robot just through gate 0
+        tracks = [(i, (m[0] - x, m[1]), P) for i, m, P in gate0]
+        tracks.append((3, (post_x - x, -0.3), good))
+        ad.estimates(_FakeTracker(tracks), 5.0, stage=1, odo=(x, 0.0, 0.0))
+        return None if ad.virtual is None else ad.virtual[1]
+
+    assert anchor_after_pair(2.1, TrackerEstimates.PASSED_MARGIN_PAIR) is None
+    assert anchor_after_pair(2.9, TrackerEstimates.PASSED_MARGIN_PAIR) == 3
+    assert anchor_after_pair(2.1, 0.0) == 3
