@@ -563,8 +563,9 @@ class TrackerEstimates:
     #: side over part of the drive, lent that side evidence (tests/test_tracker.py)
     EVIDENCE_TOL = math.radians(1.0)
     #: the chance that some other bearing (clutter, another post) lands within the
-    #: tolerance: one clutter bearing and 3-5 posts a frame in a 60 deg view (a guess on
-    #: the safe side: that is about 0.1 in a 2 deg window)
+    #: tolerance: one clutter bearing and 3-5 posts a frame spread over the 60 deg view
+    #: put 0.1-0.2 bearings in the 2 deg window (tol either side); the upper end, so that
+    #: a hit counts for less
     EVIDENCE_P_OTHER = 0.15
     #: a side whose log-likelihood ratio is this large (log 100), and this much larger
     #: than the other side's, is the half gate's side
