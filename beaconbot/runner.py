@@ -419,7 +419,8 @@ def run_episode(scenario: Scenario, *, seed: int | None = None, control: Control
                           prior_range=prior_range, prior_sigma_range=prior_sr,
                           p_detect=min(max(cam_cfg.detection_probability, 0.05), 0.99),
                           clutter_density=max(cam_cfg.clutter_rate, 0.1) / (2 * geom.half_fov))
-        slots = TrackerEstimates.for_scenario(scenario, camera_d=d, fov_half=geom.half_fov)
+        slots = TrackerEstimates.for_scenario(scenario, camera_d=d, fov_half=geom.half_fov,
+                                              p_detect=tracker.p_detect)
         # search slowly enough that a beacon stays in view for the M-of-N confirmation
         # (about N frames, twice over): omega = fov * rate / (2 (N + 2))
         search_omega = 2 * geom.half_fov * cam_cfg.rate_hz / (2 * (tracker.confirm[1] + 2))

@@ -48,6 +48,8 @@ CHI2_2_99 = 9.21
 #: 0.7-1.0 m wide and posts of different gates are at least 1.3 m apart (beaconbot.layouts);
 #: the window leaves room for estimate error on both sides.
 GATE_WIDTH = (0.55, 1.2)
+#: m: the gate widths a half gate's partner is looked for at (`partner_evidence`)
+EVIDENCE_WIDTHS = np.arange(GATE_WIDTH[0], GATE_WIDTH[1] + 1e-9, 0.025)
 #: m: only tracks this well localised (largest standard deviation of the position) are
 #: paired into a gate; a fresh track's range is anything along its line of sight
 PAIR_SIGMA = 0.25
@@ -77,6 +79,7 @@ def partner_evidence(frames, anchor, line, *, camera_d: float, half_fov: float, 
     the tracker lost it) is thus paired by its bearings along the one line the partner
     can be on -- a parallax test over the robot's recent motion, which needs no range."""
     widths = np.asarray(widths, float)
+    line = np.asarray(line, float)
     if not len(frames):
         return {s: (0.0, float(widths[len(widths) // 2])) for s in (1, -1)}
     pose = np.array([f[0] for f in frames], float)                       # (F, 3)
@@ -88,7 +91,7 @@ def partner_evidence(frames, anchor, line, *, camera_d: float, half_fov: float, 
     miss_llr = math.log((1.0 - p_detect) / (1.0 - p_other))
     out = {}
     for side in (1, -1):
-        q = a[None, :] + side * widths[:, None] * np.asarray(line, float)[None, :]   # (W, 2)
+        q = a[None, :] + side * widths[:, None] * line[None, :]                     # (W, 2)
         rel = q[None, :, :] - cam[:, None, :]                                       # (F, W, 2)
         brg = np.angle(np.exp(1j * (np.arctan2(rel[..., 1], rel[..., 0]) - pose[:, 2:3])))
         seen = (np.abs(brg) < half_fov - tol) & (np.abs(brg - b_anchor[:, None]) > 2 * tol)
@@ -162,10 +165,12 @@ class TrackerEstimates:
 
     @classmethod
     def for_scenario(cls, scenario, *, card_sigma: float = 0.3, camera_d: float = 0.0,
-                     fov_half: float | None = None) -> "TrackerEstimates":
+                     fov_half: float | None = None,
+                     p_detect: float = 0.9) -> "TrackerEstimates":
         """heap -> free slots; snake -> "gates" (pairs of tracks ahead, gate by gate); other
         tasks -> matched to the card (the scenario's nominal beacon positions and start
-        pose)."""
+        pose). p_detect: the camera's probability of detection, in (0, 1) (the runner
+        passes its tracker's), for the half gates' bearing evidence."""
         B = len(scenario.beacons)
         if scenario.task == "heap":
             return cls(B, mode="free")
@@ -174,7 +179,7 @@ class TrackerEstimates:
                        camera_d=camera_d,
                        fov_half=(math.radians(0.5 * scenario.camera.fov_deg)
                                  if fov_half is None else fov_half),
-                       p_detect=min(max(scenario.camera.detection_probability, 0.05), 0.99))
+                       p_detect=p_detect)
         card = np.array([b.pos for b in scenario.beacons], float).reshape(B, 2)
         return cls(B, mode="card", card_world=card, start=scenario.robot.start,
                    card_sigma=card_sigma)
@@ -580,7 +585,7 @@ class TrackerEstimates:
 
     def _evidence_side(self, moved, tid: int):
         """+1 or -1: the side of post `tid` where the recent bearings put its partner
-        (`partner_evidence` over the last EVIDENCE_FRAMES frames, gate widths GATE_WIDTH,
+        (`partner_evidence` over the last EVIDENCE_FRAMES frames, gate widths EVIDENCE_WIDTHS,
         the gate line square to the course), if one side's evidence is decisive
         (EVIDENCE_LLR); else None."""
         if not self.HALF_EVIDENCE or not self._frames:
@@ -589,7 +594,7 @@ class TrackerEstimates:
                               _gate_line(self.course_heading), camera_d=self.camera_d,
                               half_fov=self.fov_half, tol=self.EVIDENCE_TOL,
                               p_detect=self.p_detect, p_other=self.EVIDENCE_P_OTHER,
-                              widths=np.arange(GATE_WIDTH[0], GATE_WIDTH[1] + 1e-9, 0.025))
+                              widths=EVIDENCE_WIDTHS)
         best = max(ev, key=lambda k: ev[k][0])
         if ev[best][0] >= self.EVIDENCE_LLR and ev[best][0] - ev[-best][0] >= self.EVIDENCE_LLR:
             return best
@@ -630,9 +635,13 @@ class TrackerEstimates:
         anchor (body frame, m) along the gate line, to its left (side +1) or right (-1)."""
         return anchor + side * self.GATE_NOMINAL * _gate_line(self._course())
 
+    def _last_pass_half(self) -> bool:
+        """A gate was passed, and the one passed last was a half gate."""
+        return bool(self._passes) and self._passes[-1][2]
+
     def _redo_due(self) -> bool:
         """The gate passed last was a half gate (and REDO_SPACING is on)."""
-        return (self.REDO_SPACING > 0 and bool(self._passes) and self._passes[-1][2]
+        return (self.REDO_SPACING > 0 and self._last_pass_half()
                 and self._passed_at is not None)
 
     def _off_axis(self, m) -> float:
@@ -654,7 +663,7 @@ class TrackerEstimates:
         if self._passed_at is None:
             return True
         margin = self.PASSED_MARGIN
-        if self.PASSED_MARGIN_PAIR and self._passes and not self._passes[-1][2]:
+        if self.PASSED_MARGIN_PAIR and not self._last_pass_half():
             margin = self.PASSED_MARGIN_PAIR
         return self._along(m) > margin
 
