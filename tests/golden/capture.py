@@ -175,6 +175,12 @@ def paths(tmp: Path) -> dict:
     return out
 
 
+BATCH_SUMMARY_KEYS = ("engine", "scenario", "task", "runs", "seeds", "duration_s", "success",
+                      "success_rate", "success_rate_95", "completed", "with_collisions",
+                      "time_s_completed", "time_over_lower_bound_successful", "stop_reasons",
+                      "failures", "failures_listed", "physics_steps")
+
+
 def batch(tmp: Path) -> dict:
     out = {}
     for name, scen, runs in (("beacon", "beacon.toml", 32),):
@@ -182,8 +188,7 @@ def batch(tmp: Path) -> dict:
         rc = _cli(["montecarlo", str(ROOT / "scenarios" / scen), "--engine", "batch",
                    "--runs", str(runs), "--out", str(d)])
         s = json.loads((d / "summary.json").read_text())
-        for k in [k for k in s if "wall" in k or "per_s" in k]:
-            s.pop(k)
+        s = {k: s.get(k) for k in BATCH_SUMMARY_KEYS}     # not wall times, paths or prose
         out[name] = {"exit": rc, "episodes.csv": _sha(d / "episodes.csv"),
                      "summary": hashlib.sha256(json.dumps(s, sort_keys=True).encode()
                                                ).hexdigest()}
