@@ -44,15 +44,24 @@ import mujoco
 import mujoco.batch
 import numpy as np
 
-from beaconbot.camera import BearingSensor, CameraGeometry
-from beaconbot.control import ControlConfig, WheelSpeedController
+from beaconbot.config.schema import ControlConfig, Scenario
 from beaconbot.errors import BeaconbotError
-from beaconbot.estimation import make_batch_filter, prior_from_bearing
-from beaconbot.estimation.core import compose_step, encoder_step, odometry_steps, polar_cov
-from beaconbot.mj import Robot, check_model, extract_params
+from beaconbot.geometry import CameraGeometry
+from beaconbot.onboard.control.wheels import WheelSpeedController
+from beaconbot.onboard.estimation.core import (
+    compose_step,
+    encoder_step,
+    odometry_steps,
+    polar_cov,
+    prior_from_bearing,
+)
+from beaconbot.onboard.estimation.filters import make_batch_filter
 from beaconbot.runner import camera_offset, control_substeps
-from beaconbot.scenario import Scenario
-from beaconbot.world import build_world
+from beaconbot.sensors.camera import BearingSensor
+from beaconbot.sim.extract import extract_params
+from beaconbot.sim.model import check_model
+from beaconbot.sim.robot import Robot
+from beaconbot.sim.world import build_world
 
 
 @dataclass(frozen=True)
@@ -483,8 +492,8 @@ def benchmark(scenario_path, *, n: int = 256, one_by_one: int | None = None,
     them) vs bare Batch stepping vs bare single mj_step; plus the largest difference
     between the batch and the one-by-one results. On a shared machine the three are
     measured in `rounds` interleaved rounds and the best (least disturbed) of each kept."""
-    from beaconbot.bench import replay_physics
-    from beaconbot.scenario import load_scenario
+    from beaconbot.config.load import load_scenario
+    from beaconbot.studies.bench import replay_physics
 
     sc = load_scenario(scenario_path)
     s = _setup(sc, duration, None)

@@ -74,17 +74,28 @@ import mujoco.batch
 import numpy as np
 
 from beaconbot.batch import EpisodeSpec, _schedule
-from beaconbot.camera import BearingSensor, CameraGeometry, world_to_body
-from beaconbot.control import ControlConfig, WheelSpeedController
+from beaconbot.config.arena import BEACON_RADIUS
+from beaconbot.config.load import ScenarioError
+from beaconbot.config.schema import Beacon, ControlConfig, RobotConfig, Scenario
 from beaconbot.errors import BeaconbotError
-from beaconbot.estimation import make_batch_filter
-from beaconbot.estimation.core import odometry_steps, polar_cov
-from beaconbot.mj import Robot, check_model, extract_params
-from beaconbot.runner import (STUCK_AFTER, STUCK_FRACTION, STUCK_MIN_REF, TRAJECTORY_COLUMNS,
-                              camera_offset, control_substeps)
-from beaconbot.scenario import BEACON_RADIUS, Beacon, RobotConfig, Scenario, ScenarioError
+from beaconbot.geometry import CameraGeometry, world_to_body
+from beaconbot.onboard.control.wheels import WheelSpeedController
+from beaconbot.onboard.estimation.core import odometry_steps, polar_cov
+from beaconbot.onboard.estimation.filters import make_batch_filter
+from beaconbot.runner import (
+    STUCK_AFTER,
+    STUCK_FRACTION,
+    STUCK_MIN_REF,
+    TRAJECTORY_COLUMNS,
+    camera_offset,
+    control_substeps,
+)
+from beaconbot.sensors.camera import BearingSensor
+from beaconbot.sim.extract import extract_params
+from beaconbot.sim.model import check_model
+from beaconbot.sim.robot import Robot
+from beaconbot.sim.world import build_world
 from beaconbot.tasks import CONTACT_DISTANCE, Estimates, Planner
-from beaconbot.world import build_world
 
 __all__ = ["EpisodeSpec", "LoopResult", "beacon_specs", "episode_scenario", "run_batch_loop",
            "bare_batch_replay", "benchmark"]
@@ -735,9 +746,9 @@ def benchmark(scenario_path, *, n: int = 256, one_by_one: int | None = None,
     pairs (the one-by-one run in the first `one_by_one_rounds` of them) and the best (least
     disturbed) wall time of each kept; the paired ratios and the process CPU times (all
     threads; steadier than wall time under load) are reported too."""
-    from beaconbot.bench import replay_physics
+    from beaconbot.config.load import load_scenario
     from beaconbot.runner import run_episode
-    from beaconbot.scenario import load_scenario
+    from beaconbot.studies.bench import replay_physics
 
     sc = load_scenario(scenario_path)
     if duration is not None:

@@ -33,16 +33,24 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
-from beaconbot.camera import BearingSensor, CameraGeometry, world_to_body, wrap_angle_float
-from beaconbot.control import ControlConfig, Steering, WheelSpeedController
+from beaconbot.config.load import ScenarioError
+from beaconbot.config.schema import ControlConfig, Scenario
 from beaconbot.errors import BeaconbotError
-from beaconbot.estimation import make_batch_filter, prior_from_bearing
-from beaconbot.estimation.core import compose_step, encoder_step
-from beaconbot.estimation.moving import MovingBeaconEKF
-from beaconbot.mj import Robot, extract_params
-from beaconbot.scenario import Scenario, ScenarioError
+from beaconbot.geometry import CameraGeometry, world_to_body, wrap_angle_float
+from beaconbot.onboard.control.steering import Steering
+from beaconbot.onboard.control.wheels import WheelSpeedController
+from beaconbot.onboard.estimation.core import (
+    compose_step,
+    encoder_step,
+    prior_from_bearing,
+)
+from beaconbot.onboard.estimation.filters import make_batch_filter
+from beaconbot.onboard.estimation.moving import MovingBeaconEKF
+from beaconbot.sensors.camera import BearingSensor
+from beaconbot.sim.extract import extract_params
+from beaconbot.sim.robot import Robot
+from beaconbot.sim.world import World, build_world
 from beaconbot.tasks import Estimates, Planner, Referee, lower_bound_time
-from beaconbot.world import World, build_world
 
 TRAJECTORY_COLUMNS = ("t", "x", "y", "heading", "v", "omega", "u_left", "u_right",
                       "i_left", "i_right")
@@ -253,7 +261,7 @@ def _world_map(filters, acc_th, acc_u, odo, start) -> list:
     """Task map: each beacon's estimate (the driving filter, body frame, moved by the
     pending odometry) placed in the world with the robot's dead-reckoned pose (start pose
     composed with wheel odometry; its drift is not in the covariance)."""
-    from beaconbot.tracker_estimates import pose_compose
+    from beaconbot.geometry import pose_compose
     px, py, ph = pose_compose(start, odo)
     c, s = math.cos(acc_th), math.sin(acc_th)
     Phi = np.array([[c, s], [-s, c]])
@@ -315,7 +323,7 @@ def run_episode(scenario: Scenario, *, seed: int | None = None, control: Control
     geom = CameraGeometry(d, cam_cfg.fov_deg)
     detector = None
     if cam_cfg.mode == "pixels":
-        from beaconbot.pixels import PixelCamera     # needs an OpenGL context (EGL)
+        from beaconbot.sim.pixels import PixelCamera  # needs an OpenGL context (EGL)
         detector = PixelCamera(world, robot, fov_deg=cam_cfg.fov_deg,
                                identities=cam_cfg.identities)
     sensor = BearingSensor(cam_cfg, rng, occluder=_RayOccluder(world, robot), detector=detector)
@@ -336,8 +344,8 @@ def run_episode(scenario: Scenario, *, seed: int | None = None, control: Control
     # as the whole motion of an `estimate` run with [motion] mode = "active"
     active_motion = open_loop is not None and open_loop.mode == "active"
     if active_motion or (cfg.active != "off" and open_loop is None):
-        from beaconbot.active import Limits
-        from beaconbot.active_control import ActiveDriver
+        from beaconbot.onboard.active.driver import ActiveDriver
+        from beaconbot.onboard.active.planner import Limits
         active = ActiveDriver("look" if active_motion else cfg.active, cfg.active_weight,
                               geom=geom, sigma=cam_cfg.sigma,
                               camera_rate=cam_cfg.rate_hz, dt=dt, wheel_l=p.l, rho=p.rho,
@@ -360,8 +368,8 @@ def run_episode(scenario: Scenario, *, seed: int | None = None, control: Control
     off_at = np.full(B, np.inf)
     for i, tt in fl_cfg.beacon_off:
         off_at[i] = tt
-    from beaconbot.mj import WHEEL_BODIES, _wheel_geom
-    tyres = [_wheel_geom(model, b, n, world.source)
+    from beaconbot.sim.model import WHEEL_BODIES, wheel_geom
+    tyres = [wheel_geom(model, b, n, world.source)
              for n, b in zip(WHEEL_BODIES, robot.ids.wheel_bodies)]
     tyre_mu = [float(model.geom_friction[g, 0]) for g in tyres]
     patch_time = np.zeros((len(fl_cfg.slip_patches), 2))
@@ -412,8 +420,8 @@ def run_episode(scenario: Scenario, *, seed: int | None = None, control: Control
         if scenario.task not in ("heap", "snake"):
             raise ScenarioError(scenario.path, "camera.identities",
                                 "identities = false is available for tasks heap and snake only")
-        from beaconbot.tracker import Tracker
-        from beaconbot.tracker_estimates import TrackerEstimates
+        from beaconbot.onboard.tracking.binding import TrackerEstimates
+        from beaconbot.onboard.tracking.tracker import Tracker
         tracker = Tracker(geom, cam_cfg.sigma,
                           filter=cfg.filter if cfg.filter in Tracker.FILTERS else "mpekf",
                           prior_range=prior_range, prior_sigma_range=prior_sr,

@@ -2,12 +2,18 @@
 
 Usage: .venv/bin/python docs/robustness_soak.py scenarios/soak-1h.toml OUT_DIR > docs/robustness-soak.json
 """
-import json, resource, sys, time
+import json
+import resource
+import sys
+import time
 from pathlib import Path
+
 import psutil
-from beaconbot.scenario import parse_scenario
+
+from beaconbot.config.load import parse_scenario
+from beaconbot.io.outputs import write_episode
 from beaconbot.runner import run_episode
-from beaconbot.outputs import write_episode
+
 TEXT = open(sys.argv[1]).read()
 sc = parse_scenario(TEXT, sys.argv[1])
 proc = psutil.Process()

@@ -1,9 +1,12 @@
 """Render models/beaconbot.png offscreen (MUJOCO_GL=egl): .venv/bin/python models/render_picture.py"""
 import os
+
 os.environ.setdefault("MUJOCO_GL", "egl")
-import mujoco, numpy as np
-from beaconbot import mj
-m = mj.load_model()
+import mujoco
+
+from beaconbot import sim
+
+m = sim.load_model()
 d = mujoco.MjData(m); mujoco.mj_forward(m, d)
 r = mujoco.Renderer(m, 480, 640)
 cam = mujoco.MjvCamera(); cam.lookat[:] = (-0.06, 0, 0.05); cam.distance = 0.75

@@ -8,13 +8,19 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from beaconbot.active import ActiveConfig, ActivePlanner, Limits, rollout, simulate_active
-from beaconbot.active_study import per_run_convergence
-from beaconbot.camera import CameraGeometry
-from beaconbot.estimate_episode import run_estimate_scenario
-from beaconbot.estimation.core import polar_cov
-from beaconbot.montecarlo import run_montecarlo
-from beaconbot.scenario import load_scenario
+from beaconbot.config.load import load_scenario
+from beaconbot.geometry import CameraGeometry
+from beaconbot.onboard.active.planner import (
+    ActiveConfig,
+    ActivePlanner,
+    Limits,
+    rollout,
+)
+from beaconbot.onboard.estimation.core import polar_cov
+from beaconbot.studies.active_sim import simulate_active
+from beaconbot.studies.active_study import per_run_convergence
+from beaconbot.studies.kinematic import run_estimate_scenario
+from beaconbot.studies.montecarlo import run_montecarlo
 
 ROOT = Path(__file__).resolve().parents[1]
 CAM = CameraGeometry(0.2, 90.0)
@@ -202,7 +208,7 @@ def test_active_converges_at_least_twice_as_fast_as_the_spin():
 # -- the closed-loop hook: [control] active = "off" | "look" | "blend" (MuJoCo) ---------
 
 def _short_heap(active=None, **control):
-    from beaconbot.scenario import scenario_from_dict
+    from beaconbot.config.load import scenario_from_dict
 
     doc = {"name": "heap-active", "task": "heap", "duration": 40.0, "seed": 3,
            "robot": {"start": [0.0, 0.0, 0.0]},
@@ -214,7 +220,7 @@ def _short_heap(active=None, **control):
 
 
 def test_off_is_byte_identical_to_no_active_key(tmp_path):
-    from beaconbot.outputs import write_episode
+    from beaconbot.io.outputs import write_episode
     from beaconbot.runner import run_episode
 
     none, off = _short_heap(), _short_heap("off")
@@ -249,7 +255,7 @@ def test_blend_mode_runs_a_heap_on_mujoco(tmp_path):
 def test_look_mode_hands_over_once_the_target_range_is_localised():
     """look: the planner drives until the target's range std (driving filter) < 5% of its
     range, then the guidance; every handover is either that or the time cap."""
-    from beaconbot.active_control import LOOK_CAP_S
+    from beaconbot.onboard.active.driver import LOOK_CAP_S
     from beaconbot.runner import run_episode
 
     rec = run_episode(_short_heap("look"), filters=())
@@ -274,7 +280,7 @@ def test_look_mode_hands_over_once_the_target_range_is_localised():
 
 
 def test_active_control_keys_are_validated():
-    from beaconbot.scenario import ScenarioError
+    from beaconbot.config.load import ScenarioError
 
     assert _short_heap("blend", active_weight=20.0).control == {"active": "blend", "active_weight": 20.0}
     with pytest.raises(ScenarioError, match="control.active"):

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from beaconbot import batch
+from beaconbot.config.load import load_scenario
 from beaconbot.errors import BeaconbotError
-from beaconbot.scenario import load_scenario
 
 SC = "scenarios/fig6-spin.toml"
 

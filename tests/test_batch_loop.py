@@ -7,11 +7,11 @@ import numpy as np
 import pytest
 
 from beaconbot import batch_loop as bl
-from beaconbot.camera import CameraGeometry
+from beaconbot.config.load import load_scenario
 from beaconbot.errors import BeaconbotError
-from beaconbot.estimation import make_batch_filter
+from beaconbot.geometry import CameraGeometry
+from beaconbot.onboard.estimation.filters import make_batch_filter
 from beaconbot.runner import run_episode
-from beaconbot.scenario import load_scenario
 
 SC = "scenarios/beacon.toml"
 SUMMARY_KEYS = ("success", "time", "events", "min_clearance", "collisions", "stop_reason",

@@ -6,8 +6,8 @@ import math
 
 import pytest
 
-from beaconbot import bench
 from beaconbot.cli import main
+from beaconbot.studies import bench
 
 
 def test_figures_are_ratios_with_targets():

@@ -6,9 +6,10 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from beaconbot.camera import BearingSensor, CameraGeometry, world_to_body, wrap_angle
+from beaconbot.config.schema import CameraConfig
 from beaconbot.errors import BeaconbotError
-from beaconbot.scenario import CameraConfig
+from beaconbot.geometry import CameraGeometry, world_to_body, wrap_angle
+from beaconbot.sensors.camera import BearingSensor
 
 
 def test_bearing_is_left_positive_from_a_camera_behind_the_axle():

@@ -9,11 +9,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from beaconbot.layouts import random_layout
-from beaconbot.outputs import write_episode
+from beaconbot.config.load import load_scenario
+from beaconbot.geometry import _all_tour_costs, plan_order, tour_cost
+from beaconbot.io.outputs import write_episode
 from beaconbot.runner import run_episode
-from beaconbot.scenario import load_scenario
-from beaconbot.tasks import HEAP_TURN_COST, _all_tour_costs, plan_order, tour_cost
+from beaconbot.studies.layouts import random_layout
+from beaconbot.tasks import HEAP_TURN_COST
 
 SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
 TASK_FILES = ["beacon", "gates", "figure_eight", "snake", "heap", "moving_beacon",
@@ -135,7 +136,7 @@ def test_estimate_task_runs_the_papers_spin_on_mujoco(tmp_path):
 def test_camera_rays_hide_a_beacon_behind_another():
     """Occlusion by ray casts: with the robot still, a lamp straight behind a nearer one is
     never measured; move it aside and it is."""
-    from beaconbot.scenario import scenario_from_dict
+    from beaconbot.config.load import scenario_from_dict
     doc = {"name": "occlusion", "task": "estimate", "duration": 2.0,
            "camera": {"noise_deg": 0.1},
            "beacons": [{"pos": [1.5, 0.0]}, {"pos": [3.0, 0.0]}],
@@ -149,7 +150,7 @@ def test_camera_rays_hide_a_beacon_behind_another():
 
 
 def test_identities_off_is_refused_clearly_where_not_supported_yet():
-    from beaconbot.scenario import ScenarioError
+    from beaconbot.config.load import ScenarioError
     sc = load_scenario(SCENARIOS / "gates.toml")
     sc = dataclasses.replace(sc, camera=dataclasses.replace(sc.camera, identities=False))
     with pytest.raises(ScenarioError, match="camera.identities"):

@@ -4,7 +4,11 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from beaconbot.guidance import gate_circle_centre, gate_direction_vector, psi_through_gate
+from beaconbot.onboard.guidance import (
+    gate_circle_centre,
+    gate_direction_vector,
+    psi_through_gate,
+)
 from beaconbot.params import example_params
 from beaconbot.reference import body_accelerations, paper_rhs, wheel_speeds
 from beaconbot.reference.symbolic import derive

@@ -6,10 +6,12 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from beaconbot.camera import CameraGeometry
 from beaconbot.crlb import crlb_rmse, posterior_crlb
-from beaconbot.estimation import (FILTER_NAMES, make_batch_filter, make_filter, polar_cov,
-                                  prior_from_bearing, transition)
+from beaconbot.geometry import CameraGeometry
+from beaconbot.onboard.estimation import FILTER_NAMES
+from beaconbot.onboard.estimation.core import polar_cov, prior_from_bearing, transition
+from beaconbot.onboard.estimation.filters import make_batch_filter
+from beaconbot.onboard.estimation.single import make_filter
 
 CAM = CameraGeometry(offset_d=0.2, fov_deg=90)
 SIG = math.radians(0.5)

@@ -2,14 +2,13 @@
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
 import mujoco
 import numpy as np
 import pytest
 
-from beaconbot import mj
+from beaconbot import sim
 from beaconbot.errors import BeaconbotError
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -20,7 +19,7 @@ SCENES = sorted((ROOT / "models").glob("scene*.xml"))
 @pytest.mark.parametrize("path", SCENES + [SMALL], ids=lambda p: p.name)
 def test_scene_steps_with_random_ctrl_without_warnings(path):
     """Menagerie-style smoke test: random voltages inside ctrlrange, no data.warning."""
-    model = mj.load_model(path)
+    model = sim.load_model(path)
     data = mujoco.MjData(model)
     rng = np.random.default_rng(0)
     lo, hi = model.actuator_ctrlrange.T
@@ -31,14 +30,14 @@ def test_scene_steps_with_random_ctrl_without_warnings(path):
     assert all(w.number == 0 for w in data.warning), [w.number for w in data.warning]
     assert np.all(np.isfinite(data.qpos)) and np.all(np.isfinite(data.act))
     # the robot stays on the floor: the axle midpoint at about wheel height
-    robot = mj.Robot(model, data)
+    robot = sim.Robot(model, data)
     o, _, _ = robot.axle()
-    assert abs(o[2] - mj.extract_params(model).rho) < 2e-3
+    assert abs(o[2] - sim.extract_params(model).rho) < 2e-3
 
 
 def test_required_names_and_dcmotors():
-    model = mj.load_model()
-    ids = mj.check_model(model)
+    model = sim.load_model()
+    ids = sim.check_model(model)
     assert model.jnt_type[model.body_jntadr[ids.chassis]] == mujoco.mjtJoint.mjJNT_FREE
     for a in ids.motors:
         assert model.actuator_dyntype[a] == mujoco.mjtDyn.mjDYN_DCMOTOR
@@ -57,20 +56,20 @@ def test_required_names_and_dcmotors():
 
 
 def test_shipped_parameters_are_a_plausible_competition_robot():
-    p = mj.extract_params(mj.load_model())
+    p = sim.extract_params(sim.load_model())
     assert 2.0 <= p.m <= 4.0
     assert p.b > 0                                    # centre of mass behind the axle
     assert 1.0 <= p.no_load_speed <= 1.5              # m/s at 12 V
     assert p.i_z >= p.m * p.b**2
     # the reflected rotor dominates the wheel's own spin inertia
-    model = mj.load_model()
+    model = sim.load_model()
     dof = model.jnt_dofadr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, "left_wheel")]
     assert p.j_w > model.dof_armature[dof] > 0
 
 
 def test_extraction_on_a_differently_sized_model():
     """Every number from tests/data/small_robot.xml, computed here by hand."""
-    p = mj.extract_params(mj.load_model(SMALL))
+    p = sim.extract_params(sim.load_model(SMALL))
     m_ch, m_bat, m_w = 0.5, 0.2, 0.03
     m = m_ch + m_bat + 2 * m_w
     com_x = (m_ch * -0.03 + m_bat * -0.05 + 2 * m_w * 0.001) / m
@@ -88,7 +87,7 @@ def test_extraction_on_a_differently_sized_model():
     assert p.c_w == pytest.approx(2e-4)
     assert (p.R, p.L, p.k_t, p.k_e, p.gear, p.u_max) == pytest.approx(
         (8.0, 5e-4, 0.006, 0.006, 50.0, 6.0))
-    s = mj.extract_support(mj.load_model(SMALL))
+    s = sim.extract_support(sim.load_model(SMALL))
     assert s.mu == pytest.approx(0.8)                 # the priority tyre's, not the floor's 0.5
     assert s.caster_x == pytest.approx(-0.09)
     assert s.h == pytest.approx(0.025 + (m_ch * 0.01) / m, rel=1e-9)
@@ -96,20 +95,20 @@ def test_extraction_on_a_differently_sized_model():
 
 def test_the_mjcf_is_the_single_source_of_truth():
     """Edit the model (through MjSpec): the extracted parameters follow."""
-    spec = mujoco.MjSpec.from_file(str(mj.DEFAULT_SCENE))
-    base = mj.extract_params(spec.compile())
+    spec = mujoco.MjSpec.from_file(str(sim.DEFAULT_SCENE))
+    base = sim.extract_params(spec.compile())
     spec.body("chassis").mass = spec.body("chassis").mass + 1.0
     for side in ("left", "right"):
         spec.joint(f"{side}_wheel").armature = 2 * spec.joint(f"{side}_wheel").armature
-    p = mj.extract_params(spec.compile())
+    p = sim.extract_params(spec.compile())
     assert p.m == pytest.approx(base.m + 1.0)
     arm = spec.joint("left_wheel").armature / 2
     assert p.j_w == pytest.approx(base.j_w + arm)
 
 
 def test_accessors_forward_turn_and_pose():
-    model = mj.load_model()
-    robot = mj.Robot(model)
+    model = sim.load_model()
+    robot = sim.Robot(model)
     mujoco.mj_forward(model, robot.data)
     assert robot.pose() == pytest.approx([0.0, 0.0, 0.0], abs=1e-12)
     # the camera sits on the axis behind the axle and looks forward along +X'
@@ -127,7 +126,7 @@ def test_accessors_forward_turn_and_pose():
     i = robot.currents()
     assert x > 0.05 and abs(y) < 1e-6 and abs(phi) < 1e-6
     assert v > 0 and abs(omega) < 1e-6 and abs(v_lat) < 1e-6
-    p = mj.extract_params(model)
+    p = sim.extract_params(model)
     assert v == pytest.approx(p.rho * w.mean(), rel=2e-3)      # rolling
     assert np.all(i > 0) and np.all(robot.voltages() == 6.0)
     # more voltage on the right wheel turns left (counter-clockwise)
@@ -140,15 +139,15 @@ def test_accessors_forward_turn_and_pose():
 
 
 def test_rollout_records_consistent_state():
-    model = mj.load_model(SMALL)
-    tr = mj.rollout(model, lambda t: (3.0 * min(t / 0.3, 1), 3.0 * min(t / 0.3, 1)), 0.5,
+    model = sim.load_model(SMALL)
+    tr = sim.rollout(model, lambda t: (3.0 * min(t / 0.3, 1), 3.0 * min(t / 0.3, 1)), 0.5,
                     sample_dt=0.002)
     assert tr.t.shape == (251,) and tr.t[-1] == pytest.approx(0.5)
     assert tr.pose.shape == (3, 251) and tr.current.shape == (2, 251)
     assert np.all(np.diff(tr.pose[0]) >= -1e-6)      # settling pitch aside, forward
     assert np.nanmax(tr.friction_use) < 1
     with pytest.raises(ValueError):
-        mj.rollout(model, lambda t: (0, 0), 0.1, sample_dt=0.0015)
+        sim.rollout(model, lambda t: (0, 0), 0.1, sample_dt=0.0015)
 
 
 def _xml_without(text: str, old: str, new: str) -> str:
@@ -165,20 +164,20 @@ def _xml_without(text: str, old: str, new: str) -> str:
 ])
 def test_bad_models_raise_one_line_errors(old, new, needle):
     xml = _xml_without(SMALL.read_text(), old, new)
-    with pytest.raises(mj.ModelError) as err:
-        mj.load_model_from_string(xml, source="broken.xml")
+    with pytest.raises(sim.ModelError) as err:
+        sim.load_model_from_string(xml, source="broken.xml")
     assert isinstance(err.value, BeaconbotError)
     line = err.value.line()
     assert "\n" not in line and needle in line and "broken.xml" in line
 
 
 def test_missing_and_invalid_files(tmp_path):
-    with pytest.raises(mj.ModelError, match="file not found"):
-        mj.load_model(tmp_path / "nope.xml")
+    with pytest.raises(sim.ModelError, match="file not found"):
+        sim.load_model(tmp_path / "nope.xml")
     bad = tmp_path / "bad.xml"
     bad.write_text("<mujoco><worldbody><geom type='sphere'/></worldbody>")
-    with pytest.raises(mj.ModelError, match="does not compile") as err:
-        mj.load_model(bad)
+    with pytest.raises(sim.ModelError, match="does not compile") as err:
+        sim.load_model(bad)
     assert "\n" not in err.value.line()
 
 
@@ -188,5 +187,5 @@ def test_asymmetric_robot_is_rejected():
     xml = xml.replace('<geom name="right_tyre" class="tyre" size="0.025"',
                       '<geom name="right_tyre" class="tyre" size="0.03"')
     model = mujoco.MjModel.from_xml_string(xml)
-    with pytest.raises(mj.ModelError, match="wheel radius"):
-        mj.extract_params(model)
+    with pytest.raises(sim.ModelError, match="wheel radius"):
+        sim.extract_params(model)

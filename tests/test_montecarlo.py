@@ -10,12 +10,22 @@ import numpy as np
 import pytest
 
 from beaconbot.commands import montecarlo as cmd
+from beaconbot.config.load import load_scenario
 from beaconbot.errors import BeaconbotError
-from beaconbot.estimate_episode import (EstimateRecord, MeasurementRecord, run_estimate_scenario,
-                                        write_estimate_outputs)
-from beaconbot.montecarlo import (CSV_COLUMNS, headline, kinematic_motion, run_montecarlo,
-                                  statistics, write_outputs)
-from beaconbot.scenario import load_scenario
+from beaconbot.io.estimate_csv import (
+    EstimateRecord,
+    MeasurementRecord,
+    write_estimate_outputs,
+)
+from beaconbot.studies.kinematic import run_estimate_scenario
+from beaconbot.studies.montecarlo import (
+    CSV_COLUMNS,
+    headline,
+    kinematic_motion,
+    run_montecarlo,
+    statistics,
+    write_outputs,
+)
 
 ROOT = Path(__file__).resolve().parents[1]
 FIG6 = ROOT / "scenarios" / "fig6-spin.toml"

@@ -10,11 +10,11 @@ import numpy as np
 import pytest
 
 from beaconbot import batch_loop as bl
-from beaconbot import montecarlo_loop
 from beaconbot.cli import main
-from beaconbot.montecarlo_loop import episode_columns
+from beaconbot.config.load import load_scenario
 from beaconbot.runner import run_episode
-from beaconbot.scenario import load_scenario
+from beaconbot.studies import montecarlo_loop
+from beaconbot.studies.montecarlo_loop import episode_columns
 
 ROOT = Path(__file__).resolve().parents[1]
 BEACON = ROOT / "scenarios" / "beacon.toml"

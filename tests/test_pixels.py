@@ -10,15 +10,17 @@ import math
 import numpy as np
 import pytest
 
-from beaconbot import video
-from beaconbot.camera import BearingSensor, CameraGeometry, world_to_body
-from beaconbot.mj import Robot
-from beaconbot.pixels import PixelCamera, fovy_for_horizontal, red_mask
+from beaconbot.config.arena import LAMP_RADIUS
+from beaconbot.config.schema import Beacon, CameraConfig, Scenario
+from beaconbot.geometry import CameraGeometry, world_to_body
 from beaconbot.runner import _RayOccluder, camera_offset
-from beaconbot.scenario import Beacon, CameraConfig, Scenario
-from beaconbot.world import LAMP_RADIUS, build_world
+from beaconbot.sensors.camera import BearingSensor
+from beaconbot.sim.pixels import PixelCamera, fovy_for_horizontal, red_mask
+from beaconbot.sim.render import gl_available
+from beaconbot.sim.robot import Robot
+from beaconbot.sim.world import build_world
 
-pytestmark = pytest.mark.skipif(not video.gl_available(),
+pytestmark = pytest.mark.skipif(not gl_available(),
                                 reason="no OpenGL context (MUJOCO_GL=egl needs libEGL + Mesa)")
 
 W, H = 160, 120

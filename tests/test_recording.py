@@ -10,10 +10,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from beaconbot import recording
+from beaconbot.config.load import load_scenario
+from beaconbot.io import recording
 from beaconbot.runner import run_episode
-from beaconbot.scenario import load_scenario
-from beaconbot.world import build_world
+from beaconbot.sim.world import build_world
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -169,8 +169,8 @@ def test_wheel_speeds_are_logged(rrd):
 
 
 def test_pixels_mode_logs_the_onboard_image(tmp_path):
-    from beaconbot import video
-    if not video.gl_available():
+    from beaconbot.sim.render import gl_available
+    if not gl_available():
         pytest.skip("no OpenGL context (EGL) on this machine")
     sc = load_scenario(ROOT / "scenarios" / "fig10-gate.toml")
     sc = dataclasses.replace(sc, duration=1.5,
@@ -205,7 +205,7 @@ def test_traction_budget_is_sampled_and_logged(episode, rrd):
 
 
 def test_validation_runs_get_a_recording(tmp_path):
-    from beaconbot import validate
+    from beaconbot.studies import validate
     res = validate.run_suite(only=["turn"], out_dir=None, plots=False)
     path = recording.write_validation_recording(res, tmp_path / "validation.rrd")
     ents = recording.read_entities(path)

@@ -4,8 +4,17 @@ import numpy as np
 import pytest
 
 from beaconbot.params import example_params
-from beaconbot.reference import (full_jacobian, full_rhs, kinematic_rhs, kinetic_energy, paper_rhs,
-                                 platform_rhs, simulate, simulate_kinematic, wheel_speeds)
+from beaconbot.reference import (
+    full_jacobian,
+    full_rhs,
+    kinematic_rhs,
+    kinetic_energy,
+    paper_rhs,
+    platform_rhs,
+    simulate,
+    simulate_kinematic,
+    wheel_speeds,
+)
 
 
 @pytest.fixture

@@ -17,9 +17,9 @@ import numpy as np
 import pytest
 
 from beaconbot.cli import main
-from beaconbot.outputs import write_episode
+from beaconbot.config.load import parse_scenario
+from beaconbot.io.outputs import write_episode
 from beaconbot.runner import run_episode
-from beaconbot.scenario import parse_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 GATES = (ROOT / "scenarios" / "gates.toml").read_text()
@@ -352,7 +352,7 @@ def test_interrupted_run_leaves_readable_partial_outputs(tmp_path, sig):
     rows = (out / "trajectory.csv").read_text().splitlines()
     assert rows[0].startswith("t,x,y,heading") and len(rows) > 2
     assert float(rows[-1].split(",")[0]) < 3600.0 and s["simulated_time"] < 3600.0
-    from rerun.chunk import RrdReader         # the recording reads back
+    from rerun.chunk import RrdReader  # the recording reads back
     entities = {c.entity_path for c in RrdReader(out / "episode.rrd").stream()}
     assert len(entities) > 3, entities
     assert not [p for p in out.iterdir() if p.name.startswith(".")]   # no temp files left
@@ -362,7 +362,8 @@ def test_interrupted_run_leaves_readable_partial_outputs(tmp_path, sig):
 from hypothesis import HealthCheck, given, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 
-from beaconbot.scenario import Scenario, ScenarioError, scenario_from_dict  # noqa: E402
+from beaconbot.config.load import ScenarioError, scenario_from_dict  # noqa: E402
+from beaconbot.config.schema import Scenario
 
 _any = st.one_of(st.none(), st.booleans(), st.integers(-3, 12), st.floats(allow_nan=True),
                  st.text(max_size=4), st.lists(st.floats(-30, 30), max_size=3),

@@ -6,9 +6,15 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from beaconbot.config.arena import BEACON_RADIUS, ROBOT_START_RADIUS
+from beaconbot.config.load import (
+    ScenarioError,
+    load_scenario,
+    parse_scenario,
+    scenario_from_dict,
+)
+from beaconbot.config.schema import Scenario
 from beaconbot.errors import BeaconbotError
-from beaconbot.scenario import (BEACON_RADIUS, ROBOT_START_RADIUS, Scenario, ScenarioError,
-                                load_scenario, parse_scenario, scenario_from_dict)
 
 ROOT = Path(__file__).resolve().parents[1]
 

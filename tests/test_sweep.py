@@ -7,8 +7,8 @@ import sys
 
 import pytest
 
-from beaconbot import sweep
 from beaconbot.cli import main
+from beaconbot.studies import sweep
 
 BASE = "../scenarios/fig6-spin.toml"
 

@@ -6,11 +6,12 @@ import math
 import numpy as np
 import pytest
 
-from beaconbot.camera import BearingSensor, CameraGeometry, world_to_body
-from beaconbot.estimation import transition
-from beaconbot.scenario import CameraConfig
-from beaconbot.track_metrics import gospa, score_tracks
-from beaconbot.tracker import Tracker
+from beaconbot.config.schema import CameraConfig
+from beaconbot.geometry import CameraGeometry, world_to_body
+from beaconbot.onboard.estimation.core import transition
+from beaconbot.onboard.tracking.tracker import Tracker
+from beaconbot.sensors.camera import BearingSensor
+from beaconbot.studies.track_metrics import gospa, score_tracks
 
 D, FOV = 0.1, 60.0
 
@@ -159,7 +160,7 @@ def test_a_track_dragged_off_its_beacon_is_put_back(jump_gate):
 
 
 def test_tracker_estimates_bind_tracks_to_card_slots_and_free_slots():
-    from beaconbot.tracker_estimates import TrackerEstimates
+    from beaconbot.onboard.tracking.binding import TrackerEstimates
     B = np.array([(3.5, 1.3), (4.5, 0.7), (5.5, 0.0), (4.5, -0.8), (3.5, -1.4)])
     tr, steps, origins = _run(B, lambda t: (0.15, 0.12 * math.cos(0.4 * t)), T=14, pd=0.9,
                               clutter=1.0, seed=0)
@@ -241,7 +242,7 @@ class _FakeTracker:
 
 
 def test_gates_mode_pairs_the_nearest_gate_and_retires_passed_posts():
-    from beaconbot.tracker_estimates import TrackerEstimates
+    from beaconbot.onboard.tracking.binding import TrackerEstimates
     good, poor = 0.05 ** 2 * np.eye(2), np.diag([1.0, 0.01])
     # gate 1 at x = 1.5 (posts 0.8 apart), gate 2 at x = 3.0; a far post of gate 2 on
     # nearly the line of sight of a post of gate 1; a clutter track far away
@@ -263,7 +264,7 @@ def test_gates_mode_looks_for_the_partner_of_a_lone_post_first():
     """A post nearer than any pair, known well enough for a pair but not for a half gate's
     anchor (HALF_SIGMA), has its partner out of sight: no farther gate is bound; `look`
     points to where the partner would be, and the planner turns there."""
-    from beaconbot.tracker_estimates import TrackerEstimates
+    from beaconbot.onboard.tracking.binding import TrackerEstimates
     good, fair = 0.05 ** 2 * np.eye(2), 0.15 ** 2 * np.eye(2)
     tracks = [(1, (1.2, 0.5), fair), (2, (3.0, -0.4), good), (3, (3.0, 0.4), good)]
     ad = TrackerEstimates(4, mode="gates", stages=[(0, 1), (2, 3)], camera_d=D,
@@ -278,7 +279,7 @@ def test_gates_mode_does_not_skip_to_the_gate_after_next():
     """After a gate is passed, a pair more than GATE_SPACING_MAX beyond it is the gate after
     next (the next one's posts are not yet located): it is not bound, and the robot
     explores on; a pair within that distance is."""
-    from beaconbot.tracker_estimates import TrackerEstimates
+    from beaconbot.onboard.tracking.binding import TrackerEstimates
     good = 0.05 ** 2 * np.eye(2)
     ad = TrackerEstimates(6, mode="gates", stages=[(0, 1), (2, 3), (4, 5)], camera_d=D)
     gate0 = [(1, (1.5, -0.4), good), (2, (1.5, 0.4), good)]
@@ -317,7 +318,7 @@ def test_gates_mode_passes_a_half_gate_on_the_side_of_the_partners_sight_line():
     the poorly known track can be the partner, so the robot drives through the gate on
     that side instead of exploring past it. When the partner's range firms up, the real
     pair takes over."""
-    from beaconbot.tracker_estimates import TrackerEstimates
+    from beaconbot.onboard.tracking.binding import TrackerEstimates
     good = 0.05 ** 2 * np.eye(2)
     post, partner = (1.2, 0.5), (1.4, 1.5)        # the partner's estimate: 0.2 m too far
     tracks = [(1, post, good), (2, partner, _along_sight(partner, 0.5))]
@@ -354,7 +355,7 @@ def test_gates_mode_puts_a_half_gates_partner_on_the_course_axis_side():
     partner on its right, also after the robot has moved and turned; a post right of the
     axis has it on its left. Only a post within AXIS_MARGIN of the axis goes by the
     witness."""
-    from beaconbot.tracker_estimates import TrackerEstimates
+    from beaconbot.onboard.tracking.binding import TrackerEstimates
     good = 0.05 ** 2 * np.eye(2)
     nominal = TrackerEstimates.GATE_NOMINAL
     # a poorly known track on the far side would have been the witness for the left side
@@ -374,7 +375,7 @@ def test_gates_mode_puts_a_half_gates_partner_on_the_course_axis_side():
     est = ad2.estimates(_FakeTracker([(1, body, good)]), 1.0, stage=0, odo=(0.3, 0.6, th))
     assert ad2.slot_of == {1: 0} and ad2.virtual == (1, 1, 1)
     # the partner lies GATE_NOMINAL along the gate line (square to the course), to the left
-    from beaconbot.tracker_estimates import pose_compose
+    from beaconbot.geometry import pose_compose
     start_frame = pose_compose((0.3, 0.6, th), (*est.mean[1], 0.0))[:2]
     np.testing.assert_allclose(start_frame, (1.5, -0.1 + nominal), atol=1e-9)
     # a post within AXIS_MARGIN of the axis: the witness decides (here: the left)
@@ -392,7 +393,7 @@ def test_gates_mode_alternates_a_half_gates_centre_across_the_axis():
     the axis and the next post is 0.1 m left of it: its partner goes to its left (the axis
     rule alone would have put it on its right, centring the gate right of the axis again).
     Switched off, the axis rule decides."""
-    from beaconbot.tracker_estimates import TrackerEstimates
+    from beaconbot.onboard.tracking.binding import TrackerEstimates
     good = 0.05 ** 2 * np.eye(2)
 
     def side_after(gate0_y, post_y, alternate=True, others=()):
@@ -424,7 +425,7 @@ def test_gates_mode_alternates_a_half_gates_centre_across_the_axis():
 def test_gates_mode_keeps_the_start_heading_as_the_course_of_a_straight_slalom():
     """The course direction after a gate is the start heading (the slalom is straight), not
     the robot's own heading through the gate, which may be askew; switched off, it is."""
-    from beaconbot.tracker_estimates import TrackerEstimates
+    from beaconbot.onboard.tracking.binding import TrackerEstimates
     good = 0.05 ** 2 * np.eye(2)
     gate0 = [(1, (1.5, -0.4), good), (2, (1.5, 0.4), good)]
     for straight, want in ((True, -0.4), (False, 0.0)):
@@ -443,7 +444,7 @@ def test_gates_mode_does_not_retire_the_next_gate_when_the_robot_faces_away():
     gate's posts lie behind its axle but ahead along the course. They stay candidates, and
     are bound once the robot faces the course again; measured along the heading (switched
     off) they are retired for good and never bound."""
-    from beaconbot.tracker_estimates import TrackerEstimates
+    from beaconbot.onboard.tracking.binding import TrackerEstimates
     good = 0.05 ** 2 * np.eye(2)
     gate = [(1, (1.5, -0.4), good), (2, (1.5, 0.4), good)]   # 1.5 m ahead on the course
     th = math.radians(150)                         # the robot's heading in the start frame
@@ -464,7 +465,7 @@ def test_gates_mode_goes_back_a_stage_when_a_half_gate_was_short_of_the_real_gat
     found next lies much nearer beyond it than gates are spaced (REDO_SPACING), it is the
     same gate: `redo` asks the planner to go back a stage, and at that stage the gate is
     bound again; after a pass between real posts (a pair) nothing is redone."""
-    from beaconbot.tracker_estimates import TrackerEstimates
+    from beaconbot.onboard.tracking.binding import TrackerEstimates
     good = 0.05 ** 2 * np.eye(2)
     ad = TrackerEstimates(6, mode="gates", stages=[(0, 1), (2, 3), (4, 5)], camera_d=D)
     # stage 0: a lone post 0.8 m ahead (a wrong track): a half gate
@@ -492,9 +493,9 @@ def test_snake_explore_heads_back_to_the_course_axis():
     the course axis (Estimates.axis_offset): right when it is left of the axis, left when
     right of it, straight on the axis or without an offset; AXIS_LOOKAHEAD 0 switches the
     pull off."""
-    from beaconbot.scenario import load_scenario
+    from beaconbot.config.load import load_scenario
+    from beaconbot.geometry import Footprint
     from beaconbot.tasks import Estimates, Planner
-    from beaconbot.world import Footprint
     sc = load_scenario("scenarios/snake-anonymous.toml")
     pl = Planner(sc, Footprint(-0.1, 0.1, 0.08), math.radians(30), camera_d=D)
     B = len(sc.beacons)
@@ -515,7 +516,7 @@ def test_gates_mode_takes_no_half_gate_on_a_young_anchor():
     """A post known well but from fewer than HALF_MIN_HITS bearings anchors no half gate
     (a track confident after a few bearings is more often a wrong one): the robot looks for
     the partner instead; with enough bearings the half gate is taken."""
-    from beaconbot.tracker_estimates import TrackerEstimates
+    from beaconbot.onboard.tracking.binding import TrackerEstimates
     good = 0.05 ** 2 * np.eye(2)
     post = [(1, (1.2, 0.5), good)]
     young = TrackerEstimates(4, mode="gates", stages=[(0, 1), (2, 3)], camera_d=D,
@@ -532,9 +533,9 @@ def test_snake_with_anonymous_bearings_moves_at_most_anon_step_a_frame():
     """In the anonymous snake (est.course set) every speed the planner asks for is scaled
     so that the robot moves at most ANON_STEP per camera frame; with identities
     (est.course None) it is not."""
-    from beaconbot.scenario import load_scenario
+    from beaconbot.config.load import load_scenario
+    from beaconbot.geometry import Footprint
     from beaconbot.tasks import Estimates, Planner
-    from beaconbot.world import Footprint
     sc = load_scenario("scenarios/snake-anonymous.toml")
     B = len(sc.beacons)
     pl = Planner(sc, Footprint(-0.1, 0.1, 0.08), math.radians(30), camera_d=D, v_cruise=0.7)
@@ -574,7 +575,7 @@ def test_partner_evidence_finds_the_side_and_width_of_a_posts_partner():
     the right at about the right width and not one on the left; without the partner
     neither side has evidence, though a post of the next gate is nearly in line with a
     partner position on the left over part of the drive."""
-    from beaconbot.tracker_estimates import partner_evidence
+    from beaconbot.onboard.tracking.binding import partner_evidence
     post, partner = (1.5, -0.02), (1.5, -0.82)
     others = [(3.0, 0.0), (3.0, 0.85)]
 
@@ -598,7 +599,7 @@ def test_gates_mode_takes_a_first_half_gates_side_from_the_bearings():
     would put its partner on the left; the frames recorded on the way (`frame`) saw the
     partner on the right, and the half gate goes there. Switched off, the axis rule
     decides."""
-    from beaconbot.tracker_estimates import TrackerEstimates
+    from beaconbot.onboard.tracking.binding import TrackerEstimates
     good = 0.05 ** 2 * np.eye(2)
     post, partner = (1.5, -0.02), (1.5, -0.82)
     xs = np.arange(-1.2, 0.3, 0.06)
@@ -623,7 +624,7 @@ def test_gates_mode_takes_no_post_just_beyond_a_passed_pair_for_the_next_gate():
     beyond its line (a post of that gate seen again, its range wrong) is not the next
     gate's half-gate anchor -- gates are farther apart; one 1.4 m beyond is. Switched off,
     the post 0.6 m beyond is taken."""
-    from beaconbot.tracker_estimates import TrackerEstimates
+    from beaconbot.onboard.tracking.binding import TrackerEstimates
     good = 0.05 ** 2 * np.eye(2)
 
     def anchor_after_pair(post_x, margin):

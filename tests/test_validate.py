@@ -9,9 +9,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from beaconbot import mj, validate
+from beaconbot import sim
 from beaconbot.commands import validate as command
 from beaconbot.errors import BeaconbotError
+from beaconbot.studies import validate
 
 ROOT = Path(__file__).resolve().parent.parent
 SMALL = ROOT / "tests" / "data" / "small_robot.xml"
@@ -79,8 +80,8 @@ def test_missing_case_file(tmp_path):
 
 
 def test_traction_budget_at_rest_is_the_static_load_split():
-    model = mj.load_model()
-    p, s = mj.extract_params(model), mj.extract_support(model)
+    model = sim.load_model()
+    p, s = sim.extract_params(model), sim.extract_support(model)
     z = np.zeros(3)
     tr = validate.traction_budget(z, z, np.zeros((2, 3)), p, s)
     n_wheels = p.m * s.g * (1 - p.b / -s.caster_x)     # moments about the caster
@@ -99,8 +100,8 @@ def test_traction_budget_at_rest_is_the_static_load_split():
 
 
 def test_a_voltage_step_is_flagged_outside_the_no_slip_model():
-    model = mj.load_model()
-    p, s = mj.extract_params(model), mj.extract_support(model)
+    model = sim.load_model()
+    p, s = sim.extract_params(model), sim.extract_support(model)
     step = validate.Case(name="step", description="", profile="ramp",
                          params=dict(left=12.0, right=12.0, ramp=0.0), duration=1.0,
                          expect="slip", tolerance=validate.Tolerance(),
@@ -120,8 +121,8 @@ def test_a_voltage_step_is_flagged_outside_the_no_slip_model():
 
 def test_extended_model_matches_mujoco_on_the_small_robot():
     """The pipeline carries over to a different robot: parameters, references, tolerances."""
-    model = mj.load_model(SMALL)
-    p, s = mj.extract_params(model), mj.extract_support(model)
+    model = sim.load_model(SMALL)
+    p, s = sim.extract_params(model), sim.extract_support(model)
     case = validate.Case(name="small", description="", profile="sine",
                          params=dict(mean=[3.0, 3.0], amp=[-1.5, 1.5], freq=0.5,
                                      phase=[0.0, 0.0], ramp=0.5), duration=2.0,
@@ -163,7 +164,7 @@ def test_command_bad_input_is_a_project_error(tmp_path):
         _run_command(["--cases", str(tmp_path / "missing.toml"), "--out", str(tmp_path)])
     ok = tmp_path / "ok.toml"
     ok.write_text(SHORT.format(pos=0.005))
-    with pytest.raises(mj.ModelError):
+    with pytest.raises(sim.ModelError):
         _run_command(["--cases", str(ok), "--model", str(tmp_path / "no.xml"),
                       "--out", str(tmp_path)])
     with pytest.raises(validate.CaseError, match="unknown case"):

@@ -8,16 +8,17 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from beaconbot import video
+from beaconbot.config.load import load_scenario
+from beaconbot.io import video
 from beaconbot.runner import run_episode
-from beaconbot.scenario import load_scenario
-from beaconbot.world import build_world
+from beaconbot.sim.render import gl_available
+from beaconbot.sim.world import build_world
 
 ROOT = Path(__file__).resolve().parent.parent
 W, H, FPS = 320, 240, 10
 
 
-pytestmark = pytest.mark.skipif(not video.gl_available(),
+pytestmark = pytest.mark.skipif(not gl_available(),
                                 reason="no OpenGL context (MUJOCO_GL=egl needs libEGL + Mesa)")
 
 

@@ -16,7 +16,7 @@ class BenchError(BeaconbotError):
 
 
 def add_parser(sub) -> argparse.ArgumentParser:
-    from beaconbot.bench import SECTIONS
+    from beaconbot.studies.bench import SECTIONS
 
     p = sub.add_parser("bench", help="performance benchmark (writes bench.json)",
                        description=__doc__,
@@ -32,7 +32,7 @@ def add_parser(sub) -> argparse.ArgumentParser:
 
 
 def run(args) -> int:
-    from beaconbot.bench import SECTIONS, run_bench, table
+    from beaconbot.studies.bench import SECTIONS, run_bench, table
 
     if args.out.exists() and not args.out.is_dir():
         raise BenchError(f"--out {args.out}: exists and is not a folder")

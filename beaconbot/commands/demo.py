@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from beaconbot.config.paths import SCENARIOS_DIR
 from beaconbot.params import RobotParams
 
 
@@ -46,7 +47,8 @@ def reference_demo(p: RobotParams, t_end: float = 8.0) -> dict:
 
 
 def run(args) -> int:
-    from beaconbot.mj import extract_params, load_model
+    from beaconbot.sim.extract import extract_params
+    from beaconbot.sim.model import load_model
     model = load_model(args.model)
     p = extract_params(model, source=args.model or "models/scene.xml")
     res = reference_demo(p)
@@ -76,7 +78,7 @@ def run(args) -> int:
 
     # 3. one rendered episode
     from beaconbot.commands import run as run_cmd
-    scenario = args.scenario or (Path(__file__).resolve().parents[2] / "scenarios" / "gates.toml")
+    scenario = args.scenario or (SCENARIOS_DIR / "gates.toml")
     ep_out = args.out / "episode"
     if not args.quiet:
         print(f"\nepisode: {scenario}")

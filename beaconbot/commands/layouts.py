@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from beaconbot.errors import BeaconbotError
-from beaconbot.layouts import TASKS
+from beaconbot.studies.layouts import TASKS
 
 COLUMNS = ("task", "seed", "success", "time", "lower_bound_time", "time_over_lower_bound",
            "collisions", "stop_reason", "min_clearance", "n_beacons", "n_stages")
@@ -38,8 +38,8 @@ def add_parser(sub) -> argparse.ArgumentParser:
 
 
 def run_one(task: str, seed: int, camera: dict | None = None) -> dict:
-    from beaconbot.layouts import random_layout
     from beaconbot.runner import run_episode
+    from beaconbot.studies.layouts import random_layout
     sc = random_layout(task, seed, camera=camera)
     s = run_episode(sc, filters=()).summary()
     return {"task": task, "seed": seed, "success": s["success"], "time": s["time"],
@@ -77,11 +77,11 @@ def run(args) -> int:
     if bar is not None:
         bar.close()
     args.out.mkdir(parents=True, exist_ok=True)
-    from beaconbot.outputs import atomic_write_text
+    from beaconbot.io.outputs import atomic_write_text
     lines = [",".join(COLUMNS)] + [",".join("" if r[c] is None else str(r[c]) for c in COLUMNS)
                                    for r in rows]
     atomic_write_text(args.out / "layouts.csv", "\n".join(lines) + "\n")
-    md = [f"# Closed loop over seeded random layouts\n",
+    md = ["# Closed loop over seeded random layouts\n",
           f"`beaconbot layouts --tasks {','.join(tasks)} "
           + (f"--seeds {args.seeds}" if args.seeds else f"--n {args.n}")
           + (f" --camera '{args.camera}'" if args.camera else "") + "`\n",

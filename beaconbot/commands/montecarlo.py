@@ -52,7 +52,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 
 
 def run(args) -> int:
-    from beaconbot.scenario import load_scenario
+    from beaconbot.config.load import load_scenario
 
     if args.runs < 1:
         raise BeaconbotError(f"--runs: must be >= 1, got {args.runs}")
@@ -66,7 +66,7 @@ def run(args) -> int:
     sc = load_scenario(args.scenario)
     if engine == "batch":
         return _run_batch(args, sc)
-    from beaconbot.montecarlo import run_montecarlo, write_outputs
+    from beaconbot.studies.montecarlo import run_montecarlo, write_outputs
 
     if sc.task != "estimate":
         raise BeaconbotError(f"{args.scenario}: task: montecarlo needs task = \"estimate\", got "
@@ -89,7 +89,10 @@ def run(args) -> int:
 
 
 def _run_batch(args, sc) -> int:
-    from beaconbot.montecarlo_loop import run_loop_montecarlo, write_loop_outputs
+    from beaconbot.studies.montecarlo_loop import (
+        run_loop_montecarlo,
+        write_loop_outputs,
+    )
 
     if args.threads is not None and args.threads < 0:
         raise BeaconbotError(f"--threads: must be >= 0, got {args.threads}")

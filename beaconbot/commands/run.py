@@ -36,9 +36,9 @@ def add_parser(sub) -> argparse.ArgumentParser:
 
 
 def run(args) -> int:
-    from beaconbot.outputs import write_episode
+    from beaconbot.config.load import load_scenario
+    from beaconbot.io.outputs import write_episode
     from beaconbot.runner import run_episode
-    from beaconbot.scenario import load_scenario
 
     sc = load_scenario(args.scenario)
     if args.out.exists() and not args.out.is_dir():
@@ -94,13 +94,13 @@ def run(args) -> int:
 
 def _write_media(rec, sc, args) -> list[tuple[str, Path]]:
     """episode.rrd always; episode.mp4 with --video (a replay of the record's poses)."""
-    from beaconbot.recording import write_recording
-    from beaconbot.world import build_world
+    from beaconbot.io.recording import write_recording
+    from beaconbot.sim.world import build_world
 
     world = build_world(sc, args.model)
     out = [("recording", write_recording(rec, world, args.out / "episode.rrd"))]
     if args.video:
-        from beaconbot.video import render_video
+        from beaconbot.io.video import render_video
         bar = None
         progress = None
         if not args.quiet and sys.stderr.isatty():

@@ -28,7 +28,7 @@ def add_parser(sub) -> argparse.ArgumentParser:
 
 
 def run(args) -> int:
-    from beaconbot.sweep import load_spec, run_sweep, write_sweep
+    from beaconbot.studies.sweep import load_spec, run_sweep, write_sweep
 
     if args.workers is not None and args.workers < 1:
         raise BeaconbotError(f"--workers: must be >= 1, got {args.workers}")

@@ -33,7 +33,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 
 
 def run(args) -> int:
-    from beaconbot import validate
+    from beaconbot.studies import validate
 
     quiet = getattr(args, "quiet", False)
     out = validate.DEFAULT_OUT if args.out is None else args.out
@@ -41,7 +41,7 @@ def run(args) -> int:
                              only=args.case, convergence=args.convergence,
                              plots=not args.no_plots,
                              progress=None if quiet else (lambda s: print(s, flush=True)))
-    from beaconbot.recording import write_validation_recording
+    from beaconbot.io.recording import write_validation_recording
     rrd = write_validation_recording(res, out / "validation.rrd")
     if not quiet:
         sm = validate.summary(res)

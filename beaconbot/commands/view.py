@@ -29,7 +29,11 @@ def add_parser(sub) -> argparse.ArgumentParser:
 
 
 def run(args) -> int:
-    from beaconbot.recording import RecordingFileError, check_recording, viewer_command
+    from beaconbot.io.recording import (
+        RecordingFileError,
+        check_recording,
+        viewer_command,
+    )
 
     try:
         check_recording(args.file)

@@ -7,12 +7,26 @@
 - `symbolic`: a sympy derivation of the same equations from the acceleration energy.
 """
 
-from beaconbot.reference.dynamics import (FULL_STATE, PAPER_STATE, PLATFORM_STATE,
-                                          body_accelerations, full_jacobian, full_rhs, kinetic_energy,
-                                          motor_current, motor_current_rate, paper_rhs,
-                                          platform_rhs, wheel_torque)
-from beaconbot.reference.kinematics import (KINEMATIC_STATE, body_velocity, kinematic_rhs,
-                                            wheel_speeds)
+from beaconbot.reference.dynamics import (
+                                          FULL_STATE,
+                                          PAPER_STATE,
+                                          PLATFORM_STATE,
+                                          body_accelerations,
+                                          full_jacobian,
+                                          full_rhs,
+                                          kinetic_energy,
+                                          motor_current,
+                                          motor_current_rate,
+                                          paper_rhs,
+                                          platform_rhs,
+                                          wheel_torque,
+)
+from beaconbot.reference.kinematics import (
+                                          KINEMATIC_STATE,
+                                          body_velocity,
+                                          kinematic_rhs,
+                                          wheel_speeds,
+)
 from beaconbot.reference.simulate import ReferenceResult, simulate, simulate_kinematic
 
 __all__ = [

@@ -18,8 +18,14 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from beaconbot.params import RobotParams
-from beaconbot.reference.dynamics import (clamp_voltage, full_jacobian, full_rhs, motor_current,
-                                          platform_rhs, wheel_torque)
+from beaconbot.reference.dynamics import (
+    clamp_voltage,
+    full_jacobian,
+    full_rhs,
+    motor_current,
+    platform_rhs,
+    wheel_torque,
+)
 from beaconbot.reference.kinematics import wheel_speeds
 
 RTOL = 1e-9

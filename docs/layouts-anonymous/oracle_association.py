@@ -23,7 +23,8 @@ _SRC: dict = {}     # (frame time, bearing) -> true beacon index (-1: clutter), 
 def _patch():
     """Once per worker process: the sensor records each bearing's true source, and the
     tracker's update assigns by it."""
-    from beaconbot import camera, tracker as trk
+    from beaconbot import camera
+    from beaconbot import tracker as trk
     frame0 = camera.BearingSensor.frame
 
     def frame(self, t, body, ids=None):
@@ -76,7 +77,7 @@ def _patch():
 
 def one(seed: int):
     from beaconbot import runner
-    from beaconbot.layouts import random_layout
+    from beaconbot.studies.layouts import random_layout
     _SRC.clear()
     ref = runner.run_episode(random_layout("snake", seed, camera=CAMERA)).referee
     return seed, bool(ref.done and ref.collisions == 0)

@@ -158,7 +158,7 @@ def _gl_available() -> bool:
     try:
         from beaconbot.sim.render import gl_available
     except ImportError:                       # the layout before the redesign
-        from beaconbot.video import gl_available
+        from beaconbot.sim.render import gl_available
     return gl_available()
 
 

@@ -1,0 +1,54 @@
+"""Writing an episode's files from its record (interfaces.md, "Files an episode writes").
+
+Every file is written to a temporary name in the same folder and renamed into place, so
+a crash or a kill never leaves a half-written summary or CSV. Numbers are written with
+`repr(float)` (shortest round-trip form), so the same record gives the same bytes.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+from beaconbot.io.estimate_csv import (
+    EstimateRecord,
+    MeasurementRecord,
+    write_estimate_outputs,
+)
+from beaconbot.runner import TRAJECTORY_COLUMNS, EpisodeRecord
+
+
+def atomic_write_text(path: Path, text: str) -> None:
+    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
+    with open(tmp, "w", encoding="utf-8", newline="\n") as f:
+        f.write(text)
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+
+
+def trajectory_csv(rec: EpisodeRecord) -> str:
+    lines = [",".join(TRAJECTORY_COLUMNS)]
+    for row in rec.traj:
+        lines.append(",".join(repr(float(v)) for v in row))
+    return "\n".join(lines) + "\n"
+
+
+def write_episode(rec: EpisodeRecord, out: Path, *, extra_summary: dict | None = None) -> dict:
+    """Write summary.json, trajectory.csv, measurements.csv, estimates.csv into out."""
+    out.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(out / "trajectory.csv", trajectory_csv(rec))
+    records = [MeasurementRecord(*m) for m in rec.measurements]
+    records += [EstimateRecord(*e) for e in rec.estimates]
+    records.sort(key=lambda r: r.t)   # stable: measurements before estimates at equal t
+    write_estimate_outputs(out, records)
+    if rec.map_rows is not None:          # task map: the world-frame beacon map
+        lines = ["beacon,x,y,p11,p12,p22"] + [",".join([str(r[0])] + [repr(v) for v in r[1:]])
+                                            for r in rec.map_rows]
+        atomic_write_text(out / "map.csv", "\n".join(lines) + "\n")
+    summary = rec.summary()
+    if extra_summary:
+        summary.update(extra_summary)
+    atomic_write_text(out / "summary.json", json.dumps(summary, indent=2, sort_keys=False) + "\n")
+    return summary

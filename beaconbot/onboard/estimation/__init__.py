@@ -1,0 +1,23 @@
+"""Beacon position estimation in the body frame: the paper's filter (31)-(33), an EKF, a
+UKF and a modified-polar EKF, single-run (`filters`) and vectorised across runs (`batch`).
+"""
+
+from beaconbot.onboard.estimation.core import (
+           REJECT_REASONS,
+           polar_cov,
+           prior_from_bearing,
+           screen,
+           transition,
+)
+from beaconbot.onboard.estimation.filters import (
+           BATCH_FILTERS,
+           BatchFilter,
+           make_batch_filter,
+)
+from beaconbot.onboard.estimation.single import FILTERS, BeaconFilter, make_filter
+
+FILTER_NAMES = tuple(FILTERS)
+
+__all__ = ["BATCH_FILTERS", "BatchFilter", "make_batch_filter", "REJECT_REASONS", "polar_cov",
+           "prior_from_bearing", "screen", "transition", "FILTERS", "BeaconFilter",
+           "make_filter", "FILTER_NAMES"]

@@ -1,0 +1,510 @@
+"""`beaconbot bench`: the performance benchmark, every figure a ratio of a reference
+measured in the same run.
+
+Sections (each runs in its own fresh interpreter, `multiprocessing` "spawn", so that its
+peak resident memory is its own and one section's caches do not speed up the next):
+
+- physics:   bare `mj_step` of the scenario's world (the shipped scene plus the beacons),
+             in chunks of the control period, with constant voltages: steps/s. The limit.
+- geometric: the closed loop (`runner.run_episode`) on a scenario with the geometric
+             camera: simulated s per wall s, and that as a fraction of the bare-physics
+             limit at the same timestep (steps/s x timestep), measured just before it in
+             the same process. A cProfile pass follows (not timed) and its top entries
+             land in bench.json.
+- pixels:    the same with `[camera] mode = "pixels"` (160 x 120 render at the scenario's
+             rate), against real time and against the bare-physics limit.
+- montecarlo: `montecarlo.run_montecarlo` of the Fig. 6 scenario (estimator only, no
+             physics): runs/s, against the issue's target (10,000 runs in 30 s) and against
+             the closed-loop physics episode of the same scenario run one by one.
+- batch:     `beaconbot.batch_loop`: N = 256 closed-loop episodes of task `beacon`
+             (random layouts, own seeds) stepped together in `mujoco.batch.Batch`, with
+             odometry, filter, planner, steering, wheel-speed control and referee
+             vectorised in numpy across episodes; against the same episodes one by one
+             through `runner.run_episode` (which they equal; the section counts how many
+             agree), against bare `Batch.step` of the same model replaying the same
+             voltages (finished episodes frozen alike), and against bare single mj_step.
+- batch_estimate: `beaconbot.batch`: the same for N open-loop `estimate` episodes (the
+             spin, wheel-speed PI and every filter), against its single-episode reference.
+
+Peak memory: `resource.getrusage(RUSAGE_SELF).ru_maxrss` of each section's process
+(whole-process peak RSS, interpreter and libraries included), with the reference the
+same process's RSS after the common imports (mujoco, numpy, beaconbot's runner and Monte
+Carlo), before the section's work.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import multiprocessing as mp
+import os
+import platform
+import resource
+import sys
+import time
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+from beaconbot.config.paths import SCENARIOS_DIR as SCENARIOS  # noqa: E402
+
+GEOMETRIC_SCENARIO = SCENARIOS / "figure_eight.toml"
+ESTIMATE_SCENARIO = SCENARIOS / "fig6-spin.toml"
+BATCH_SCENARIO = SCENARIOS / "beacon.toml"
+
+
+@dataclass(frozen=True)
+class BenchConfig:
+    """Sizes of each section. `quick` is for tests and development (a few seconds)."""
+
+    physics_steps: int = 100_000
+    geometric_duration: float | None = None     # s of simulated time (None: the scenario's)
+    pixels_duration: float = 20.0
+    mc_runs: int = 10_000
+    mc_reference_episodes: int = 2
+    batch_n: int = 256
+    batch_one_by_one: int = 256     # how many of the N episodes are also run one by one
+    batch_duration: float | None = 8.0     # s of each beacon episode (most still running)
+    batch_rounds: int = 2
+    threads: int = 0                # Batch threads (0: all CPUs)
+    batch_estimate_duration: float | None = 2.0     # s of each estimate episode (fig6-spin: 6 s)
+    batch_estimate_one_by_one: int = 256
+    batch_loop_rounds: int = 3      # batch + bare pairs (the one-by-one run once)
+
+    @classmethod
+    def quick(cls) -> "BenchConfig":
+        return cls(physics_steps=10_000, geometric_duration=5.0, pixels_duration=2.0,
+                   mc_runs=500, mc_reference_episodes=1, batch_n=16, batch_one_by_one=4,
+                   batch_duration=1.0, batch_rounds=1, batch_estimate_duration=1.0,
+                   batch_estimate_one_by_one=4, batch_loop_rounds=1)
+
+
+# --------------------------------------------------------------------------- helpers
+def _peak_rss_mib() -> float:
+    """Peak resident set size of this process (MiB); Linux reports KiB."""
+    r = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    return r / 1024.0 if sys.platform != "darwin" else r / 2**20
+
+
+def machine() -> dict:
+    """CPU model, core counts, load and library versions."""
+    import mujoco
+    import numpy as np
+
+    model = platform.processor() or "unknown"
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.lower().startswith("model name"):
+                model = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    try:
+        usable = len(os.sched_getaffinity(0))
+    except AttributeError:
+        usable = os.cpu_count()
+    try:
+        load = [round(x, 2) for x in os.getloadavg()]
+    except OSError:
+        load = None
+    return dict(cpu_model=model, cores=os.cpu_count(), cores_usable=usable,
+                load_average_1_5_15=load, platform=platform.platform(),
+                python=platform.python_version(), mujoco=mujoco.__version__,
+                numpy=np.__version__)
+
+
+def bare_physics(model, steps: int, nsub: int = 10) -> dict:
+    """mj_step of `model` for `steps` steps in chunks of nsub, robot driven in a circle
+    (constant voltages, so it moves and keeps its contacts busy): steps/s."""
+    import mujoco
+
+    from beaconbot.sim.robot import Robot
+
+    robot = Robot(model)
+    robot.set_pose(0.0, 0.0, 0.0)
+    robot.set_voltage(4.0, 3.0)
+    d = robot.data
+    mujoco.mj_step(model, d, nstep=nsub)          # warm-up
+    chunks = max(1, steps // nsub)
+    t0 = time.perf_counter()
+    for _ in range(chunks):
+        mujoco.mj_step(model, d, nstep=nsub)
+    wall = time.perf_counter() - t0
+    n = chunks * nsub
+    return dict(steps=n, wall_s=wall, steps_per_s=n / wall, timestep_s=float(model.opt.timestep))
+
+
+def replay_physics(model, start, voltages, nsub: int, min_steps: int = 0) -> dict:
+    """Bare mj_step of the same trajectory: the recorded voltages (K, 2) applied open loop
+    from the same start, nsub steps each (repeated until min_steps): steps/s. The
+    reference of a closed loop -- the same physics work without sensing and control."""
+    import mujoco
+
+    from beaconbot.sim.robot import Robot
+
+    robot = Robot(model)
+    d = robot.data
+    u = [tuple(map(float, r)) for r in voltages]
+    n, wall = 0, 0.0
+    while n == 0 or n < min_steps:
+        robot.set_pose(*start)
+        t0 = time.perf_counter()
+        for ul, ur in u:
+            robot.set_voltage(ul, ur)
+            mujoco.mj_step(model, d, nstep=nsub)
+        wall += time.perf_counter() - t0
+        n += len(u) * nsub
+    return dict(steps=n, wall_s=wall, steps_per_s=n / wall, timestep_s=float(model.opt.timestep))
+
+
+# --------------------------------------------------------------------------- sections
+def _section_physics(cfg: BenchConfig) -> dict:
+    from beaconbot.config.load import load_scenario
+    from beaconbot.sim.world import build_world
+
+    sc = load_scenario(GEOMETRIC_SCENARIO)
+    world = build_world(sc)
+    return bare_physics(world.model, cfg.physics_steps)
+
+
+def _closed_loop(sc, cfg_steps: int, *, profile: bool = False) -> dict:
+    from beaconbot.runner import run_episode
+    from beaconbot.sim.world import build_world
+
+    model = build_world(sc).model
+    ticks = []          # (sim s, wall s) about once per simulated second: the loop alone
+    t0 = time.perf_counter()
+    rec = run_episode(sc, progress=lambda t: ticks.append((t, time.perf_counter())))
+    wall = time.perf_counter() - t0
+    sim = float(rec.traj[-1, 0])
+    nsub = int(round((rec.traj[1, 0] - rec.traj[0, 0]) / model.opt.timestep))
+    ref = replay_physics(model, sc.robot.start, rec.traj[1:, 6:8], nsub, cfg_steps)
+    limit = ref["steps_per_s"] * ref["timestep_s"]          # simulated s per wall s
+    out = dict(reference=ref, sim_s=sim, wall_s=wall, sim_per_wall=sim / wall,
+               physics_limit_sim_per_wall=limit, fraction_of_physics=(sim / wall) / limit,
+               stop_reason=rec.stop_reason, success=rec.summary()["success"],
+               control_steps=len(rec.traj) - 1,
+               constant_voltage_physics=bare_physics(model, cfg_steps, nsub))
+    if len(ticks) >= 2:     # without the set-up (world compile, parameters, renderer)
+        (s0, w0), (s1, w1) = ticks[0], ticks[-1]
+        out["loop_sim_per_wall"] = (s1 - s0) / (w1 - w0)
+        out["setup_wall_s"] = ticks[0][1] - t0 - ticks[0][0] / out["loop_sim_per_wall"]
+    if profile:
+        out["profile"] = profile_episode(sc)
+    return out
+
+
+def profile_episode(sc, top: int = 15) -> list[dict]:
+    """cProfile of one run_episode: the top entries by own time."""
+    import cProfile
+    import pstats
+
+    from beaconbot.runner import run_episode
+
+    pr = cProfile.Profile()
+    pr.enable()
+    run_episode(sc)
+    pr.disable()
+    st = pstats.Stats(pr)
+    total = st.total_tt
+    rows = []
+    for (file, line, fn), (cc, nc, tt, ct, _) in st.stats.items():
+        rows.append(dict(function=f"{Path(file).name}:{line}({fn})", calls=nc,
+                         own_s=round(tt, 4), cumulative_s=round(ct, 4),
+                         own_fraction=round(tt / total, 4) if total else 0.0))
+    rows.sort(key=lambda r: -r["own_s"])
+    return rows[:top]
+
+
+def _section_geometric(cfg: BenchConfig) -> dict:
+    from beaconbot.config.load import load_scenario
+
+    sc = load_scenario(GEOMETRIC_SCENARIO)
+    if cfg.geometric_duration is not None:
+        sc = replace(sc, duration=min(sc.duration, cfg.geometric_duration))
+    out = _closed_loop(sc, cfg.physics_steps, profile=True)
+    out["scenario"] = sc.name
+    return out
+
+
+def _section_pixels(cfg: BenchConfig) -> dict:
+    from beaconbot.config.load import load_scenario
+    from beaconbot.sim.render import gl_available
+
+    if not gl_available():
+        return dict(skipped="no offscreen OpenGL context (MUJOCO_GL=egl needs libegl1, "
+                            "libegl-mesa0, libgl1-mesa-dri)")
+    sc = load_scenario(GEOMETRIC_SCENARIO)
+    sc = replace(sc, duration=min(sc.duration, cfg.pixels_duration),
+                 camera=replace(sc.camera, mode="pixels"))
+    out = _closed_loop(sc, cfg.physics_steps)
+    out.update(scenario=sc.name, rate_hz=sc.camera.rate_hz, width=160, height=120)
+    return out
+
+
+def _section_montecarlo(cfg: BenchConfig) -> dict:
+    from beaconbot.config.load import load_scenario
+    from beaconbot.runner import run_episode
+    from beaconbot.studies.montecarlo import run_montecarlo
+
+    sc = load_scenario(ESTIMATE_SCENARIO)
+    t0 = time.perf_counter()
+    for i in range(cfg.mc_reference_episodes):
+        run_episode(sc, seed=sc.seed + i)
+    ep_wall = (time.perf_counter() - t0) / cfg.mc_reference_episodes
+    t0 = time.perf_counter()
+    res = run_montecarlo(sc, cfg.mc_runs)
+    wall = time.perf_counter() - t0
+    return dict(scenario=sc.name, runs=cfg.mc_runs, wall_s=wall, runs_per_s=cfg.mc_runs / wall,
+                filters=list(res.means), target_runs_per_s=10_000 / 30.0,
+                closed_loop_episode_wall_s=ep_wall, closed_loop_runs_per_s=1.0 / ep_wall,
+                projected_10000_s=10_000 / (cfg.mc_runs / wall))
+
+
+def _section_batch(cfg: BenchConfig) -> dict:
+    from beaconbot import batch_loop
+
+    return batch_loop.benchmark(BATCH_SCENARIO, n=cfg.batch_n, one_by_one=cfg.batch_one_by_one,
+                                duration=cfg.batch_duration, nthread=cfg.threads,
+                                rounds=cfg.batch_loop_rounds, one_by_one_rounds=1)
+
+
+def _section_batch_estimate(cfg: BenchConfig) -> dict:
+    from beaconbot import batch
+
+    return batch.benchmark(ESTIMATE_SCENARIO, n=cfg.batch_n,
+                           one_by_one=cfg.batch_estimate_one_by_one,
+                           duration=cfg.batch_estimate_duration, nthread=cfg.threads,
+                           rounds=cfg.batch_rounds)
+
+
+SECTIONS = {"physics": _section_physics,
+            "geometric": _section_geometric, "pixels": _section_pixels,
+            "montecarlo": _section_montecarlo, "batch": _section_batch,
+            "batch_estimate": _section_batch_estimate}
+
+
+def _rss_mib() -> float:
+    """Current resident set size of this process (MiB), from /proc (0 where absent)."""
+    try:
+        for line in Path("/proc/self/status").read_text().splitlines():
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1]) / 1024.0
+    except OSError:
+        pass
+    return 0.0
+
+
+def _import_common() -> float:
+    """Import what every section imports; return the RSS after it (MiB), the reference of
+    the section's peak memory."""
+    import mujoco  # noqa: F401
+    import numpy  # noqa: F401
+
+    import beaconbot.runner  # noqa: F401
+    import beaconbot.studies.montecarlo  # noqa: F401
+    return _rss_mib()
+
+
+def _child(name: str, cfg: BenchConfig, conn) -> None:
+    try:
+        base = _import_common()
+        out = SECTIONS[name](cfg)
+        out["peak_rss_mib"] = _peak_rss_mib()
+        out["baseline_rss_mib"] = base
+        conn.send(("ok", out))
+    except BaseException as err:  # report, never hang the parent
+        import traceback
+        conn.send(("error", f"{type(err).__name__}: {err}\n{traceback.format_exc()}"))
+    finally:
+        conn.close()
+
+
+def run_section(name: str, cfg: BenchConfig, *, isolate: bool = True) -> dict:
+    """Run one section, in a fresh process by default; returns its dict (with
+    peak_rss_mib) or {"error": ...}."""
+    if not isolate:
+        base = _import_common()
+        out = SECTIONS[name](cfg)
+        out["peak_rss_mib"] = _peak_rss_mib()
+        out["baseline_rss_mib"] = base
+        return out
+    ctx = mp.get_context("spawn")
+    recv, send = ctx.Pipe(duplex=False)
+    p = ctx.Process(target=_child, args=(name, cfg, send), daemon=True)
+    p.start()
+    send.close()
+    try:
+        status, out = recv.recv()
+    except EOFError:
+        status, out = "error", f"the {name} process died (exit code {p.exitcode})"
+    p.join()
+    return out if status == "ok" else {"error": out}
+
+
+# --------------------------------------------------------------------------- figures
+def _fig(name, value, unit, ref_name, ref_value, ref_unit, *, ratio=None, target=None,
+         note=None) -> dict:
+    if ratio is None:
+        ratio = value / ref_value if ref_value else None
+    f = dict(name=name, value=value, unit=unit,
+             reference=dict(name=ref_name, value=ref_value, unit=ref_unit), ratio=ratio)
+    if target is not None:
+        op, bound = target
+        f["target"] = dict(ratio=op + " " + repr(bound))
+        f["meets_target"] = bool(ratio is not None and (ratio >= bound if op == ">=" else ratio <= bound))
+    if note:
+        f["note"] = note
+    return f
+
+
+def figures(sec: dict) -> list[dict]:
+    """bench.json's figures from the sections' raw numbers."""
+    out = []
+    ph = sec.get("physics", {})
+    if "steps_per_s" in ph:
+        out.append(_fig("bare_physics", ph["steps_per_s"], "steps/s", "real time at the "
+                        "timestep", 1.0 / ph["timestep_s"], "steps/s",
+                        note="mj_step of the shipped scene with the figure_eight beacons; the "
+                             "ratio is the real-time factor of bare physics"))
+    g = sec.get("geometric", {})
+    if "sim_per_wall" in g:
+        out.append(_fig("closed_loop_geometric", g["sim_per_wall"], "sim s / wall s",
+                        "bare mj_step replaying the episode's voltages, same process",
+                        g["physics_limit_sim_per_wall"], "sim s / wall s", target=(">=", 0.5),
+                        note=f"run_episode({g['scenario']}), {g['sim_s']:.1f} sim s, "
+                             f"{g['stop_reason']}"))
+        if "loop_sim_per_wall" in g:
+            out.append(_fig("closed_loop_geometric_loop_only", g["loop_sim_per_wall"],
+                            "sim s / wall s", "bare mj_step replaying the episode's voltages, same process",
+                            g["physics_limit_sim_per_wall"], "sim s / wall s",
+                            note="from the first to the last progress tick: set-up excluded"))
+        out.append(_fig("closed_loop_geometric_realtime", g["sim_per_wall"], "sim s / wall s",
+                        "real time", 1.0, "sim s / wall s", target=(">=", 50.0)))
+    px = sec.get("pixels", {})
+    if "sim_per_wall" in px:
+        out.append(_fig("closed_loop_pixels_realtime", px["sim_per_wall"], "sim s / wall s",
+                        "real time", 1.0, "sim s / wall s", target=(">=", 2.0),
+                        note=f"{px['width']}x{px['height']} at {px['rate_hz']:g} Hz, "
+                             f"{px['sim_s']:.1f} sim s"))
+        out.append(_fig("closed_loop_pixels", px["sim_per_wall"], "sim s / wall s",
+                        "bare mj_step replaying the episode's voltages, same process",
+                        px["physics_limit_sim_per_wall"], "sim s / wall s"))
+    mc = sec.get("montecarlo", {})
+    if "runs_per_s" in mc:
+        out.append(_fig("montecarlo_estimator", mc["runs_per_s"], "runs/s",
+                        "target: 10,000 runs in 30 s", mc["target_runs_per_s"], "runs/s",
+                        target=(">=", 1.0),
+                        note=f"{mc['runs']} runs of {mc['scenario']}, filters "
+                             f"{','.join(mc['filters'])}; 10,000 runs would take "
+                             f"{mc['projected_10000_s']:.1f} s"))
+        out.append(_fig("montecarlo_vs_closed_loop", mc["runs_per_s"], "runs/s",
+                        "closed-loop physics episodes one by one", mc["closed_loop_runs_per_s"],
+                        "runs/s"))
+    b = sec.get("batch", {})
+    if "batch_steps_per_s" in b:
+        what = f"{b['n']} closed-loop {b.get('task', 'beacon')} episodes"
+        agree = (f"; {b['agree_with_run_episode']} of {b['compared']} agree with run_episode"
+                 if "agree_with_run_episode" in b else "")
+        out.append(_fig("batch_closed_loop_vs_bare_batch", b["batch_steps_per_s"], "steps/s",
+                        f"bare Batch.step of the same {b['n']} episodes (recorded voltages)",
+                        b["bare_batch_steps_per_s"], "steps/s", target=(">=", 0.8),
+                        note=what))
+        out.append(_fig("batch_closed_loop_vs_one_by_one", b["batch_steps_per_s"], "steps/s",
+                        f"the same episodes one by one ({b['one_by_one']} of {b['n']}"
+                        + (", run_episode)" if agree else ")"),
+                        b["one_by_one_steps_per_s"], "steps/s", target=(">=", 3.0),
+                        note=f"largest difference batch vs one by one: "
+                             f"{b['max_abs_difference']:.2g}{agree}"))
+        out.append(_fig("batch_closed_loop_vs_bare_physics", b["batch_steps_per_s"], "steps/s",
+                        "bare mj_step replaying one episode", b["bare_physics_steps_per_s"],
+                        "steps/s"))
+        if "batch_steps_per_cpu_s" in b:
+            out.append(_fig("batch_closed_loop_vs_bare_batch_cpu", b["batch_steps_per_cpu_s"],
+                            "steps/CPU s", "bare Batch.step of the same episodes, per CPU "
+                            "second", b["bare_batch_steps_per_cpu_s"], "steps/CPU s",
+                            note="process CPU time, all threads: steadier than wall time "
+                                 "on a loaded machine"))
+            out.append(_fig("batch_closed_loop_vs_one_by_one_cpu", b["batch_steps_per_cpu_s"],
+                            "steps/CPU s", "the same episodes one by one, per CPU second",
+                            b["one_by_one_steps_per_cpu_s"], "steps/CPU s",
+                            note="work per CPU second; the wall-time ratio adds the batch's "
+                                 "threads"))
+    be = sec.get("batch_estimate", {})
+    if "batch_steps_per_s" in be:
+        out.append(_fig("batch_estimate_vs_bare_batch", be["batch_steps_per_s"], "steps/s",
+                        f"bare Batch.step of the same {be['n']} estimate episodes",
+                        be["bare_batch_steps_per_s"], "steps/s",
+                        note="open-loop estimate episodes (spin), every filter"))
+        out.append(_fig("batch_estimate_vs_one_by_one", be["batch_steps_per_s"], "steps/s",
+                        f"the same episodes one by one ({be['one_by_one']} of {be['n']}, "
+                        "reference loop)", be["one_by_one_steps_per_s"], "steps/s",
+                        note=f"largest difference: {be['max_abs_difference']:.2g}"))
+    for name in ("physics", "geometric", "pixels", "montecarlo", "batch", "batch_estimate"):
+        s = sec.get(name, {})
+        if s.get("baseline_rss_mib") and "skipped" not in s and "error" not in s:
+            out.append(_fig(f"peak_memory_{name}", s["peak_rss_mib"], "MiB",
+                            "the same process after its imports", s["baseline_rss_mib"], "MiB"))
+    return out
+
+
+def run_bench(out_dir: str | Path | None = None, *, quick: bool = False,
+              sections: list[str] | None = None, isolate: bool = True,
+              log=None) -> dict:
+    """Run the sections, write bench.json into out_dir (if given), return its content."""
+    cfg = BenchConfig.quick() if quick else BenchConfig()
+    names = list(sections or SECTIONS)
+    t0 = time.perf_counter()
+    sec = {}
+    for name in names:
+        if log:
+            log(f"bench: {name} ...")
+        s0 = time.perf_counter()
+        sec[name] = run_section(name, cfg, isolate=isolate)
+        sec[name]["section_wall_s"] = time.perf_counter() - s0
+    doc = dict(machine=machine(), quick=quick, config=cfg.__dict__,
+               figures=figures(sec), sections=sec,
+               total_wall_s=time.perf_counter() - t0,
+               created=time.strftime("%Y-%m-%dT%H:%M:%S%z"))
+    doc["versions"] = dict(mujoco=doc["machine"]["mujoco"], numpy=doc["machine"]["numpy"],
+                           python=doc["machine"]["python"])
+    if out_dir is not None:
+        out = Path(out_dir)
+        out.mkdir(parents=True, exist_ok=True)
+        tmp = out / "bench.json.tmp"
+        tmp.write_text(json.dumps(doc, indent=2, default=_json_default) + "\n")
+        tmp.replace(out / "bench.json")
+    return doc
+
+
+def _json_default(o):
+    try:
+        import numpy as np
+        if isinstance(o, np.generic):
+            return o.item()
+    except ImportError:
+        pass
+    if isinstance(o, float) and not math.isfinite(o):
+        return None
+    return str(o)
+
+
+def table(doc: dict) -> str:
+    """The figures as a plain-text table."""
+    m = doc["machine"]
+    lines = [f"machine: {m['cpu_model']}, {m['cores_usable']} of {m['cores']} cores, load "
+             f"{m['load_average_1_5_15']}; mujoco {m['mujoco']}, numpy {m['numpy']}"]
+    hdr = f"{'figure':36s} {'value':>14s} {'unit':16s} {'reference':>14s}  {'ratio':>9s}  target"
+    lines += [hdr, "-" * len(hdr)]
+    for f in doc["figures"]:
+        r = f["reference"]
+        t = f.get("target")
+        mark = "" if t is None else (t["ratio"] + ("  ok" if f["meets_target"] else "  MISS"))
+        ratio = "" if f["ratio"] is None else f"{f['ratio']:.3g}"
+        lines.append(f"{f['name']:36s} {f['value']:14.4g} {f['unit']:16s} {r['value']:14.4g}"
+                     f"  {ratio:>9s}  {mark}")
+    for name, s in doc["sections"].items():
+        if "error" in s:
+            lines.append(f"section {name}: ERROR {s['error'].splitlines()[0]}")
+        if "skipped" in s:
+            lines.append(f"section {name}: skipped ({s['skipped']})")
+    return "\n".join(lines)

@@ -1,0 +1,369 @@
+"""Monte Carlo of an `estimate` scenario: N runs vectorised across runs, statistics per
+filter and measurement time against the posterior Cramer-Rao bound.
+
+The robot's motion is integrated kinematically (5) (no physics): the heading has the
+closed form phi(t) = phi_0 + (A / f) sin(f t) for omega = A cos(f t) (the Fig. 6 spin),
+and between grid points v and the mean omega are held constant, which is exact for v = 0.
+The filters predict with the same piecewise-constant (v, omega) at every substep (as the
+closed-loop runner does with odometry) and update at each camera frame.
+
+Run i uses seed `seed + i` for its own camera (BearingSensor) and its own prior draw, so
+run i reproduces `estimate_episode.run_estimate_scenario(scenario, out, seed + i)`.
+
+The prior: at t = 0 the beacon is known to N(m_0, P_0), with P_0 = sigma_range^2 along the
+true line of sight and (r sigma_bearing)^2 across it, and the prior mean drawn per run as
+m_0 ~ N(s_0, P_0). Drawing the mean around the truth (rather than fixing it) is what makes
+J_0 = P_0^-1 the right start of the Bayesian bound and NEES = 2 the right target at t = 0.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from scipy.stats import chi2
+
+from beaconbot.config.schema import Scenario
+from beaconbot.crlb import crlb_rmse, posterior_crlb
+from beaconbot.errors import BeaconbotError
+from beaconbot.geometry import CameraGeometry, world_to_body
+from beaconbot.onboard.estimation.core import REJECT_REASONS, polar_cov, transition
+from beaconbot.onboard.estimation.filters import make_batch_filter
+from beaconbot.sensors.camera import BearingSensor
+
+CSV_COLUMNS = ("t", "filter", "rmse", "bias_x", "bias_y", "nees", "nees_lo", "nees_hi",
+               "crlb", "beacon")
+
+
+@dataclass(frozen=True)
+class KinematicMotion:
+    """The robot's motion on a time grid that contains every camera frame time.
+
+    t (S+1,) s; v, omega, dt (S,) piecewise constant per substep; pose (S+1, 3) world
+    (x m, y m, heading rad); frame_idx (K,) grid indices of the frame times.
+    """
+
+    t: np.ndarray
+    v: np.ndarray
+    omega: np.ndarray
+    dt: np.ndarray
+    pose: np.ndarray
+    frame_idx: np.ndarray
+
+    @property
+    def frame_times(self) -> np.ndarray:
+        return self.t[self.frame_idx]
+
+
+def kinematic_motion(sc: Scenario) -> KinematicMotion:
+    """Integrate the scenario's [motion] (mode spin) kinematically on a substep grid.
+    (mode active has a motion per run: active.simulate_active.)"""
+    if sc.task != "estimate" or sc.motion is None:
+        raise BeaconbotError(f"{sc.path}: task: the Monte Carlo needs task = \"estimate\", got {sc.task!r}")
+    if sc.motion.mode != "spin":
+        raise BeaconbotError(f"{sc.path}: motion.mode: kinematic_motion is for \"spin\"; "
+                             f"{sc.motion.mode!r} motion is planned per run (active.simulate_active)")
+    period = 1.0 / sc.camera.rate_hz
+    n_frames = int(math.floor(sc.duration * sc.camera.rate_hz + 1e-9)) + 1
+    n_sub = max(1, int(math.ceil(period / sc.estimate.substep_s - 1e-9)))
+    t = np.arange((n_frames - 1) * n_sub + 1) * (period / n_sub)
+    frame_idx = np.arange(n_frames) * n_sub
+    x0, y0, phi0 = sc.robot.start
+    phi = phi0 + sc.motion.heading_change(t)
+    dt = np.diff(t)
+    omega = np.diff(phi) / dt  # mean omega over each substep: heading exact
+    v = np.full_like(dt, sc.motion.v)
+    th = omega * dt
+    # displacement in the frame at the substep's start (exact for constant v, omega)
+    fx = v * dt * np.sinc(th / np.pi)
+    fy = v * dt * (th / 2.0) * np.sinc(th / (2.0 * np.pi)) ** 2
+    c, s = np.cos(phi[:-1]), np.sin(phi[:-1])
+    x = x0 + np.concatenate([[0.0], np.cumsum(c * fx - s * fy)])
+    y = y0 + np.concatenate([[0.0], np.cumsum(s * fx + c * fy)])
+    return KinematicMotion(t=t, v=v, omega=omega, dt=dt, pose=np.stack([x, y, phi], -1),
+                           frame_idx=frame_idx)
+
+
+def truth_body(sc: Scenario, motion: KinematicMotion) -> np.ndarray:
+    """True body-frame beacon positions at the frame times, (K, B, 2) m."""
+    world = np.array([b.pos for b in sc.beacons], float)
+    return np.stack([world_to_body(world, motion.pose[i]) for i in motion.frame_idx])
+
+
+def prior_cov(sc: Scenario, s0) -> np.ndarray:
+    """P_0 (..., 2, 2) for true initial body positions s0 (..., 2)."""
+    g = CameraGeometry(sc.camera.offset_d, sc.camera.fov_deg)
+    return polar_cov(g.bearing(s0), g.camera_range(s0), sc.estimate.prior_sigma_range,
+                     sc.estimate.prior_sigma_bearing)
+
+
+def run_streams(sc: Scenario, seed: int, s0: np.ndarray):
+    """One run's random sources: its camera (a BearingSensor with its own stream) and its
+    prior means (B, 2) drawn around the true initial positions s0 (B, 2).
+    Stream layout: SeedSequence(seed).spawn(2) -> (camera, prior)."""
+    cam_ss, prior_ss = np.random.SeedSequence(seed).spawn(2)
+    sensor = BearingSensor(sc.camera, np.random.default_rng(cam_ss))
+    L = np.linalg.cholesky(prior_cov(sc, s0))
+    n = np.random.default_rng(prior_ss).standard_normal(np.shape(s0))
+    return sensor, s0 + np.einsum("bij,bj->bi", L, n)
+
+
+def draw_run(sc: Scenario, seed: int, truth: np.ndarray):
+    """One run's random inputs: bearings (K, B) (NaN: none), prior means (B, 2)."""
+    sensor, m0 = run_streams(sc, seed, truth[0])
+    meas, _ = sensor.measure_sequence(truth)
+    return meas, m0
+
+
+@dataclass
+class MonteCarloResult:
+    scenario: Scenario
+    seeds: list[int]
+    times: np.ndarray  # (K,) frame times, s
+    truth: np.ndarray  # (K, B, 2); with per-run motion (active) the mean over runs
+    means: dict = field(default_factory=dict)  # filter -> (N, K, B, 2)
+    covs: dict = field(default_factory=dict)  # filter -> (N, K, B, 2, 2)
+    crlb_cov: np.ndarray | None = None  # (N, K, B, 2, 2)
+    rejected: dict = field(default_factory=dict)  # filter -> {reason: count}
+    accepted: dict = field(default_factory=dict)
+    measured: np.ndarray | None = None  # (N, K, B) bool, a bearing was reported
+    elapsed_s: float = 0.0
+    truth_runs: np.ndarray | None = None  # (N, K, B, 2) when every run moves differently
+    motion: object | None = None  # KinematicMotion (shared) or active.ActiveMotion (per run)
+
+    @property
+    def truth_n(self) -> np.ndarray:
+        """Truth broadcastable against means: (N or 1, K, B, 2)."""
+        return self.truth[None] if self.truth_runs is None else self.truth_runs
+
+
+def run_montecarlo(sc: Scenario, runs: int, *, seed: int | None = None,
+                   filters: tuple[str, ...] | None = None,
+                   motion: KinematicMotion | None = None, active=None) -> MonteCarloResult:
+    """Run `runs` episodes of an estimate scenario, all filters vectorised across runs.
+
+    motion: a KinematicMotion to use instead of the scenario's [motion] (shared by all
+    runs; e.g. a baseline built in code). With `motion.mode = "active"` every run's motion
+    comes from the information-seeking planner (active.simulate_active, settings `active`,
+    an active.ActiveConfig or None for the defaults) driven by that run's own estimate; the
+    listed filters then replay each run's own motion and bearings.
+    """
+    if runs < 1:
+        raise BeaconbotError(f"--runs: must be >= 1, got {runs}")
+    t0 = time.perf_counter()
+    seed0 = sc.seed if seed is None else seed
+    seeds = [seed0 + i for i in range(runs)]
+    filters = tuple(filters or sc.estimate.filters)
+    sigma = sc.camera.sigma
+    if not sigma > 0:
+        raise BeaconbotError(f"{sc.path}: camera.noise_deg: the filters need noise_deg > 0")
+    per_run = motion is None and sc.motion is not None and sc.motion.mode == "active"
+    if per_run:
+        from beaconbot.studies.active_sim import simulate_active
+
+        sim = simulate_active(sc, seeds, config=active)
+        motion = sim.motion
+        truth_runs, meas, m0, P0 = sim.truth, sim.meas, sim.m0, sim.P0
+        truth = truth_runs.mean(0)
+    else:
+        motion = motion if motion is not None else kinematic_motion(sc)
+        truth = truth_body(sc, motion)  # (K, B, 2)
+        truth_runs = None
+        draws = [draw_run(sc, s, truth) for s in seeds]
+        meas = np.stack([d[0] for d in draws])  # (N, K, B)
+        m0 = np.stack([d[1] for d in draws])  # (N, B, 2)
+        P0 = prior_cov(sc, truth[0])  # (B, 2, 2)
+    K, B = truth.shape[:2]
+    cam = CameraGeometry(sc.camera.offset_d, sc.camera.fov_deg)
+    res = MonteCarloResult(scenario=sc, seeds=seeds, times=motion.frame_times, truth=truth,
+                           measured=np.isfinite(meas), truth_runs=truth_runs, motion=motion)
+    # transitions per substep: (S, 2, 2) shared by all runs, or (N, S, 2, 2) per run
+    phis, us = transition(motion.v, motion.omega, motion.dt)
+    if per_run:
+        phis, us = np.swapaxes(phis, 0, 1), np.swapaxes(us, 0, 1)  # (S, N, ...)
+    for name in filters:
+        means = np.empty((runs, K, B, 2))
+        covs = np.empty((runs, K, B, 2, 2))
+        rej = {r: 0 for r in REJECT_REASONS}
+        acc = 0
+        for b in range(B):
+            f = make_batch_filter(name, m0[:, b], np.broadcast_to(P0[b], (runs, 2, 2)), cam,
+                                  gate_nis=sc.estimate.gate_nis)
+            for k in range(K):
+                if k:
+                    for j in range(motion.frame_idx[k - 1], motion.frame_idx[k]):
+                        f.predict_transition(phis[j], us[j])
+                present = np.isfinite(meas[:, k, b])
+                if present.any():
+                    f.update(meas[:, k, b], sigma, present)
+                means[:, k, b] = f.mean
+                covs[:, k, b] = f.cov
+            for r in REJECT_REASONS:
+                rej[r] += f.rejected[r]
+            acc += f.accepted
+        res.means[name], res.covs[name] = means, covs
+        res.rejected[name], res.accepted[name] = rej, acc
+    # CRLB, per run (the measured mask may differ between runs)
+    fr = motion.frame_idx
+    lead = phis.shape[1:-2]  # () shared, (N,) per run
+    phik = np.empty((K,) + lead + (2, 2))
+    phik[0] = np.eye(2)
+    for k in range(1, K):
+        acc_phi = np.broadcast_to(np.eye(2), lead + (2, 2))
+        for j in range(fr[k - 1], fr[k]):
+            acc_phi = phis[j] @ acc_phi
+        phik[k] = acc_phi
+    if per_run:
+        phik = np.swapaxes(phik, 0, 1)  # (N, K, 2, 2)
+    crlb = np.empty((runs, K, B, 2, 2))
+    for b in range(B):
+        states = truth[:, b] if truth_runs is None else truth_runs[:, :, b]
+        crlb[:, :, b] = posterior_crlb(P0[b], phik, states, sigma, cam.offset_d,
+                                       measured=res.measured[:, :, b])
+    res.crlb_cov = crlb
+    res.elapsed_s = time.perf_counter() - t0
+    return res
+
+
+def statistics(res: MonteCarloResult) -> list[dict]:
+    """Rows of montecarlo.csv: per filter, beacon and frame time."""
+    N = len(res.seeds)
+    lo, hi = chi2.ppf([0.025, 0.975], 2 * N) / N
+    bound = crlb_rmse(res.crlb_cov)  # (N, K, B)
+    bound_rms = np.sqrt(np.mean(bound ** 2, axis=0))  # (K, B)
+    rows = []
+    for name, means in res.means.items():
+        err = means - res.truth_n  # (N, K, B, 2)
+        with np.errstate(invalid="ignore", over="ignore"):
+            nees = np.einsum("nkbi,nkbij,nkbj->nkb", err, np.linalg.inv(res.covs[name]), err)
+        rmse = np.sqrt(np.mean(np.sum(err ** 2, -1), 0))
+        bias = np.mean(err, 0)
+        mnees = np.mean(nees, 0)
+        for b in range(res.truth.shape[1]):
+            for k, t in enumerate(res.times):
+                rows.append(dict(t=float(t), filter=name, rmse=float(rmse[k, b]),
+                                 bias_x=float(bias[k, b, 0]), bias_y=float(bias[k, b, 1]),
+                                 nees=float(mnees[k, b]), nees_lo=float(lo), nees_hi=float(hi),
+                                 crlb=float(bound_rms[k, b]), beacon=b))
+    return rows
+
+
+def convergence_time(times, err, threshold) -> float | None:
+    """First time after which err (K,) stays below threshold (same unit); None if never."""
+    err = np.asarray(err)
+    above = np.nonzero(~(err < threshold))[0]
+    if len(above) == 0:
+        return float(times[0])
+    if above[-1] == len(err) - 1:
+        return None
+    return float(times[above[-1] + 1])
+
+
+def headline(res: MonteCarloResult, rows: list[dict], *, conv_fraction: float = 0.05) -> dict:
+    """The numbers summary.json reports per filter (beacon 0 and the end of the run)."""
+    out = {}
+    cam = CameraGeometry(res.scenario.camera.offset_d, res.scenario.camera.fov_deg)
+    rng0 = float(np.mean(cam.camera_range(res.truth_n[:, -1, 0])))
+    for name in res.means:
+        r = [row for row in rows if row["filter"] == name and row["beacon"] == 0]
+        rmse = np.array([x["rmse"] for x in r])
+        crlb = np.array([x["crlb"] for x in r])
+        nees = np.array([x["nees"] for x in r])
+        inband = (nees >= r[0]["nees_lo"]) & (nees <= r[0]["nees_hi"])
+        err = res.means[name][:, -1, 0] - res.truth_n[:, -1, 0]
+        est_range = cam.camera_range(res.means[name][:, -1, 0])
+        out[name] = dict(
+            final_rmse_m=float(rmse[-1]), final_crlb_m=float(crlb[-1]),
+            final_rmse_over_crlb=float(rmse[-1] / crlb[-1]),
+            final_bias_m=[float(err[:, 0].mean()), float(err[:, 1].mean())],
+            final_mean_range_m=float(np.mean(est_range)), true_range_m=rng0,
+            final_range_bias_m=float(np.mean(est_range) - rng0),
+            final_nees=float(nees[-1]),
+            nees_in_band_fraction=float(np.mean(inband)),
+            convergence_time_s=convergence_time(res.times, rmse, conv_fraction * rng0),
+            rejected=res.rejected[name], accepted=res.accepted[name],
+        )
+    crlb = np.array([x["crlb"] for x in rows if x["beacon"] == 0 and x["filter"] == next(iter(res.means))])
+    out["_crlb"] = dict(final_m=float(crlb[-1]),
+                        convergence_time_s=convergence_time(res.times, crlb, conv_fraction * rng0))
+    return out
+
+
+def write_outputs(res: MonteCarloResult, out_dir: str | Path, *, plots: bool = True) -> dict:
+    """Write montecarlo.csv, summary.json and montecarlo.png into out_dir."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    rows = statistics(res)
+    tmp = out / "montecarlo.csv.tmp"
+    with tmp.open("w") as fh:
+        fh.write(",".join(CSV_COLUMNS) + "\n")
+        for r in rows:
+            fh.write(",".join(_fmt(r[c]) for c in CSV_COLUMNS) + "\n")
+    tmp.replace(out / "montecarlo.csv")
+    head = headline(res, rows)
+    best = min((n for n in res.means), key=lambda n: head[n]["final_rmse_over_crlb"])
+    sc = res.scenario
+    summary = dict(
+        scenario=sc.name, task=sc.task, file=sc.path, runs=len(res.seeds),
+        seeds=dict(first=res.seeds[0], last=res.seeds[-1], rule="run i uses seed first + i"),
+        sigma_deg=sc.camera.noise_deg, offset_d_m=sc.camera.offset_d,
+        rate_hz=sc.camera.rate_hz, duration_s=sc.duration,
+        beacons=[list(b.pos) for b in sc.beacons], robot_start=list(sc.robot.start),
+        prior=dict(sigma_range_m=sc.estimate.prior_sigma_range,
+                   sigma_bearing_deg=sc.estimate.prior_sigma_bearing_deg),
+        nees_band=[rows[0]["nees_lo"], rows[0]["nees_hi"]],
+        convergence_rule="first time after which the RMSE stays below 5% of the true range",
+        best_filter=best, filters=head, elapsed_s=res.elapsed_s,
+    )
+    tmp = out / "summary.json.tmp"
+    tmp.write_text(json.dumps(summary, indent=2) + "\n")
+    tmp.replace(out / "summary.json")
+    if plots:
+        plot(res, rows, out / "montecarlo.png")
+    return summary
+
+
+def _fmt(v) -> str:
+    if isinstance(v, str):
+        return v
+    if isinstance(v, (int, np.integer)):
+        return str(int(v))
+    return repr(float(v))
+
+
+def plot(res: MonteCarloResult, rows: list[dict], path: Path, beacon: int = 0) -> None:
+    """Three panels: RMSE against the CRLB, mean NEES with its 95% band, bias (body frame)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(3, 1, figsize=(7, 8.5), sharex=True)
+    names = list(res.means)
+    for name in names:
+        r = [x for x in rows if x["filter"] == name and x["beacon"] == beacon]
+        t = [x["t"] for x in r]
+        ax[0].semilogy(t, [x["rmse"] for x in r], label=name)
+        ax[1].semilogy(t, [x["nees"] for x in r], label=name)
+        ax[2].plot(t, [math.hypot(x["bias_x"], x["bias_y"]) for x in r], label=name)
+    r = [x for x in rows if x["filter"] == names[0] and x["beacon"] == beacon]
+    t = [x["t"] for x in r]
+    ax[0].semilogy(t, [x["crlb"] for x in r], "k--", label="CRLB")
+    ax[1].axhspan(r[0]["nees_lo"], r[0]["nees_hi"], color="0.85", label="95% band")
+    ax[0].set_ylabel("position RMSE (m)")
+    ax[1].set_ylabel("mean NEES")
+    ax[2].set_ylabel("|bias| (m)")
+    ax[2].set_xlabel("t (s)")
+    sc = res.scenario
+    ax[0].set_title(f"{sc.name}: {len(res.seeds)} runs, sigma={sc.camera.noise_deg} deg, "
+                    f"d={sc.camera.offset_d} m", fontsize=10)
+    for a in ax:
+        a.legend(fontsize=8, ncol=3)
+        a.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=80)
+    plt.close(fig)

@@ -1,0 +1,179 @@
+"""Closed-loop Monte Carlo on the batch engine: `beaconbot montecarlo SCENARIO --engine
+batch --runs N --out DIR` runs N physics episodes of a `beacon` scenario on
+`mujoco.batch.Batch` (`beaconbot.batch_loop`), each with its own seed and, by default, its
+own random layout (beacons and start pose, `batch_loop.beacon_specs`), and writes
+
+- `episodes.csv`: one row per episode (EPISODE_COLUMNS): seed, start pose (m, m, rad),
+  beacon layout (world, m), outcome, completion time (s, empty if not completed), stop
+  reason, collisions, touches, closest approach to a beacon it was not meant to touch
+  (m), simulated time, final pose, the lower bound on the task time and the ratio;
+- `summary.json`: the runs, seed rule, success rate with its 95% Wilson interval, time
+  statistics of the completed episodes, stop reasons, the failures (seed and reason),
+  wall time and throughput.
+
+Episode i has seed `seed + i`; `beaconbot run` reproduces it: the batch episode equals
+`run_episode(batch_loop.episode_scenario(scenario, spec), seed=spec.seed)` (tests).
+Episodes run in chunks of at most CHUNK on one Batch each, so memory stays bounded.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+
+from beaconbot import batch_loop
+from beaconbot.config.schema import ControlConfig, Scenario
+from beaconbot.errors import BeaconbotError
+from beaconbot.io.outputs import atomic_write_text
+from beaconbot.tasks import lower_bound_time, touch_reach
+
+CHUNK = 1024
+
+
+def episode_columns(n_beacons: int) -> tuple[str, ...]:
+    """The columns of episodes.csv for a scenario with n_beacons beacons."""
+    beacons = tuple(f"beacon_{i}_{c}" for i in range(n_beacons) for c in ("x", "y"))
+    return (("episode", "seed", "start_x", "start_y", "start_heading") + beacons
+            + ("success", "time", "stop_reason", "collisions", "touches", "min_clearance",
+               "simulated_time", "final_x", "final_y", "final_heading", "lower_bound_time",
+               "time_over_lower_bound"))
+
+
+def run_loop_montecarlo(sc: Scenario, runs: int, *, seed: int | None = None,
+                        random_layout: bool = True, duration: float | None = None,
+                        nthread: int = 0, log=None) -> dict:
+    """Run the episodes; returns {"rows": [...], "specs": [...], "wall_s", "physics_steps"}."""
+    if runs < 1:
+        raise BeaconbotError(f"--runs: must be >= 1, got {runs}")
+    if duration is not None and not duration > 0:
+        raise BeaconbotError(f"--duration: must be > 0 s, got {duration}")
+    specs = batch_loop.beacon_specs(sc, runs, seed=seed, random_layout=random_layout)
+    setup = batch_loop._setup(sc, duration)      # checks the scenario before any work
+    cfg = ControlConfig(**sc.control)
+    planner_reach = touch_reach(setup.world.hull)
+    rows, wall, steps = [], 0.0, 0
+    t0 = time.perf_counter()
+    for c0 in range(0, runs, CHUNK):
+        chunk = specs[c0:c0 + CHUNK]
+        tick = None
+        if log:
+            def tick(t, n_active, c0=c0, n=len(chunk)):
+                if t % 10.0 < setup.dt / 2 or t % 10.0 > 10.0 - setup.dt / 2:
+                    log(f"montecarlo: episodes {c0}-{c0 + n - 1}: t = {t:.0f} s, "
+                        f"{n_active} still running")
+        res = batch_loop.run_batch_loop(sc, chunk, nthread=nthread, progress=tick,
+                                        _setup_cache=setup)
+        steps += res.physics_steps
+        for i, sp in enumerate(chunk):
+            e = res.episode(i)
+            lb = lower_bound_time(batch_loop.episode_scenario(sc, sp), reach=planner_reach,
+                                  v_max=cfg.v_max, omega_max=cfg.omega_max)
+            row = {"episode": c0 + i, "seed": sp.seed, "start_x": sp.start[0],
+                   "start_y": sp.start[1], "start_heading": sp.start[2]}
+            for b, (x, y) in enumerate(sp.beacons):
+                row[f"beacon_{b}_x"], row[f"beacon_{b}_y"] = x, y
+            fp = res.final_pose[i]
+            row.update(success=e["success"], time=e["time"], stop_reason=e["stop_reason"],
+                       collisions=e["collisions"],
+                       touches=sum(ev["kind"] == "touch" for ev in e["events"]),
+                       min_clearance=e["min_clearance"], simulated_time=e["simulated_time"],
+                       final_x=float(fp[0]), final_y=float(fp[1]), final_heading=float(fp[2]),
+                       lower_bound_time=lb,
+                       time_over_lower_bound=(None if e["time"] is None or not lb
+                                              else e["time"] / lb))
+            rows.append(row)
+        if log:
+            log(f"montecarlo: {min(c0 + CHUNK, runs)} of {runs} episodes "
+                f"({time.perf_counter() - t0:.1f} s)")
+    wall = time.perf_counter() - t0
+    return {"rows": rows, "specs": specs, "wall_s": wall, "physics_steps": steps,
+            "simulated_s": setup.n_steps * setup.dt, "random_layout": random_layout,
+            "seed": specs[0].seed, "nthread": nthread}
+
+
+def _wilson(k: int, n: int, z: float = 1.96) -> list[float]:
+    """95% Wilson score interval of a proportion k/n."""
+    p = k / n
+    den = 1 + z * z / n
+    mid = (p + z * z / (2 * n)) / den
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
+    return [round(max(0.0, mid - half), 4), round(min(1.0, mid + half), 4)]
+
+
+def _cell(v) -> str:
+    if v is None:
+        return ""
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, (int, np.integer)):
+        return str(int(v))
+    if isinstance(v, float):
+        return repr(v) if math.isfinite(v) else ""
+    return str(v).replace(",", ";")
+
+
+def write_loop_outputs(sc: Scenario, out: dict, out_dir: str | Path) -> dict:
+    """Write episodes.csv and summary.json into out_dir; return the summary."""
+    d = Path(out_dir)
+    d.mkdir(parents=True, exist_ok=True)
+    rows = out["rows"]
+    cols = episode_columns(len(sc.beacons))
+    lines = [",".join(cols)] + [",".join(_cell(r[c]) for c in cols) for r in rows]
+    atomic_write_text(d / "episodes.csv", "\n".join(lines) + "\n")
+    n = len(rows)
+    ok = [r for r in rows if r["success"]]
+    done = [r for r in rows if r["time"] is not None]
+    times = np.array([r["time"] for r in done], float)
+    over = np.array([r["time_over_lower_bound"] for r in ok
+                     if r["time_over_lower_bound"] is not None], float)
+    reasons: dict[str, int] = {}
+    for r in rows:
+        key = r["stop_reason"] if r["collisions"] == 0 else "collision"
+        reasons[key] = reasons.get(key, 0) + 1
+
+    def stats(a):
+        if not len(a):
+            return None
+        return {"median": round(float(np.median(a)), 4), "mean": round(float(a.mean()), 4),
+                "p10": round(float(np.percentile(a, 10)), 4),
+                "p90": round(float(np.percentile(a, 90)), 4),
+                "max": round(float(a.max()), 4)}
+
+    failures = [{"seed": r["seed"],
+                 "reason": ("collision" if r["collisions"] else
+                            "time limit reached" if r["stop_reason"] == "duration"
+                            else r["stop_reason"]),
+                 "touches": r["touches"]} for r in rows if not r["success"]]
+    summary = {
+        "engine": "batch", "scenario": sc.name, "task": sc.task, "file": sc.path,
+        "runs": n,
+        "seeds": {"first": out["seed"], "last": out["seed"] + n - 1,
+                  "rule": "episode i uses seed first + i"},
+        "layout": ("random: batch_loop.beacon_specs (start within +-0.5 m, any heading; "
+                   "beacons 0.8-3.0 m from the start, >= 0.8 m apart)"
+                   if out["random_layout"] else "the scenario's"),
+        "duration_s": out["simulated_s"],
+        "success": len(ok), "success_rate": round(len(ok) / n, 4),
+        "success_rate_95": _wilson(len(ok), n),
+        "completed": len(done),
+        "with_collisions": sum(r["collisions"] > 0 for r in rows),
+        "time_s_completed": stats(times),
+        "time_over_lower_bound_successful": stats(over),
+        "stop_reasons": reasons,
+        "failures": failures[:100], "failures_listed": min(len(failures), 100),
+        "wall_s": round(out["wall_s"], 3),
+        "episodes_per_s": round(n / out["wall_s"], 3) if out["wall_s"] > 0 else None,
+        "physics_steps": out["physics_steps"],
+        "physics_steps_per_s": (round(out["physics_steps"] / out["wall_s"], 1)
+                                if out["wall_s"] > 0 else None),
+        "files": ["episodes.csv", "summary.json"],
+        "reproduce": "beaconbot run with the episode's beacons and start (batch_loop."
+                     "episode_scenario) and --seed SEED gives the same episode",
+    }
+    atomic_write_text(d / "summary.json", json.dumps(summary, indent=2) + "\n")
+    return summary
+

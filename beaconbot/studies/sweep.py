@@ -1,0 +1,293 @@
+"""`beaconbot sweep SPEC`: closed-loop episodes over a grid or a random sample of scenario
+variations, on a local process pool (default) or a Ray cluster (`--ray ADDRESS`), into
+one table with the inputs of every run.
+
+SPEC is a small TOML file:
+
+    base = "../scenarios/figure_eight.toml"   # relative to the SPEC file
+    seeds = [1, 2]                            # every point is run with each seed
+                                              # (or: replicates = 3 -> the base seed + 0, 1, 2)
+    [grid]                                    # every combination (a Cartesian product)
+    "camera.noise_deg" = [0.3, 1.0]
+    "control.k_psi" = [2.0, 3.0]
+
+    [random]                                  # or: n points drawn from distributions
+    n = 8
+    seed = 0
+    "camera.noise_deg" = { uniform = [0.1, 1.0] }
+    "control.k_psi" = { loguniform = [1.0, 6.0] }
+    "camera.fov_deg" = { choice = [60.0, 90.0] }
+
+A parameter is a dotted key into the scenario file ("camera.noise_deg",
+"camera.offset_d", "control.k_psi", "control.v_max", "duration", "robot.start", ...): it
+is written into the base scenario's TOML document and the result is validated by the
+scenario loader, so a bad value is reported like a bad scenario file. The physical model
+(friction, motor constants) is not a sweep parameter yet: `run_episode` builds its world
+from a scene file, and sweeping the MJCF needs a per-run scene.
+
+Each run is `runner.run_episode(scenario, seed=seed)`; its row holds the run index, the
+seed, every parameter, and the episode's summary (success, time, collisions,
+min_clearance, stop_reason, simulated_time, measurements) plus, per filter, the final
+distance of the estimate of each beacon from the truth (m). Rows are in run order whatever
+order the workers finish in, and nothing in them depends on the machine (wall times go
+to sweep.json), so the same SPEC gives the same sweep.csv byte for byte.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import itertools
+import json
+import math
+import os
+import time
+import tomllib
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from beaconbot.errors import BeaconbotError
+
+SUMMARY_COLUMNS = ("success", "time", "collisions", "min_clearance", "stop_reason",
+                   "simulated_time", "measurements")
+
+
+class SweepError(BeaconbotError):
+    pass
+
+
+@dataclass(frozen=True)
+class Point:
+    """One run: its index, seed and parameter values (dotted key -> value)."""
+
+    run: int
+    seed: int
+    params: tuple[tuple[str, object], ...]
+
+
+@dataclass(frozen=True)
+class Spec:
+    path: str
+    base: str
+    base_doc: dict
+    names: tuple[str, ...]        # parameter names, in the SPEC's order
+    points: tuple[Point, ...]
+
+
+def _err(path, key, why) -> SweepError:
+    return SweepError(f"{path}: {key}: {why}")
+
+
+def load_spec(path: str | Path) -> Spec:
+    """Parse and check a SPEC file; expand it into its runs (points)."""
+    p = Path(path)
+    if not p.is_file():
+        raise SweepError(f"{p}: no such file")
+    try:
+        doc = tomllib.loads(p.read_text())
+    except tomllib.TOMLDecodeError as e:
+        raise SweepError(f"{p}: not valid TOML: {e}") from None
+    known = {"base", "seeds", "replicates", "grid", "random"}
+    for k in doc:
+        if k not in known:
+            raise _err(p, k, f"unknown key (known: {', '.join(sorted(known))})")
+    if not isinstance(doc.get("base"), str):
+        raise _err(p, "base", "the base scenario file (a string) is required")
+    base = (p.parent / doc["base"]).resolve()
+    if not base.is_file():
+        raise _err(p, "base", f"no such file {base}")
+    base_doc = tomllib.loads(base.read_text())
+    from beaconbot.config.load import scenario_from_dict
+    sc0 = scenario_from_dict(base_doc, str(base))
+    if "seeds" in doc and "replicates" in doc:
+        raise _err(p, "seeds", "give seeds or replicates, not both")
+    if "seeds" in doc:
+        seeds = doc["seeds"]
+        if not (isinstance(seeds, list) and seeds and all(type(s) is int and s >= 0 for s in seeds)):
+            raise _err(p, "seeds", "a non-empty list of integers >= 0")
+    else:
+        r = doc.get("replicates", 1)
+        if type(r) is not int or r < 1:
+            raise _err(p, "replicates", "an integer >= 1")
+        seeds = [sc0.seed + i for i in range(r)]
+    if ("grid" in doc) == ("random" in doc):
+        raise _err(p, "grid", "give exactly one of [grid] and [random]")
+    if "grid" in doc:
+        grid = doc["grid"]
+        if not isinstance(grid, dict) or not grid:
+            raise _err(p, "grid", "a table of parameter = [values]")
+        for k, v in grid.items():
+            if not isinstance(v, list) or not v:
+                raise _err(p, f"grid.{k}", "a non-empty list of values")
+        names = tuple(grid)
+        combos = list(itertools.product(*(grid[k] for k in names)))
+    else:
+        rnd = dict(doc["random"])
+        n = rnd.pop("n", None)
+        seed = rnd.pop("seed", 0)
+        if type(n) is not int or n < 1:
+            raise _err(p, "random.n", "the number of points, an integer >= 1")
+        if type(seed) is not int or seed < 0:
+            raise _err(p, "random.seed", "an integer >= 0")
+        if not rnd:
+            raise _err(p, "random", "no parameters to draw")
+        names = tuple(rnd)
+        g = np.random.default_rng(seed)
+        cols = [_draw(p, k, rnd[k], g, n) for k in names]
+        combos = list(zip(*cols))
+    points = []
+    for combo in combos:
+        for s in seeds:
+            points.append(Point(len(points), int(s), tuple(zip(names, combo))))
+    spec = Spec(str(p), str(base), base_doc, names, tuple(points))
+    for pt in spec.points[::len(seeds)]:          # validate every combination once
+        scenario_for(spec, pt)
+    return spec
+
+
+def _draw(path, key, dist, g, n) -> list:
+    if not isinstance(dist, dict) or len(dist) != 1:
+        raise _err(path, f"random.{key}", "one of {uniform = [lo, hi]}, "
+                   "{loguniform = [lo, hi]}, {choice = [values]}")
+    (kind, arg), = dist.items()
+    if kind == "choice":
+        if not isinstance(arg, list) or not arg:
+            raise _err(path, f"random.{key}.choice", "a non-empty list")
+        return [arg[i] for i in g.integers(0, len(arg), n)]
+    if kind not in ("uniform", "loguniform"):
+        raise _err(path, f"random.{key}", f"unknown distribution {kind!r}")
+    if not (isinstance(arg, list) and len(arg) == 2
+            and all(isinstance(x, (int, float)) for x in arg) and arg[0] < arg[1]):
+        raise _err(path, f"random.{key}.{kind}", "[lo, hi] with lo < hi")
+    lo, hi = map(float, arg)
+    if kind == "uniform":
+        return [float(x) for x in g.uniform(lo, hi, n)]
+    if lo <= 0:
+        raise _err(path, f"random.{key}.loguniform", "needs lo > 0")
+    return [float(x) for x in np.exp(g.uniform(math.log(lo), math.log(hi), n))]
+
+
+def scenario_for(spec: Spec, pt: Point):
+    """The base scenario with the point's parameters written in, validated by the loader."""
+    import copy
+
+    from beaconbot.config.load import scenario_from_dict
+    doc = copy.deepcopy(spec.base_doc)
+    for key, value in pt.params:
+        *parents, leaf = key.split(".")
+        t = doc
+        for k in parents:
+            t = t.setdefault(k, {})
+            if not isinstance(t, dict):
+                raise _err(spec.path, key, f"{k!r} is not a table in the base scenario")
+        t[leaf] = value
+    return scenario_from_dict(doc, f"{spec.base} (sweep run {pt.run})")
+
+
+def run_point(spec: Spec, pt: Point) -> dict:
+    """One episode; the row of sweep.csv (and its wall time, not in the row)."""
+    from beaconbot.commands.run import _filters
+    from beaconbot.runner import run_episode
+
+    sc = scenario_for(spec, pt)
+    t0 = time.perf_counter()
+    rec = run_episode(sc, seed=pt.seed, filters=_filters(sc))   # the filters `run` records
+    wall = time.perf_counter() - t0
+    summ = rec.summary()
+    row = {"run": pt.run, "seed": pt.seed}
+    row.update({k: v for k, v in pt.params})
+    row.update({k: summ.get(k) for k in SUMMARY_COLUMNS})
+    last = {}
+    for (t, b, name, x, y, *_rest, xt, yt) in rec.estimates:
+        last[(name, b)] = math.hypot(x - xt, y - yt)
+    for (name, b), e in sorted(last.items(), key=lambda kv: (kv[0][0], kv[0][1])):
+        row[f"final_error_{name}_b{b}"] = e
+    return {"row": row, "wall_s": wall, "sim_s": float(rec.traj[-1, 0])}
+
+
+def _run_indexed(args):
+    spec, pt = args
+    return pt.run, run_point(spec, pt)
+
+
+def run_sweep(spec: Spec, *, workers: int | None = None, ray_address: str | None = None,
+              progress=None) -> list[dict]:
+    """All points; results in run order. workers=1 runs in this process."""
+    n = len(spec.points)
+    out: list[dict | None] = [None] * n
+    if ray_address is not None:
+        try:
+            import ray
+        except ImportError:
+            raise SweepError("--ray: ray is not installed (pip install 'ray>=2.9'); "
+                             "leave out --ray to use the local process pool") from None
+        ray.init(address=ray_address, ignore_reinit_error=True)
+        remote = ray.remote(_run_indexed)
+        refs = [remote.remote((spec, pt)) for pt in spec.points]
+        for i, res in ray.get(refs):
+            out[i] = res
+        return out
+    workers = workers or os.cpu_count() or 1
+    if workers == 1 or n == 1:
+        for pt in spec.points:
+            out[pt.run] = run_point(spec, pt)
+            if progress:
+                progress()
+        return out
+    import multiprocessing as mp
+    with ProcessPoolExecutor(max_workers=min(workers, n),
+                             mp_context=mp.get_context("spawn")) as pool:
+        for i, res in pool.map(_run_indexed, [(spec, pt) for pt in spec.points]):
+            out[i] = res
+            if progress:
+                progress()
+    return out
+
+
+def columns(rows: list[dict]) -> list[str]:
+    """Union of the rows' keys, first-seen order (run, seed, parameters, summary, errors)."""
+    cols: dict[str, None] = {}
+    for r in rows:
+        for k in r:
+            cols.setdefault(k, None)
+    return list(cols)
+
+
+def _cell(v) -> str:
+    if v is None:
+        return ""
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, float):
+        return repr(v)
+    if isinstance(v, (list, tuple)):
+        return " ".join(_cell(x) for x in v)
+    return str(v)
+
+
+def table_csv(rows: list[dict]) -> str:
+    cols = columns(rows)
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(cols)
+    for r in rows:
+        w.writerow([_cell(r.get(c)) for c in cols])
+    return buf.getvalue()
+
+
+def write_sweep(spec: Spec, results: list[dict], out_dir: str | Path, *, wall_s: float,
+                backend: str) -> Path:
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    rows = [r["row"] for r in results]
+    (out / "sweep.csv").write_text(table_csv(rows))
+    meta = dict(spec=spec.path, base=spec.base, parameters=list(spec.names), runs=len(rows),
+                backend=backend, wall_s=wall_s,
+                run_wall_s=[r["wall_s"] for r in results],
+                simulated_s=sum(r["sim_s"] for r in results),
+                successes=sum(bool(r["row"].get("success")) for r in results))
+    (out / "sweep.json").write_text(json.dumps(meta, indent=2) + "\n")
+    return out / "sweep.csv"
