@@ -79,6 +79,7 @@ from beaconbot.config.load import ScenarioError
 from beaconbot.config.schema import Beacon, ControlConfig, RobotConfig, Scenario
 from beaconbot.errors import BeaconbotError
 from beaconbot.geometry import CameraGeometry, world_to_body
+from beaconbot.onboard.belief import Estimates
 from beaconbot.onboard.control.wheels import WheelSpeedController
 from beaconbot.onboard.estimation.core import odometry_steps, polar_cov
 from beaconbot.onboard.estimation.filters import make_batch_filter
@@ -95,7 +96,7 @@ from beaconbot.sim.extract import extract_params
 from beaconbot.sim.model import check_model
 from beaconbot.sim.robot import Robot
 from beaconbot.sim.world import build_world
-from beaconbot.tasks import CONTACT_DISTANCE, Estimates, Planner
+from beaconbot.tasks import CONTACT_DISTANCE, Planner
 
 __all__ = ["EpisodeSpec", "LoopResult", "beacon_specs", "episode_scenario", "run_batch_loop",
            "bare_batch_replay", "benchmark"]

@@ -32,6 +32,7 @@ import numpy as np
 from beaconbot.config.arena import BEACON_RADIUS, LAMP_RADIUS
 from beaconbot.config.schema import Scenario
 from beaconbot.geometry import Footprint, plan_order, tour_cost, wrap_angle_float
+from beaconbot.onboard.belief import Estimates
 from beaconbot.onboard.guidance import gate_circle_centre, psi_on_arc, psi_through_gate
 
 CONTACT_DISTANCE = 0.02     # m: hull-to-post gap that counts as a touch
@@ -245,33 +246,6 @@ class Referee:
     @property
     def collisions(self) -> int:
         return sum(e.kind == "collision" for e in self.events)
-
-
-# ------------------------------------------------------------------------- planner
-@dataclass
-class Estimates:
-    """What the robot believes, body frame: means (B, 2) m, known (B,) bool (has a track),
-    last_seen (B,) s (time of the last accepted bearing, -inf if never)."""
-
-    mean: np.ndarray
-    known: np.ndarray
-    last_seen: np.ndarray
-    velocity: np.ndarray | None = None   # (B, 2) m/s, body axes: moving beacons only
-    #: (B,) frames that ARRIVED since the beacon's last accepted bearing (a dropped frame is
-    #: known to the robot -- no image came -- and is no evidence that a beacon went dark)
-    missed: np.ndarray | None = None
-    cov: np.ndarray | None = None        # (B, 2, 2) m^2, body frame: task map only
-    #: rad, body frame: the course direction (anonymous snake: the start heading, by
-    #: odometry -- see TrackerEstimates.STRAIGHT_COURSE)
-    course: float | None = None
-    #: (2,) m, body frame: a point to bring into view (where a lone post's partner may be)
-    look: np.ndarray | None = None
-    #: (K, 2) m, body frame: every confirmed track, whatever its role (anonymous snake)
-    obstacles: np.ndarray | None = None
-    #: the gate believed passed last was not passed: go back a stage (anonymous snake)
-    redo: bool = False
-    #: m: the robot's distance to the left of the course axis, by odometry (anonymous snake)
-    axis_offset: float | None = None
 
 
 @dataclass

@@ -41,7 +41,7 @@ import numpy as np
 from scipy.optimize import linear_sum_assignment
 
 from beaconbot.geometry import pose_compose, wrap_angle_float
-from beaconbot.tasks import Estimates
+from beaconbot.onboard.belief import Estimates
 
 CHI2_2_99 = 9.21
 #: m: the separation of a gate's two posts that "gates" mode accepts. Competition gates are
