@@ -56,7 +56,7 @@ from beaconbot.onboard.estimation.core import (
     prior_from_bearing,
 )
 from beaconbot.onboard.estimation.filters import make_batch_filter
-from beaconbot.runner import camera_offset, control_substeps
+from beaconbot.sim.physics import control_substeps
 from beaconbot.sensors.camera import BearingSensor
 from beaconbot.sim.extract import extract_params
 from beaconbot.sim.model import check_model
@@ -178,7 +178,7 @@ def _setup(sc: Scenario, duration: float | None, filters) -> _Setup:
     n_steps = int(math.floor(dur / dt + 1e-9))
     robot = Robot(model)
     robot.set_pose(0.0, 0.0, 0.0)
-    d = camera_offset(robot)
+    d = robot.camera_offset()
     cam = _replace_camera(sc.camera, d)
     capture, arrive = _schedule(n_steps, dt, cam.rate_hz, cam.latency_s)
     names = tuple(dict.fromkeys((cfg.filter,) + tuple(filters or sc.estimate.filters)))

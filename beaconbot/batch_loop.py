@@ -83,20 +83,16 @@ from beaconbot.onboard.belief import Estimates
 from beaconbot.onboard.control.wheels import WheelSpeedController
 from beaconbot.onboard.estimation.core import odometry_steps, polar_cov
 from beaconbot.onboard.estimation.filters import make_batch_filter
-from beaconbot.runner import (
-    STUCK_AFTER,
-    STUCK_FRACTION,
-    STUCK_MIN_REF,
-    TRAJECTORY_COLUMNS,
-    camera_offset,
-    control_substeps,
-)
+from beaconbot.episode.record import TRAJECTORY_COLUMNS
+from beaconbot.onboard.control.watchdog import STUCK_AFTER, STUCK_FRACTION, STUCK_MIN_REF
+from beaconbot.sim.physics import control_substeps
 from beaconbot.sensors.camera import BearingSensor
 from beaconbot.sim.extract import extract_params
 from beaconbot.sim.model import check_model
 from beaconbot.sim.robot import Robot
 from beaconbot.sim.world import build_world
-from beaconbot.tasks import CONTACT_DISTANCE, Planner
+from beaconbot.config.arena import CONTACT_DISTANCE
+from beaconbot.onboard.planning.stages import StagePlanner as Planner
 
 __all__ = ["EpisodeSpec", "LoopResult", "beacon_specs", "episode_scenario", "run_batch_loop",
            "bare_batch_replay", "benchmark"]
@@ -113,37 +109,18 @@ LAYOUT_START_JITTER = 0.5     # m, start position uniform in +- this round the s
 # --------------------------------------------------------------------------- episodes
 def beacon_specs(sc: Scenario, n: int, *, seed: int | None = None,
                  random_layout: bool = True) -> list[EpisodeSpec]:
-    """n episodes of `sc`: episode i has seed `seed + i` (default the scenario's).
-
-    random_layout=False: every episode uses the scenario's beacons and start.
-    random_layout=True: drawn from `np.random.default_rng([seed + i, 0xBEAC])` (a stream
-    apart from the camera's): the start position uniform within +-LAYOUT_START_JITTER m of
-    the scenario's, the start heading uniform in [-pi, pi), and each beacon uniform (in
-    area) in the annulus LAYOUT_RANGE m round the start, at least LAYOUT_SPACING m from
-    the others -- so every layout passes the scenario rules (no overlaps, start clear).
-    """
+    """n episodes of `sc`: episode i has seed `seed + i` (default the scenario's), and
+    with random_layout the layout of `tasks.beacon.BeaconRules.random_episode` for it
+    (else the scenario's beacons and start)."""
+    from beaconbot.tasks import rules_for
     seed0 = sc.seed if seed is None else int(seed)
+    rules = rules_for(sc)
     out = []
     for i in range(n):
-        s = seed0 + i
-        if not random_layout:
-            out.append(EpisodeSpec(seed=s, beacons=tuple(tuple(map(float, b.pos))
-                                                         for b in sc.beacons),
-                                   start=tuple(map(float, sc.robot.start))))
-            continue
-        g = np.random.default_rng([s, 0xBEAC])
-        x0 = float(sc.robot.start[0] + g.uniform(-LAYOUT_START_JITTER, LAYOUT_START_JITTER))
-        y0 = float(sc.robot.start[1] + g.uniform(-LAYOUT_START_JITTER, LAYOUT_START_JITTER))
-        h0 = float(g.uniform(-math.pi, math.pi))
-        pts: list[tuple[float, float]] = []
-        lo, hi = LAYOUT_RANGE
-        while len(pts) < len(sc.beacons):
-            r = math.sqrt(g.uniform(lo * lo, hi * hi))
-            a = g.uniform(-math.pi, math.pi)
-            p = (round(x0 + r * math.cos(a), 6), round(y0 + r * math.sin(a), 6))
-            if all(math.dist(p, q) >= LAYOUT_SPACING for q in pts):
-                pts.append(p)
-        out.append(EpisodeSpec(seed=s, beacons=tuple(pts), start=(x0, y0, h0)))
+        e = rules.random_episode(seed0 + i) if random_layout else sc
+        out.append(EpisodeSpec(seed=seed0 + i, beacons=tuple(tuple(map(float, b.pos))
+                                                            for b in e.beacons),
+                               start=tuple(map(float, e.robot.start))))
     return out
 
 
@@ -347,7 +324,7 @@ def run_batch_loop(sc: Scenario, specs: list[EpisodeSpec], *, duration: float | 
     lamp = np.empty((N, B, 3))
     for e, sp in enumerate(specs):
         probe.set_pose(*sp.start)
-        d[e] = camera_offset(probe)
+        d[e] = probe.camera_offset()
         probe.data.mocap_pos[world.beacon_mocap, :2] = bw[e]
         mujoco.mj_kinematics(model, probe.data)
         lamp[e] = probe.data.geom_xpos[world.lamp_geoms]
@@ -748,7 +725,7 @@ def benchmark(scenario_path, *, n: int = 256, one_by_one: int | None = None,
     disturbed) wall time of each kept; the paired ratios and the process CPU times (all
     threads; steadier than wall time under load) are reported too."""
     from beaconbot.config.load import load_scenario
-    from beaconbot.runner import run_episode
+    from beaconbot.episode.loop import run_episode
     from beaconbot.studies.bench import replay_physics
 
     sc = load_scenario(scenario_path)

@@ -219,3 +219,10 @@ def plan_order(points: np.ndarray, *, turn_radius: float = 0.0, exact_up_to: int
                 if c < best - 1e-12:
                     order, best, improved = cand, c, True
     return order
+
+
+def touch_reach(hull: Footprint) -> float:
+    """m: distance from O' to a beacon centre when the hull's front touches its post (the
+    planner's reach, and the touch distance of the tasks' lower bounds)."""
+    from beaconbot.config.arena import BEACON_RADIUS
+    return hull.x_max + BEACON_RADIUS

@@ -12,7 +12,7 @@ import psutil
 
 from beaconbot.config.load import parse_scenario
 from beaconbot.io.outputs import write_episode
-from beaconbot.runner import run_episode
+from beaconbot.episode.loop import run_episode
 
 TEXT = open(sys.argv[1]).read()
 sc = parse_scenario(TEXT, sys.argv[1])

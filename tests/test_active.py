@@ -221,7 +221,7 @@ def _short_heap(active=None, **control):
 
 def test_off_is_byte_identical_to_no_active_key(tmp_path):
     from beaconbot.io.outputs import write_episode
-    from beaconbot.runner import run_episode
+    from beaconbot.episode.loop import run_episode
 
     none, off = _short_heap(), _short_heap("off")
     assert off.control == none.control
@@ -235,7 +235,7 @@ def test_off_is_byte_identical_to_no_active_key(tmp_path):
 
 
 def test_blend_mode_runs_a_heap_on_mujoco(tmp_path):
-    from beaconbot.runner import run_episode
+    from beaconbot.episode.loop import run_episode
 
     off = run_episode(_short_heap(), filters=())
     rec = run_episode(_short_heap("blend", active_weight=10.0), filters=())
@@ -256,7 +256,7 @@ def test_look_mode_hands_over_once_the_target_range_is_localised():
     """look: the planner drives until the target's range std (driving filter) < 5% of its
     range, then the guidance; every handover is either that or the time cap."""
     from beaconbot.onboard.active.driver import LOOK_CAP_S
-    from beaconbot.runner import run_episode
+    from beaconbot.episode.loop import run_episode
 
     rec = run_episode(_short_heap("look"), filters=())
     assert rec.summary()["success"]
@@ -293,7 +293,7 @@ def test_fig6_active_runs_on_mujoco_and_converges_before_the_spin():
     """`beaconbot run scenarios/fig6-active.toml`: the planner drives the physics robot for
     the whole run; its range error falls under 5 % within 1.5 s and stays below the
     paper's spin (the same scenario with [motion] mode = "spin") from then on."""
-    from beaconbot.runner import run_episode
+    from beaconbot.episode.loop import run_episode
 
     def rel_err(name):
         rec = run_episode(load_scenario(ROOT / "scenarios" / f"{name}.toml"), filters=())

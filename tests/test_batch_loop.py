@@ -11,7 +11,7 @@ from beaconbot.config.load import load_scenario
 from beaconbot.errors import BeaconbotError
 from beaconbot.geometry import CameraGeometry
 from beaconbot.onboard.estimation.filters import make_batch_filter
-from beaconbot.runner import run_episode
+from beaconbot.episode.loop import run_episode
 
 SC = "scenarios/beacon.toml"
 SUMMARY_KEYS = ("success", "time", "events", "min_clearance", "collisions", "stop_reason",

@@ -12,9 +12,9 @@ import pytest
 from beaconbot.config.load import load_scenario
 from beaconbot.geometry import _all_tour_costs, plan_order, tour_cost
 from beaconbot.io.outputs import write_episode
-from beaconbot.runner import run_episode
+from beaconbot.episode.loop import run_episode
 from beaconbot.studies.layouts import random_layout
-from beaconbot.tasks import HEAP_TURN_COST
+from beaconbot.onboard.planning.heap import HEAP_TURN_COST
 
 SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
 TASK_FILES = ["beacon", "gates", "figure_eight", "snake", "heap", "moving_beacon",

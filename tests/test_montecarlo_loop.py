@@ -12,7 +12,7 @@ import pytest
 from beaconbot import batch_loop as bl
 from beaconbot.cli import main
 from beaconbot.config.load import load_scenario
-from beaconbot.runner import run_episode
+from beaconbot.episode.loop import run_episode
 from beaconbot.studies import montecarlo_loop
 from beaconbot.studies.montecarlo_loop import episode_columns
 

@@ -13,7 +13,7 @@ import pytest
 from beaconbot.config.arena import LAMP_RADIUS
 from beaconbot.config.schema import Beacon, CameraConfig, Scenario
 from beaconbot.geometry import CameraGeometry, world_to_body
-from beaconbot.runner import _RayOccluder, camera_offset
+from beaconbot.sim.physics import RayOccluder
 from beaconbot.sensors.camera import BearingSensor
 from beaconbot.sim.pixels import PixelCamera, fovy_for_horizontal, red_mask
 from beaconbot.sim.render import gl_available
@@ -50,7 +50,7 @@ def _setup(beacons=BEACONS, fov_deg=90.0, **kw):
 def _geometric(robot, beacons, fov_deg):
     """Geometric bearings (rad) and in-fov flags at the robot's pose (camera offset d from
     the model, as the runner computes it)."""
-    g = CameraGeometry(camera_offset(robot), fov_deg)
+    g = CameraGeometry(robot.camera_offset(), fov_deg)
     body = world_to_body(np.asarray(beacons, float), robot.pose())
     return g.bearing(body), g.in_fov(body)
 
@@ -90,7 +90,7 @@ def test_fovy_gives_the_horizontal_field_of_view(rig):
 
 def test_pixel_bearings_agree_with_geometry_to_one_pixel(rig):
     world, robot, cam = rig
-    occ = _RayOccluder(world, robot)
+    occ = RayOccluder(world, robot)
     ids = list(range(len(BEACONS)))
     worst, checked = 0.0, 0
     for pose in POSES:
@@ -201,7 +201,7 @@ def test_last_image_is_the_onboard_frame(rig):
 def test_bearing_sensor_in_pixels_mode(rig):
     world, robot, cam = rig
     robot.set_pose(0.0, 0.0, 0.0)
-    cfg = dataclasses.replace(CameraConfig(), mode="pixels", offset_d=camera_offset(robot))
+    cfg = dataclasses.replace(CameraConfig(), mode="pixels", offset_d=robot.camera_offset())
     sensor = BearingSensor(cfg, np.random.default_rng(0), detector=cam)
     ids = list(range(len(BEACONS)))
     body = world_to_body(np.asarray(BEACONS, float), robot.pose())

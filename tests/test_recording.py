@@ -12,7 +12,7 @@ import pytest
 
 from beaconbot.config.load import load_scenario
 from beaconbot.io import recording
-from beaconbot.runner import run_episode
+from beaconbot.episode.loop import run_episode
 from beaconbot.sim.world import build_world
 
 ROOT = Path(__file__).resolve().parent.parent

@@ -19,7 +19,7 @@ import pytest
 from beaconbot.cli import main
 from beaconbot.config.load import parse_scenario
 from beaconbot.io.outputs import write_episode
-from beaconbot.runner import run_episode
+from beaconbot.episode.loop import run_episode
 
 ROOT = Path(__file__).resolve().parents[1]
 GATES = (ROOT / "scenarios" / "gates.toml").read_text()
@@ -203,13 +203,13 @@ def test_outliers_without_the_nis_gate_are_accepted():
     text = _sub("fov_deg = 90.0", "fov_deg = 90.0\noutlier_probability = 0.05")
     _, _, s = _run(text)
     assert s["rejected_measurements"]["gated"] > 0
-    import beaconbot.runner as runner
-    old = runner.GATE_NIS
-    runner.GATE_NIS = 1e12
+    import beaconbot.onboard.estimation.bank as bank
+    old = bank.GATE_NIS
+    bank.GATE_NIS = 1e12
     try:
         _, _, s2 = _run(text)
     finally:
-        runner.GATE_NIS = old
+        bank.GATE_NIS = old
     assert s2["rejected_measurements"]["gated"] == 0
 
 
@@ -275,7 +275,7 @@ def test_stuck_wheel_is_detected_by_the_robot_and_stops_the_run():
 
 
 def test_instability_stops_with_a_reason_and_no_garbage(tmp_path, monkeypatch):
-    import beaconbot.runner as runner
+    import beaconbot.sim.physics as physics
     real = mujoco.mj_step
     calls = {"n": 0}
 
@@ -286,7 +286,7 @@ def test_instability_stops_with_a_reason_and_no_garbage(tmp_path, monkeypatch):
             d.qvel[:] = np.nan
             d.qpos[0] = np.nan
 
-    monkeypatch.setattr(runner.mujoco, "mj_step", exploding)
+    monkeypatch.setattr(physics.mujoco, "mj_step", exploding)
     sc = parse_scenario(GATES, "g.toml")
     rec = run_episode(sc, filters=())
     s = write_episode(rec, tmp_path)

@@ -496,7 +496,7 @@ def test_snake_explore_heads_back_to_the_course_axis():
     from beaconbot.config.load import load_scenario
     from beaconbot.geometry import Footprint
     from beaconbot.onboard.belief import Estimates
-    from beaconbot.tasks import Planner
+    from beaconbot.onboard.planning.snake import SnakePlanner as Planner
     sc = load_scenario("scenarios/snake-anonymous.toml")
     pl = Planner(sc, Footprint(-0.1, 0.1, 0.08), math.radians(30), camera_d=D)
     B = len(sc.beacons)
@@ -537,7 +537,7 @@ def test_snake_with_anonymous_bearings_moves_at_most_anon_step_a_frame():
     from beaconbot.config.load import load_scenario
     from beaconbot.geometry import Footprint
     from beaconbot.onboard.belief import Estimates
-    from beaconbot.tasks import Planner
+    from beaconbot.onboard.planning.snake import SnakePlanner as Planner
     sc = load_scenario("scenarios/snake-anonymous.toml")
     B = len(sc.beacons)
     pl = Planner(sc, Footprint(-0.1, 0.1, 0.08), math.radians(30), camera_d=D, v_cruise=0.7)

@@ -10,7 +10,7 @@ import pytest
 
 from beaconbot.config.load import load_scenario
 from beaconbot.io import video
-from beaconbot.runner import run_episode
+from beaconbot.episode.loop import run_episode
 from beaconbot.sim.render import gl_available
 from beaconbot.sim.world import build_world
 

@@ -38,7 +38,7 @@ def add_parser(sub) -> argparse.ArgumentParser:
 
 
 def run_one(task: str, seed: int, camera: dict | None = None) -> dict:
-    from beaconbot.runner import run_episode
+    from beaconbot.episode.loop import run_episode
     from beaconbot.studies.layouts import random_layout
     sc = random_layout(task, seed, camera=camera)
     s = run_episode(sc, filters=()).summary()

@@ -38,7 +38,7 @@ def add_parser(sub) -> argparse.ArgumentParser:
 def run(args) -> int:
     from beaconbot.config.load import load_scenario
     from beaconbot.io.outputs import write_episode
-    from beaconbot.runner import run_episode
+    from beaconbot.episode.loop import run_episode
 
     sc = load_scenario(args.scenario)
     if args.out.exists() and not args.out.is_dir():

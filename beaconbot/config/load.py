@@ -252,12 +252,23 @@ def scenario_from_dict(doc: dict, file: str = "<dict>") -> Scenario:
         _check_gates(c, beacons, stages)
     _check_moving(c, beacons, task, entry)
     if not camera.identities and not entry.anonymous:
-        c.fail("camera.identities", "identities = false is available for tasks "
-                                    + " and ".join(_tasks_with("anonymous")) + " only")
+        c.fail("camera.identities", ANONYMOUS_ONLY())
     return Scenario(name=name, task=task, duration=duration, seed=seed, laps=laps,
                     robot=robot, camera=camera, beacons=beacons, stages=stages,
                     motion=motion, estimate=estimate, control=control, faults=faults,
                     path=file)
+
+
+def ANONYMOUS_ONLY() -> str:   # noqa: N802 (a message)
+    return ("identities = false is available for tasks "
+            + " and ".join(_tasks_with("anonymous")) + " only")
+
+
+def check_anonymous(scenario: Scenario) -> None:
+    """Refuse anonymous detections for a task without support for them (for scenarios
+    made in code, which bypass the loader)."""
+    if not scenario.camera.identities and not TASKS[scenario.task].anonymous:
+        raise ScenarioError(scenario.path, "camera.identities", ANONYMOUS_ONLY())
 
 
 def _tasks_with(flag: str) -> list[str]:

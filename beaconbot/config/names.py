@@ -53,21 +53,21 @@ class TaskEntry:
 _T, _P = "beaconbot.tasks.", "beaconbot.onboard.planning."
 #: in the order `beaconbot --help` and error messages list them
 TASKS: dict[str, TaskEntry] = {
-    "estimate": TaskEntry(_T + "estimate:Estimate", _P + "base:Planner", motion=True,
-                          estimate=True, goal=False),
-    "beacon": TaskEntry(_T + "beacon:Beacon", _P + "stages:StagePlanner", stages="required",
+    "estimate": TaskEntry(_T + "estimate:EstimateRules", _P + "estimate:EstimatePlanner",
+                          motion=True, estimate=True, goal=False),
+    "beacon": TaskEntry(_T + "beacon:BeaconRules", _P + "stages:StagePlanner", stages="required",
                         stage_sizes=(1,)),
-    "gates": TaskEntry(_T + "gates:Gates", _P + "stages:StagePlanner", stages="required",
+    "gates": TaskEntry(_T + "gates:GatesRules", _P + "stages:StagePlanner", stages="required",
                        gates_checked=True),
-    "figure_eight": TaskEntry(_T + "figure_eight:FigureEight",
+    "figure_eight": TaskEntry(_T + "figure_eight:FigureEightRules",
                               _P + "figure_eight:FigureEightPlanner", stages="required",
                               stage_sizes=(2,), one_gate=True, gates_checked=True, laps=True),
-    "snake": TaskEntry(_T + "snake:Snake", _P + "stages:StagePlanner", stages="required",
+    "snake": TaskEntry(_T + "snake:SnakeRules", _P + "snake:SnakePlanner", stages="required",
                        stage_sizes=(2,), gates_checked=True, anonymous=True),
-    "heap": TaskEntry(_T + "heap:Heap", _P + "heap:HeapPlanner", anonymous=True),
-    "moving_beacon": TaskEntry(_T + "moving_beacon:MovingBeacon",
+    "heap": TaskEntry(_T + "heap:HeapRules", _P + "heap:HeapPlanner", anonymous=True),
+    "moving_beacon": TaskEntry(_T + "moving_beacon:MovingBeaconRules",
                                _P + "moving:MovingBeaconPlanner", moving="required"),
-    "map": TaskEntry(_T + "map:Map", _P + "map:MapPlanner", goal=False),
+    "map": TaskEntry(_T + "map:MapRules", _P + "map:MapPlanner", goal=False),
 }
 
 _E = "beaconbot.onboard.estimation.filters:"

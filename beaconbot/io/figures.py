@@ -107,7 +107,7 @@ def frame_png(rec, world, path, t: float, *, size=(640, 480)) -> Path:
 
 def main(argv=None) -> int:
     from beaconbot.config.load import load_scenario
-    from beaconbot.runner import run_episode
+    from beaconbot.episode.loop import run_episode
     from beaconbot.sim.world import build_world
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])

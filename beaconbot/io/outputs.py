@@ -16,7 +16,7 @@ from beaconbot.io.estimate_csv import (
     MeasurementRecord,
     write_estimate_outputs,
 )
-from beaconbot.runner import TRAJECTORY_COLUMNS, EpisodeRecord
+from beaconbot.episode.record import TRAJECTORY_COLUMNS, EpisodeRecord
 
 
 def atomic_write_text(path: Path, text: str) -> None:

@@ -376,7 +376,7 @@ def map_bounds(rec, margin: float = 0.5):
 def write_recording(rec, world=None, path="episode.rrd", *, map_rate_hz: float = 20.0) -> Path:
     """Write the episode's rerun recording to `path` (no viewer is started).
 
-    rec: `beaconbot.runner.EpisodeRecord`. world: the `beaconbot.world.World` it ran in
+    rec: `beaconbot.episode.record.EpisodeRecord`. world: the `beaconbot.sim.world.World` it ran in
     (for the hull footprint; None draws no hull). map_rate_hz: poses drawn on the map per
     simulated second (measurement times are always included). The file is written under a
     temporary name and renamed into place. Returns the path.

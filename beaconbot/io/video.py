@@ -156,7 +156,7 @@ def render_video(rec, world, path, *, fps: int = 30, size: tuple[int, int] = (64
                  shadows: bool = False, progress=None) -> Path:
     """Render the record as an MP4 at `path` and return the path.
 
-    rec: `beaconbot.runner.EpisodeRecord`; world: the `beaconbot.world.World` it ran in
+    rec: `beaconbot.episode.record.EpisodeRecord`; world: the `beaconbot.sim.world.World` it ran in
     (its model is used for rendering; its lamp colours are changed per frame and left at
     the record's final lit state). fps: frames per simulated second (the video plays in
     real time); the video has floor(t_end * fps) + 1 frames. size: (width, height) in

@@ -250,6 +250,13 @@ class Robot:
         self.data.qpos[a + 3:a + 7] = (math.cos(phi / 2), 0.0, 0.0, math.sin(phi / 2))
         mujoco.mj_forward(self.model, self.data)
 
+    def camera_offset(self) -> float:
+        """d (m): the camera's distance behind the axle midpoint along X' (errata 4), from
+        the compiled model at the robot's current pose."""
+        o, ex, _ = self.axle()
+        pos, _ = self.camera_pose()
+        return float(-(pos - o) @ ex)
+
     def camera_pose(self) -> tuple[np.ndarray, np.ndarray]:
         """(position (3,), rotation (3, 3)) of the camera in the world; the camera looks
         along its -z column, x to the right."""

@@ -26,7 +26,7 @@ import numpy as np
 
 
 def run_one(task: str, seed: int, mode: str, weight: float | None = None) -> dict:
-    from beaconbot.runner import run_episode
+    from beaconbot.episode.loop import run_episode
     from beaconbot.studies.layouts import random_layout
 
     sc = random_layout(task, seed)

@@ -167,7 +167,7 @@ def _section_physics(cfg: BenchConfig) -> dict:
 
 
 def _closed_loop(sc, cfg_steps: int, *, profile: bool = False) -> dict:
-    from beaconbot.runner import run_episode
+    from beaconbot.episode.loop import run_episode
     from beaconbot.sim.world import build_world
 
     model = build_world(sc).model
@@ -198,7 +198,7 @@ def profile_episode(sc, top: int = 15) -> list[dict]:
     import cProfile
     import pstats
 
-    from beaconbot.runner import run_episode
+    from beaconbot.episode.loop import run_episode
 
     pr = cProfile.Profile()
     pr.enable()
@@ -243,7 +243,7 @@ def _section_pixels(cfg: BenchConfig) -> dict:
 
 def _section_montecarlo(cfg: BenchConfig) -> dict:
     from beaconbot.config.load import load_scenario
-    from beaconbot.runner import run_episode
+    from beaconbot.episode.loop import run_episode
     from beaconbot.studies.montecarlo import run_montecarlo
 
     sc = load_scenario(ESTIMATE_SCENARIO)
@@ -300,7 +300,7 @@ def _import_common() -> float:
     import mujoco  # noqa: F401
     import numpy  # noqa: F401
 
-    import beaconbot.runner  # noqa: F401
+    import beaconbot.episode.loop  # noqa: F401
     import beaconbot.studies.montecarlo  # noqa: F401
     return _rss_mib()
 

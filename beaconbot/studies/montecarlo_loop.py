@@ -29,7 +29,8 @@ from beaconbot import batch_loop
 from beaconbot.config.schema import ControlConfig, Scenario
 from beaconbot.errors import BeaconbotError
 from beaconbot.io.outputs import atomic_write_text
-from beaconbot.tasks import lower_bound_time, touch_reach
+from beaconbot.geometry import touch_reach
+from beaconbot.tasks import rules_for
 
 CHUNK = 1024
 
@@ -70,8 +71,8 @@ def run_loop_montecarlo(sc: Scenario, runs: int, *, seed: int | None = None,
         steps += res.physics_steps
         for i, sp in enumerate(chunk):
             e = res.episode(i)
-            lb = lower_bound_time(batch_loop.episode_scenario(sc, sp), reach=planner_reach,
-                                  v_max=cfg.v_max, omega_max=cfg.omega_max)
+            lb = rules_for(batch_loop.episode_scenario(sc, sp)).lower_bound(planner_reach, cfg.v_max,
+                                  cfg.omega_max)
             row = {"episode": c0 + i, "seed": sp.seed, "start_x": sp.start[0],
                    "start_y": sp.start[1], "start_heading": sp.start[2]}
             for b, (x, y) in enumerate(sp.beacons):

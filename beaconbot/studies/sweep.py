@@ -190,7 +190,7 @@ def scenario_for(spec: Spec, pt: Point):
 def run_point(spec: Spec, pt: Point) -> dict:
     """One episode; the row of sweep.csv (and its wall time, not in the row)."""
     from beaconbot.commands.run import _filters
-    from beaconbot.runner import run_episode
+    from beaconbot.episode.loop import run_episode
 
     sc = scenario_for(spec, pt)
     t0 = time.perf_counter()

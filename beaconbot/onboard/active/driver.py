@@ -14,8 +14,8 @@ The receding-horizon D-optimal planner of `beaconbot.active` drives the robot in
   the target's range has converged (REL_RANGE_STD) or the goal is within HANDOVER_RANGE
   (the final approach, the touch and the gate passage stay the guidance's).
 
-Everything is the robot's own: the targets come from the task planner's state
-(`tasks.Planner`: its heap target, its stage), positions and covariances from the driving
+Everything is the robot's own: the targets come from the task planner
+(`Planner.active_targets`: the heap's target, a stage's beacons), positions and covariances from the driving
 filter (moved by the pending odometry, as the runner does for the means). While engaged,
 the planner's (v, omega) at each 10 ms substep replaces the output of the steering law (36)
 as the body-velocity reference of the same wheel-speed loop; the steering law's state is
@@ -31,7 +31,7 @@ already is (so a robot inside the distance can leave); if none is, the one keepi
 most distance is taken. Each target is driven by the planner for at most LOOK_CAP_S
 (look) or BLEND_CAP_S (blend) in all; then the guidance takes it.
 
-Not handled (guidance only): `snake`, `figure_eight`, `moving_beacon`, `estimate`.
+Not handled (guidance only): `snake`, `figure_eight`, `moving_beacon`, `map`.
 """
 
 from __future__ import annotations
@@ -58,8 +58,6 @@ LOOK_CAP_S = 3.0
 BLEND_CAP_S = 4.0
 #: m, axle to goal: closer than this the guidance drives (touch / gate passage)
 HANDOVER_RANGE = 0.8
-#: tasks the hook drives
-TASKS = ("heap", "beacon", "gates", "estimate")
 
 
 def range_std(mean, cov, d: float):
@@ -76,11 +74,10 @@ class ActiveDriver:
     """The closed loop's active-sensing hook. Call once per control step (see __call__)."""
 
     def __init__(self, mode: str, weight: float, *, geom: CameraGeometry, sigma: float,
-                 camera_rate: float, limits: Limits, dt: float, wheel_l: float, rho: float,
-                 task: str):
+                 camera_rate: float, limits: Limits, dt: float, wheel_l: float, rho: float):
         if mode not in MODES[1:]:
             raise ValueError(f"active mode {mode!r}: one of {', '.join(MODES[1:])}")
-        self.mode, self.task = mode, task
+        self.mode = mode
         self.d = geom.offset_d
         self.l, self.rho = wheel_l, rho
         cfg = ActiveConfig(goal_weight=float(weight) if mode == "blend" else 0.0)
@@ -96,27 +93,6 @@ class ActiveDriver:
         self.plans = 0
         self.handovers: list = []                    # (t, targets, why)
         self.dt = dt
-
-    # -- what to look at / drive to --------------------------------------------------
-    def _targets(self, t, tp, known):
-        """(targets, touch, goal-kind) from the task planner's state, or None."""
-        if self.task not in TASKS or t < tp._back_until or t < tp._hold_until:
-            return None
-        if self.task == "estimate":
-            # [motion] mode = "active": look at every beacon known so far, the whole run
-            tg = tuple(int(i) for i in np.flatnonzero(known))
-            return (tg, False) if tg else None
-        if self.task == "heap":
-            i = tp._target
-            if i < 0 or not known[i] or i in tp.touched:
-                return None
-            return (i,), True
-        if tp.finished():
-            return None
-        tg = tuple(tp.targets())
-        if not tg or not all(known[i] for i in tg):
-            return None
-        return tg, len(tg) == 1
 
     @staticmethod
     def _goal(means, tg):
@@ -138,12 +114,14 @@ class ActiveDriver:
         return None
 
     def __call__(self, t, tp, drv, means, known, acc_th, fresh, steer):
-        """One control step. tp: tasks.Planner (after its step); drv: the driving filters
-        per beacon; means (B, 2) their means now (pending odometry applied); known (B,);
-        acc_th: pending odometry rotation; fresh: a camera frame was processed this step;
-        steer: control.Steering (its state is kept in step). Returns the wheel-speed
-        references (left, right), or None: let the steering law drive."""
-        sel = self._targets(t, tp, known)
+        """One control step. tp: the task planner (after its step: `active_targets` says
+        what to drive to); drv: the driving filters per beacon; means (B, 2) their means
+        now (pending odometry applied); known (B,); acc_th: pending odometry rotation;
+        fresh: a camera frame was processed this step; steer: the steering law
+        (onboard.control.steering.Steering; its state follows the plan's velocity).
+        Returns the wheel-speed references (left, right), or None: let the steering law
+        drive."""
+        sel = tp.active_targets(t, known)
         if sel is None:
             return self._release(t, self._key or (), "no target")
         tg, touch = sel
@@ -154,33 +132,44 @@ class ActiveDriver:
         conv = all(r > 0 and sd < REL_RANGE_STD * r
                    for r, sd in (range_std(mt[k], covs[k], self.d) for k in range(len(tg))))
         goal = self._goal(means, tg)
-        if self.task != "estimate":       # (as the motion of an estimate run: no cap, no hand-over)
-            if tg in self._done:
-                return self._release(t, tg, "done")
-            used = self._driven.get(tg, 0) * self.dt       # s this target was driven
-            if used >= (LOOK_CAP_S if self.mode == "look" else BLEND_CAP_S) - 1e-9:
-                self._done.add(tg)
-                return self._release(t, tg, "time cap")
-            if self.mode == "look":
-                if conv:
-                    self._done.add(tg)
-                    return self._release(t, tg, "converged")
-            else:
-                if conv:
-                    return self._release(t, tg, "converged")
-                if math.hypot(goal[0], goal[1]) < HANDOVER_RANGE:
-                    return self._release(t, tg, "near the goal")
+        if tp.ACTIVE_HANDOVER:       # (as the motion of an estimate run: no cap, no hand-over)
+            why = self._hand_over(tg, conv, goal)
+            if why is not None:
+                return self._release(t, tg, why)
         if self._v is None or fresh or self._j >= self.frame_steps or tg != self._key:
-            self._replan(steer, means, known, mt, covs, tg, touch, goal)
+            others = ([i for i in np.flatnonzero(known) if i not in tg]
+                      if tp.ACTIVE_AVOIDS_OTHERS else [])
+            self._replan(steer, means, others, mt, covs, tg, touch, goal)
         v, w = float(self._v[self._j]), float(self._w[self._j])
         self._j += 1
         self.steps += 1
         self._driven[tg] = self._driven.get(tg, 0) + 1
-        steer.v, steer.omega = v, w
+        steer.hold(v, w)
         half = 0.5 * w * self.l
         return (v - half) / self.rho, (v + half) / self.rho
 
-    def _replan(self, steer, means, known, mt, covs, tg, touch, goal):
+    def _hand_over(self, tg, conv: bool, goal) -> str | None:
+        """Why the guidance takes target tg over now, or None: it was done before, its
+        time cap is used up, it has converged (look: for good), or (blend) the goal is
+        near."""
+        if tg in self._done:
+            return "done"
+        used = self._driven.get(tg, 0) * self.dt       # s this target was driven
+        if used >= (LOOK_CAP_S if self.mode == "look" else BLEND_CAP_S) - 1e-9:
+            self._done.add(tg)
+            return "time cap"
+        if self.mode == "look":
+            if conv:
+                self._done.add(tg)
+                return "converged"
+        else:
+            if conv:
+                return "converged"
+            if math.hypot(goal[0], goal[1]) < HANDOVER_RANGE:
+                return "near the goal"
+        return None
+
+    def _replan(self, steer, means, others, mt, covs, tg, touch, goal):
         pl = self.planner
         ev = pl.evaluate(np.array([steer.v]), np.array([steer.omega]), mt[None], covs[None],
                          goal=None if self.mode == "look" else goal[None])
@@ -188,8 +177,6 @@ class ActiveDriver:
         d_now = min(math.hypot(m[0], m[1]) for m in mt)
         dist = ev["min_dist"][0].copy()
         ok = dist >= min(safe, d_now - 1e-3)
-        others = ([] if self.task == "heap" else
-                  [i for i in np.flatnonzero(known) if i not in tg])
         if others:
             _, px, py = rollout(ev["v"][0], ev["omega"][0], pl.dt)      # (C, S)
             ob = means[others]

@@ -27,6 +27,11 @@ class Steering:
         self._turn_in_place = math.radians(cfg.turn_in_place_deg)
         self._dv, self._dw = cfg.accel_max * dt, cfg.alpha_max * dt
 
+    def hold(self, v: float, omega: float) -> None:
+        """Another motion (active sensing) drove the robot at (v, omega): the rate limiter
+        continues from there."""
+        self.v, self.omega = v, omega
+
     def __call__(self, psi: float | None, v_scale: float = 1.0) -> tuple[float, float]:
         """psi (rad) the heading error, or None to stop; v_scale in [0, 1] slows down
         (e.g. near a target), v_scale < 0 reverses at that fraction of v_max (straight,

@@ -1,0 +1,127 @@
+"""One episode: the world side, the robot's computer, and the loop that orders their calls.
+
+`Episode.step()` is the whole control step, as dm_control's `Environment.step` is:
+
+    obs = task.observation(physics)     # the world: what the robot senses
+    act = autopilot.act(obs)            # the robot: what it does
+    task.actuate(act, physics)          # the world: telemetry, faults, ctrl
+    if act.stop: the episode ends       # the robot gave up (before any physics)
+    task.before_physics(physics)        # faults acting on the physics
+    physics.step(nsub)                  # mj_step x (control period / timestep)
+    task.after_step(physics)            # instability, beacons, referee, lamps, record
+
+`run_episode` steps one to the end and returns its `EpisodeRecord`; the dm_env
+environment (`episode.env.make_env`) drives the same task and physics through dm_control,
+and the batch engine (`episode.batch`) the same step over many lanes.
+"""
+
+from __future__ import annotations
+
+import time
+
+from beaconbot.config.names import AUTOPILOTS, lookup
+from beaconbot.config.schema import ControlConfig, Scenario
+from beaconbot.episode.record import EpisodeRecord
+from beaconbot.episode.task import EpisodeTask
+from beaconbot.onboard.autopilot import Self
+from beaconbot.sim.physics import Physics
+
+#: what a robot without a `report` method reports at the end
+EMPTY_REPORT = {"rejected": {}, "reacquired": []}
+
+
+def build_autopilot(scenario: Scenario, me: Self, name: str | None = None):
+    """The autopilot `name` (default `[control] autopilot`): a registry name
+    (config.names.AUTOPILOTS) or a user's class "module:Class", built with its
+    `build(scenario, me)` if it has one, else `Class(scenario, me)`."""
+    cls = lookup(AUTOPILOTS, name or me.control.autopilot)
+    return cls.build(scenario, me) if hasattr(cls, "build") else cls(scenario, me)
+
+
+def robot_facts(scenario: Scenario, physics, task: EpisodeTask, filters=()) -> Self:
+    """What the robot knows of itself, from the compiled model and the task's timing."""
+    return Self(physics.params, physics.world.hull, task.camera_d, task.dt, task.cfg,
+                tuple(filters or ()))
+
+
+class Episode:
+    """One closed-loop episode of `scenario` on MuJoCo (see the module docstring).
+
+    seed: the camera's and faults' streams (default the scenario's); control: the loop's
+    settings (default the scenario's [control]); scene: an MJCF scene file (default
+    models/scene.xml); filters: extra filter names the robot runs for the record;
+    autopilot: an object with `act(observation) -> Action` to drive instead of the
+    scenario's (`[control] autopilot`)."""
+
+    def __init__(self, scenario: Scenario, *, seed: int | None = None,
+                 control: ControlConfig | None = None, scene=None, filters=None,
+                 autopilot=None):
+        self._wall0 = time.perf_counter()
+        self.scenario = scenario
+        cfg = control or ControlConfig(**scenario.control)
+        self.physics = Physics.for_scenario(scenario, scene)
+        self.task = EpisodeTask(scenario, self.physics, seed=seed, control=cfg)
+        self.me = robot_facts(scenario, self.physics, self.task, filters)
+        self.autopilot = autopilot if autopilot is not None else build_autopilot(scenario,
+                                                                                 self.me)
+        reset = getattr(self.autopilot, "reset", None)
+        if reset is not None:
+            reset(self.task.encoders())
+
+    def step(self) -> str | None:
+        """One control step; returns why the episode ended, or None while it runs."""
+        task, physics = self.task, self.physics
+        obs = task.observation(physics)
+        act = self.autopilot.act(obs)
+        task.actuate(act, physics)
+        if act.stop:
+            return act.stop
+        task.before_physics(physics)
+        physics.step(task.nsub)
+        return task.after_step(physics)
+
+    def run(self, *, progress=None, stop_flag=None) -> EpisodeRecord:
+        """Step to the end (the scenario's duration, completion, or a stop).
+
+        progress: optional callable(t_sim) called about once per simulated second.
+        stop_flag: optional callable() -> bool; True stops the run early ("interrupted")."""
+        reason, next_progress = "duration", 1.0
+        task = self.task
+        while task.k < task.n_steps:
+            why = self.step()
+            if why is not None:
+                reason = why
+                break
+            t = task.k * task.dt
+            if progress is not None and t >= next_progress:
+                progress(t)
+                next_progress += 1.0
+            if stop_flag is not None and stop_flag():
+                reason = "interrupted"
+                break
+        return self.finish(reason)
+
+    def finish(self, reason: str) -> EpisodeRecord:
+        """The record, with the robot's report and the wall time since construction."""
+        report = getattr(self.autopilot, "report", None)
+        rec = self.task.finish(reason, report() if report is not None else dict(EMPTY_REPORT),
+                               wall_time=time.perf_counter() - self._wall0)
+        self.task.close()
+        return rec
+
+
+def run_episode(scenario: Scenario, *, seed: int | None = None,
+                control: ControlConfig | None = None, scene=None,
+                filters: tuple[str, ...] | None = None, progress=None, stop_flag=None,
+                autopilot=None) -> EpisodeRecord:
+    """Run one closed-loop episode on MuJoCo and return its record.
+
+    filters: estimators to run and record (the driving one, `control.filter`, always runs).
+    progress: optional callable(t_sim) called about once per simulated second.
+    stop_flag: optional callable() -> bool; True stops the run early ("interrupted").
+    autopilot: drive with this object (`act(observation) -> Action`) instead."""
+    return Episode(scenario, seed=seed, control=control, scene=scene, filters=filters,
+                   autopilot=autopilot).run(progress=progress, stop_flag=stop_flag)
+
+
+__all__ = ["Episode", "run_episode", "build_autopilot", "robot_facts"]

@@ -1,0 +1,218 @@
+"""What an episode leaves: `EpisodeRecord`, and the `Recorder` that fills it step by step.
+
+The record is what every output consumes after the run (summary.json, the CSVs, the rerun
+recording, the video: `beaconbot.io`). Its summary asks the task's rules
+(`beaconbot.tasks`) what success and the reason for a failure are. Rows are written in
+blocks (one numpy conversion a block of ROWS_BLOCK steps, not four assignments a step);
+measurement and estimate rows go into `RowTable`s that grow chunk by chunk.
+
+Units: s, m, rad, V, A; trajectory rows are ground truth from the physics (x, y of the
+axle midpoint, heading; v, omega in the body frame).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from beaconbot.config.schema import ControlConfig, Scenario
+from beaconbot.sensors.observation import NO_PLAN
+
+TRAJECTORY_COLUMNS = ("t", "x", "y", "heading", "v", "omega", "u_left", "u_right",
+                      "i_left", "i_right")
+#: steps of trajectory rows gathered before they are written into the record's arrays
+ROWS_BLOCK = 256
+#: rows of a RowTable chunk
+TABLE_CHUNK = 4096
+
+
+class RowTable:
+    """Rows of a fixed width in chunks of `chunk` rows, allocated as the table grows, read
+    back as tuples. Column `str_col` (optional) holds a name, stored as its index among
+    the names seen; column `int_col` reads back as an int."""
+
+    def __init__(self, width: int, chunk: int = TABLE_CHUNK, *, int_col: int = 1,
+                 str_col: int | None = None, names: tuple[str, ...] = ()):
+        self.width, self.chunk = width, max(16, int(chunk))
+        self.int_col, self.str_col, self.names = int_col, str_col, list(names)
+        self._index = {n: i for i, n in enumerate(self.names)}
+        self._chunks = [np.full((self.chunk, width), np.nan)]
+        self._n = 0
+
+    def append(self, row) -> None:
+        k, j = divmod(self._n, self.chunk)
+        if k == len(self._chunks):
+            self._chunks.append(np.full((self.chunk, self.width), np.nan))
+        r = list(row)
+        if self.str_col is not None:
+            name = r[self.str_col]
+            if name not in self._index:
+                self._index[name] = len(self.names)
+                self.names.append(name)
+            r[self.str_col] = self._index[name]
+        self._chunks[k][j] = r
+        self._n += 1
+
+    def __len__(self) -> int:
+        return self._n
+
+    def _row(self, a: np.ndarray) -> tuple:
+        out = [float(v) for v in a]
+        out[self.int_col] = int(a[self.int_col])
+        if self.str_col is not None:
+            out[self.str_col] = self.names[int(a[self.str_col])]
+        return tuple(out)
+
+    def __iter__(self):
+        n = self._n
+        for k, c in enumerate(self._chunks):
+            for j in range(min(self.chunk, n - k * self.chunk)):
+                yield self._row(c[j])
+
+    def __getitem__(self, i: int) -> tuple:
+        if i < 0:
+            i += self._n
+        if not 0 <= i < self._n:
+            raise IndexError(i)
+        k, j = divmod(i, self.chunk)
+        return self._row(self._chunks[k][j])
+
+
+@dataclass
+class EpisodeRecord:
+    scenario: Scenario
+    seed: int
+    control: ControlConfig
+    traj: np.ndarray                              # (K, len(TRAJECTORY_COLUMNS))
+    measurements: list = field(default_factory=list)   # (t, beacon, bearing, bearing_true)
+    estimates: list = field(default_factory=list)      # (t, beacon, filter, x, y, p11, p12, p22, xt, yt)
+    lit: np.ndarray | None = None                 # (K, B) bool
+    beacons_world: np.ndarray | None = None       # (K, B, 2) for moving beacons, else (1, B, 2)
+    referee: object = None                        # the task's Referee (beaconbot.tasks)
+    psi: np.ndarray | None = None                 # (K,) heading error used (NaN = stop)
+    stop_reason: str = "completed"
+    wall_time: float = 0.0
+    camera_d: float = 0.0
+    rejected: dict = field(default_factory=dict)
+    lower_bound: float | None = None              # s, TaskRules.lower_bound
+    faults: list = field(default_factory=list)    # what was injected and what it did
+    reacquired: int = 0                           # driving-filter tracks restarted
+    active: dict | None = None                    # [control] active: what the planner drove
+    wheels: np.ndarray | None = None              # (K, 2) wheel joint speeds (rad/s), left/right
+    images: list = field(default_factory=list)    # pixels mode: (t, (H, W, 3) uint8) per frame
+    plan: np.ndarray | None = None                # (K, 5) guidance geometry, see Planner.step
+    map_rows: list | None = None                  # task map: (beacon, x, y, p11, p12, p22) world
+    map_time: float | None = None                 # task map: when the robot called it mapped
+    traction: np.ndarray | None = None            # (K, 2) tyre friction use (NaN: not sampled)
+    rules: object = None                          # the task's rules (beaconbot.tasks)
+
+    def map_quality(self) -> dict | None:
+        """Task map: the map scored against the truth (tasks.map.MapRules.quality)."""
+        q = getattr(self.rules, "quality", None)
+        return None if q is None else q(self)
+
+    def failure(self) -> str | None:
+        """Why the task was not finished (None if it was)."""
+        r = self.referee
+        if self.stop_reason not in ("completed", "duration"):
+            return self.stop_reason
+        if r is None:
+            return None
+        if r.collisions:
+            return f"{r.collisions} collision(s) with beacons it was not meant to touch"
+        if self.rules.achieved(self):
+            return None
+        return self.rules.shortfall(self)
+
+    def summary(self) -> dict:
+        """What `beaconbot run` writes as summary.json (interfaces.md)."""
+        r = self.referee
+        success = bool(r is not None and self.rules.achieved(self) and r.collisions == 0
+                       and self.stop_reason in ("completed", "duration"))
+        t_end = float(self.traj[-1, 0]) if len(self.traj) else 0.0
+        time = None if r is None else self.rules.finish_time(self, success, t_end)
+        extra = {} if self.rules is None else self.rules.summary_extra(self)
+        return extra | {
+            "scenario": self.scenario.name, "task": self.scenario.task, "seed": self.seed,
+            "success": success, "time": None if time is None else round(float(time), 6),
+            "events": [e.as_dict() for e in (r.events if r else [])],
+            "min_clearance": (None if r is None or not math.isfinite(r.min_clearance)
+                              else round(r.min_clearance, 6)),
+            "collisions": r.collisions if r else 0,
+            "stop_reason": self.stop_reason,
+            "failure": None if success else self.failure(),
+            "faults": self.faults,
+            "tracks_reacquired": self.reacquired,
+            "simulated_time": round(t_end, 6),
+            "measurements": len(self.measurements),
+            "rejected_measurements": self.rejected,
+            "camera_offset_d": self.camera_d,
+            "lower_bound_time": None if self.lower_bound is None else round(self.lower_bound, 6),
+            "time_over_lower_bound": (None if (time is None or not self.lower_bound)
+                                      else round(float(time) / self.lower_bound, 4)),
+        }
+
+
+class Recorder:
+    """Fills the record's step arrays: every control step's trajectory row, wheel speeds,
+    psi and plan (in blocks), the tyres' friction use every 5th step, the moving beacons'
+    positions, and the lamps' history (written when they change). n_steps: the most
+    control steps of the run; bw0 (B, 2): the beacons' start positions (m, world);
+    moving: record their positions every step; traction: callable () -> the tyres'
+    friction use (left, right)."""
+
+    def __init__(self, n_steps: int, bw0: np.ndarray, *, moving: bool, traction):
+        n_beacons = len(bw0)
+        self.traj = np.full((n_steps + 1, len(TRAJECTORY_COLUMNS)), 0.0)
+        self.lit = np.zeros((n_steps + 1, n_beacons), bool)
+        self.psi = np.full(n_steps + 1, np.nan)
+        self.wheels = np.zeros((n_steps + 1, 2))
+        self.plan = np.full((n_steps + 1, 5), np.nan)    # planner.plan per step (body frame)
+        self.traction = np.full((n_steps + 1, 2), np.nan)
+        self.bw = np.zeros((n_steps + 1 if moving else 1, n_beacons, 2))
+        self.bw[0] = bw0
+        self.moving, self._traction = moving, traction
+        self.measurements = RowTable(4)
+        self.estimates = RowTable(10, str_col=2)
+        self._rows: list[tuple] = []
+        self._rows_from = 0
+        self._lit_from = 0           # lit[lit_from:] is still to be filled with the lamps
+
+    def step(self, k: int, t: float, state, bw, psi_plan=NO_PLAN) -> None:
+        """Step k's state (Robot.sample) at time t; bw (B, 2) the beacons' positions."""
+        self._rows.append((t,) + state[:11] + psi_plan)
+        if len(self._rows) == ROWS_BLOCK:
+            self.flush()
+        if k % 5 == 0:
+            self.traction[k] = self._traction()
+        if self.moving:
+            self.bw[k] = bw
+
+    def flush(self) -> None:
+        if self._rows:
+            a = np.array(self._rows)
+            k0, k1 = self._rows_from, self._rows_from + len(self._rows)
+            self.traj[k0:k1], self.wheels[k0:k1] = a[:, :10], a[:, 10:12]
+            self.psi[k0:k1], self.plan[k0:k1] = a[:, 12], a[:, 13:18]
+            self._rows_from = k1
+            self._rows.clear()
+
+    def lamps(self, k: int, shown: np.ndarray) -> None:
+        """The lamps showed `shown` (B,) until step k (exclusive)."""
+        self.lit[self._lit_from:k] = shown
+        self._lit_from = k
+
+    def close(self, rec: EpisodeRecord, k_last: int, shown: np.ndarray) -> None:
+        """Trim everything to steps 0..k_last into the record."""
+        self.flush()
+        n = k_last + 1
+        self.lit[self._lit_from:n] = shown
+        rec.traj, rec.lit, rec.psi = self.traj[:n], self.lit[:n], self.psi[:n]
+        rec.wheels, rec.plan, rec.traction = self.wheels[:n], self.plan[:n], self.traction[:n]
+        rec.beacons_world = self.bw[:n] if self.moving else self.bw
+        rec.measurements, rec.estimates = self.measurements, self.estimates
+
+
+__all__ = ["EpisodeRecord", "Recorder", "RowTable", "TRAJECTORY_COLUMNS"]

@@ -1,0 +1,108 @@
+"""The robot's computer: `Autopilot.act(observation) -> action`, the paper's control system.
+
+Each control step, from what the robot senses (`sensors.observation.Observation`: wheel
+encoders, the bearings that arrived):
+
+    odometry   encoders -> the step's exact arc (25), pending transition, dead reckoning
+    estimator  bearings -> per-beacon estimates (filter bank with identities, tracker and
+               binding without), propagated by the pending odometry
+    planner    estimates -> heading error psi and a speed scale (one planner per task)
+    motion     psi -> wheel-speed references: steering law (36) + (16), active sensing,
+               or the scenario's open-loop [motion]
+    wheels     references + encoder speeds -> voltages (PI + back-EMF feed-forward)
+    watchdog   a wheel that does not turn under drive: give up
+
+and returns an `Action` (voltages, stop, done, telemetry for the record). Every part is
+an object with its own state and one step method; `Autopilot.build` makes the shipped set
+from a scenario and what the robot knows of itself (`Self`: parameters from the MJCF,
+hull, camera offset, control period). Another autopilot is any class with `act` (and
+optionally `report`): `[control] autopilot = "module:Class"` plugs it in.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+from beaconbot.config.schema import ControlConfig, Scenario
+from beaconbot.geometry import Footprint
+from beaconbot.params import RobotParams
+from beaconbot.sensors.observation import Action, Observation, Telemetry
+
+_NAN5 = (math.nan,) * 5
+
+
+class Self(NamedTuple):
+    """What the robot knows of itself: params (from the compiled MJCF), hull footprint,
+    camera_d (m, behind the axle), dt (s, control period), control (the loop settings),
+    filters (extra filter names to run for the record)."""
+
+    params: RobotParams
+    hull: Footprint
+    camera_d: float
+    dt: float
+    control: ControlConfig
+    filters: tuple[str, ...] = ()
+
+
+class Autopilot:
+    """The shipped autopilot (the paper's control system; see the module docstring)."""
+
+    def __init__(self, odometry, estimator, planner, steer, wheels, *, active=None,
+                 open_loop=None, watchdog=None, start=(0.0, 0.0, 0.0)):
+        self.odometry, self.estimator, self.planner = odometry, estimator, planner
+        self.steer, self.wheels, self.active = steer, wheels, active
+        self.open_loop, self.watchdog, self.start = open_loop, watchdog, tuple(start)
+
+    @classmethod
+    def build(cls, scenario: Scenario, me: Self) -> "Autopilot":
+        """The shipped parts for `scenario` (see `onboard.build`)."""
+        from beaconbot.onboard.build import build_parts
+        return cls(**build_parts(scenario, me))
+
+    def reset(self, wheel_angles) -> None:
+        """The start: the encoders read wheel_angles (rad, left and right)."""
+        self.odometry.reset(wheel_angles)
+
+    def act(self, obs: Observation) -> Action:
+        """One control step: what the robot senses -> what it does."""
+        odo = self.odometry
+        odo.step(obs.wheel_angles)
+        rows = self.estimator.update(obs, odo)
+        fresh = bool(obs.bearings)
+        est = self.estimator.estimates(obs.t, odo, self.planner, fresh)
+        psi, v_scale = self.planner.step(obs.t, est)
+        self.estimator.after_plan(self.planner, est)
+        plan = self.planner.plan
+        psi_plan = (math.nan if psi is None else psi,) + (_NAN5 if plan is None else tuple(plan))
+        w_ref, twist = self._motion(obs.t, psi, v_scale, fresh)
+        u = self.wheels(w_ref, obs.wheel_speeds)
+        stop = None if self.watchdog is None else self.watchdog(obs.t, w_ref, obs.wheel_speeds)
+        return Action(u, stop, self.planner.map_done, Telemetry(psi_plan, rows, twist, w_ref))
+
+    def _motion(self, t: float, psi, v_scale: float, fresh: bool):
+        """(w_ref, (v, omega)): the open-loop motion, else active sensing if it takes the
+        step, else the steering law."""
+        if self.open_loop is not None:
+            return self.open_loop(t)
+        w_ref = None
+        if self.active is not None:
+            e = self.estimator
+            w_ref = self.active(t, self.planner, e.drive, e.means, e.known,
+                                self.odometry.acc_th, fresh, self.steer)
+        if w_ref is None:
+            w_ref = self.steer(psi, v_scale)
+        return w_ref, (self.steer.v, self.steer.omega)
+
+    def report(self) -> dict:
+        """At the end: rejected bearings, track restarts, the map (task map), what active
+        sensing did."""
+        out = self.estimator.report()
+        if self.planner.MAKES_MAP:
+            out["map"] = self.estimator.world_map(self.odometry, self.start)
+        if self.active is not None:
+            out["active"] = self.active.stats()
+        return out
+
+
+__all__ = ["Autopilot", "Self"]

@@ -1,0 +1,107 @@
+"""Building the shipped autopilot's parts for a scenario (`Autopilot.build`).
+
+The robot is built from what it knows: the scenario's course card and its camera's
+specification (rate, noise, field of view, detection probability, clutter, latency --
+its spec sheet, not the truth), and itself (`autopilot.Self`: parameters and hull from
+the MJCF, the camera's offset, the control period). The choices made here:
+
+- the estimator: per-beacon filters with identities (`estimation.bank.FilterBank`; the
+  driving filter `[control] filter` first, then the extra names to record), the tracker
+  and its binding without (`tracking.estimator.TrackedBeacons`);
+- priors of a first bearing: the scenario's `[estimate]` table, else range 2 m, sigma
+  1.5 m along the line of sight, 3 deg across;
+- the driving filter gates bearings whenever the camera has outliers or clutter;
+- with anonymous bearings the robot searches slowly enough that a beacon stays in view
+  for the tracker's M-of-N confirmation (about N frames, twice over):
+  omega = fov * rate / (2 (N + 2));
+- the motion: the scenario's open-loop [motion] (estimate, mode spin), else the steering
+  law, with active sensing (`[control] active`, or [motion] mode active) in front of it;
+  the watchdog watches the wheels whenever the robot is not running an open-loop motion.
+"""
+
+from __future__ import annotations
+
+import math
+
+from beaconbot.config.load import check_anonymous
+from beaconbot.config.names import TASKS
+from beaconbot.geometry import CameraGeometry
+from beaconbot.onboard.control.motion import OpenLoopMotion
+from beaconbot.onboard.control.steering import Steering
+from beaconbot.onboard.control.watchdog import StuckWatch
+from beaconbot.onboard.control.wheels import WheelSpeedController
+from beaconbot.onboard.estimation.bank import FilterBank
+from beaconbot.onboard.odometry import Odometry
+from beaconbot.onboard.planning import planner_for
+
+#: the prior of a newly seen beacon without an [estimate] table: range (m), sigma along
+#: the line of sight (m), sigma across it (rad)
+DEFAULT_PRIOR = (2.0, 1.5, math.radians(3.0))
+
+
+def prior_of(scenario) -> tuple[float, float, float]:
+    e = scenario.estimate
+    return DEFAULT_PRIOR if e is None else (e.prior_range, e.prior_sigma_range,
+                                            e.prior_sigma_bearing)
+
+
+def build_parts(scenario, me) -> dict:
+    """Keyword arguments of `Autopilot` for `scenario` and the robot `me`."""
+    cfg, p, cam = me.control, me.params, scenario.camera
+    geom = CameraGeometry(me.camera_d, cam.fov_deg)
+    planner = planner_for(scenario, me.hull, geom.half_fov, v_cruise=cfg.v_max,
+                          camera_d=me.camera_d)
+    if cam.identities:
+        estimator = FilterBank(
+            len(scenario.beacons), tuple(dict.fromkeys((cfg.filter,) + tuple(me.filters))),
+            geom, cam.sigma, prior=prior_of(scenario),
+            gate_nis=scenario.estimate.gate_nis if scenario.estimate else None,
+            robust=cam.outlier_probability > 0 or cam.clutter_rate > 0,
+            moving=TASKS[scenario.task].moving == "required", with_cov=planner.NEEDS_COV)
+    else:
+        estimator = _tracked(scenario, me, geom, planner)
+    motion = scenario.motion
+    open_loop = (OpenLoopMotion(motion, p.l, p.rho)
+                 if motion is not None and motion.mode != "active" else None)
+    return dict(odometry=Odometry(p.rho, p.l, me.dt, history=cam.latency_s > 0),
+                estimator=estimator, planner=planner, steer=Steering(p, cfg, me.dt),
+                wheels=WheelSpeedController(p, cfg.bandwidth, me.dt),
+                active=_active(scenario, me, geom), open_loop=open_loop,
+                watchdog=StuckWatch() if motion is None else None,
+                start=scenario.robot.start)
+
+
+def _tracked(scenario, me, geom, planner):
+    """The tracker and its binding, for anonymous bearings."""
+    from beaconbot.onboard.tracking.binding import TrackerEstimates
+    from beaconbot.onboard.tracking.estimator import TrackedBeacons
+    from beaconbot.onboard.tracking.tracker import Tracker
+    check_anonymous(scenario)
+    cfg, cam = me.control, scenario.camera
+    prior_range, prior_sr, _ = prior_of(scenario)
+    tracker = Tracker(geom, cam.sigma,
+                      filter=cfg.filter if cfg.filter in Tracker.FILTERS else "mpekf",
+                      prior_range=prior_range, prior_sigma_range=prior_sr,
+                      p_detect=min(max(cam.detection_probability, 0.05), 0.99),
+                      clutter_density=max(cam.clutter_rate, 0.1) / (2 * geom.half_fov))
+    binder = TrackerEstimates.for_scenario(scenario, camera_d=me.camera_d,
+                                           fov_half=geom.half_fov, p_detect=tracker.p_detect)
+    search_omega = 2 * geom.half_fov * cam.rate_hz / (2 * (tracker.confirm[1] + 2))
+    planner.SEARCH_PSI = min(planner.SEARCH_PSI, search_omega / cfg.k_psi)
+    return TrackedBeacons(tracker, binder, len(scenario.beacons))
+
+
+def _active(scenario, me, geom):
+    """Active sensing: `[control] active` in the closed loop, or [motion] mode active as
+    the whole motion of an estimate run; else None."""
+    cfg, motion = me.control, scenario.motion
+    whole = motion is not None and motion.mode == "active"
+    if not (whole or (cfg.active != "off" and motion is None)):
+        return None
+    from beaconbot.onboard.active.driver import ActiveDriver
+    from beaconbot.onboard.active.planner import Limits
+    p = me.params
+    return ActiveDriver("look" if whole else cfg.active, cfg.active_weight, geom=geom,
+                        sigma=scenario.camera.sigma, camera_rate=scenario.camera.rate_hz,
+                        dt=me.dt, wheel_l=p.l, rho=p.rho,
+                        limits=Limits(cfg.v_max, cfg.omega_max, cfg.accel_max, cfg.alpha_max))

@@ -1,0 +1,230 @@
+"""The filter bank: one filter per beacon and filter name, for bearings with identities.
+
+Every filter of every beacon is propagated by the odometry accumulated since the last
+bearing (the exact transition of (25), `onboard.odometry`) when a bearing arrives, and
+the bearing's beacon is updated in each named filter. The driving filter
+(`[control] filter`) is what the planner sees; the others run for the record. A beacon's
+filters start from `prior_from_bearing` at its first bearing.
+
+With outliers or clutter in the camera (`robust`), or `[estimate] gate_nis`, the driving
+filter gates bearings on their NIS (chi2(1) 0.999 = GATE_NIS = 10.83) and restarts a track
+that rejects GATE_REACQUIRE bearings in a row (GATE_REACQUIRE_YOUNG while it has fewer
+than TRACK_MATURE accepted bearings: a track started from an outlier is caught fast).
+With camera latency a bearing is applied in the frame the robot had when its frame was
+captured (filters moved back, updated, moved forward by the odometry in between -- exact
+for the affine, noise-free motion model). A moving beacon has its own constant-velocity
+filter in the odometry frame (`moving.MovingBeaconEKF`), whose position and velocity the
+planner sees instead.
+
+`estimates()` hands the planner the driving filters' means moved by the pending odometry
+(cached between bearings: the means change only at measurements). Units: m, rad, s; body
+frame O'X'Y' (camera at x' = -d).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from beaconbot.config.names import FILTERS, lookup
+from beaconbot.geometry import pose_compose
+from beaconbot.onboard.belief import Estimates
+from beaconbot.onboard.estimation.core import prior_from_bearing
+from beaconbot.onboard.estimation.moving import MovingBeaconEKF
+
+#: chi2(1) quantile 0.999: a bearing whose innovation^2/S exceeds it is an outlier.
+GATE_NIS = 10.83
+#: this many gated bearings of one beacon in a row: the track is wrong, restart it
+#: (GATE_REACQUIRE_YOUNG while the track has fewer than TRACK_MATURE accepted bearings: a
+#: track started from an outlier is caught fast).
+GATE_REACQUIRE, GATE_REACQUIRE_YOUNG, TRACK_MATURE = 5, 2, 5
+
+
+class FilterBank:
+    """Per-beacon filters for bearings with identities (see the module docstring).
+
+    n_beacons: B; names: the filters to run (registry names or "module:Class"), the
+    driving one first; geom: the camera geometry; sigma: bearing noise (rad); prior:
+    (range m, sigma_range m, sigma_bearing rad) of a first bearing's prior; gate_nis: the
+    scenario's NIS gate for every filter (None: only the driving one, and only when
+    `robust`); moving: track moving beacons; with_cov: hand the planner covariances."""
+
+    def __init__(self, n_beacons: int, names: tuple[str, ...], geom, sigma: float, *,
+                 prior: tuple[float, float, float], gate_nis: float | None = None,
+                 robust: bool = False, moving: bool = False, with_cov: bool = False):
+        self.B, self.names, self.driving = n_beacons, tuple(names), names[0]
+        self.geom, self.sigma, self.prior = geom, sigma, prior
+        self.gate_nis, self.robust = gate_nis, robust
+        self._classes = {n: lookup(FILTERS, n) for n in self.names}
+        self.filters: dict[str, list] = {n: [None] * n_beacons for n in self.names}
+        self.last_seen = np.full(n_beacons, -np.inf)
+        self.missed = np.zeros(n_beacons, int)     # frames arrived since the last bearing
+        self._gated_run = np.zeros(n_beacons, int)
+        self.reacquired: list[tuple[int, float]] = []
+        self.moving: dict[int, MovingBeaconEKF] | None = {} if moving else None
+        self.with_cov = with_cov
+        self._means = None                          # driving means at the last update
+        self.known = np.zeros(n_beacons, bool)
+
+    @property
+    def drive(self) -> list:
+        """The driving filter of each beacon (None: not seen yet)."""
+        return self.filters[self.driving]
+
+    def _new(self, name: str, alpha: float, gate):
+        mean, cov = prior_from_bearing(alpha, self.geom, *self.prior)
+        return self._classes[name](mean, cov, self.geom, gate_nis=gate)
+
+    # ---- one control step
+    def update(self, obs, odo) -> list:
+        """Bearings of this step (obs: sensors.observation.Observation) -> estimate rows
+        (t, beacon, filter, x, y, p11, p12, p22) of the beacons updated; odo: the robot's
+        Odometry (its pending transition is taken when bearings arrive)."""
+        if obs.frames:
+            self.missed += obs.frames
+        if not obs.bearings:
+            return []
+        Phi, u = odo.pending()
+        for fl in self.filters.values():
+            for f in fl:
+                if f is not None:
+                    f.predict_transition(Phi, u)
+        odo.take()
+        rows = []
+        for m in obs.bearings:
+            i = m.beacon
+            if i < 0:
+                continue
+            if self.moving is not None:
+                self._update_moving(obs.t, m, odo)
+            self._update_beacon(obs.t, m, odo)
+            for name, fl in self.filters.items():
+                mu, P = fl[i].mean[0], fl[i].cov[0]
+                rows.append((obs.t, i, name, mu[0], mu[1], P[0, 0], P[0, 1], P[1, 1]))
+        return rows
+
+    def _update_beacon(self, t: float, m, odo) -> None:
+        """Every named filter of beacon m.beacon takes bearing m (started on its first)."""
+        i = m.beacon
+        T = Tb = None
+        if odo.history and t - m.t > 1e-9:
+            T = odo.capture_to_now(m.t)
+            Tb = (T[0].T, -T[0].T @ T[1])
+        for name, fl in self.filters.items():
+            driving = name == self.driving
+            gate = self.gate_nis if self.gate_nis is not None else (
+                GATE_NIS if self.robust and driving else None)
+            if fl[i] is None:
+                fl[i] = self._new(name, m.bearing, gate)
+                if T is not None:
+                    fl[i].predict_transition(*T)
+                ok = True
+            else:
+                ok = self._apply(name, fl, m, t, T, Tb, gate, driving)
+            if driving and ok:
+                self.last_seen[i] = t
+                self.missed[i] = 0
+
+    def _apply(self, name, fl, m, t, T, Tb, gate, driving) -> bool:
+        """Update filter fl[m.beacon] with bearing m (in its capture frame with latency);
+        the driving filter restarts a track that keeps rejecting bearings."""
+        i, f = m.beacon, fl[m.beacon]
+        g0 = f.rejected["gated"]
+        if Tb is not None:
+            f.predict_transition(*Tb)
+        ok = bool(f.update(m.bearing, self.sigma)[0])
+        if T is not None:
+            f.predict_transition(*T)
+        if driving and gate is not None:
+            self._gated_run[i] = self._gated_run[i] + 1 if f.rejected["gated"] > g0 else 0
+            young = fl[i].accepted < TRACK_MATURE
+            if self._gated_run[i] >= (GATE_REACQUIRE_YOUNG if young else GATE_REACQUIRE):
+                old = f.rejected
+                fl[i] = self._new(name, m.bearing, gate)
+                fl[i].rejected = dict(old)
+                if T is not None:
+                    fl[i].predict_transition(*T)
+                self._gated_run[i] = 0
+                self.reacquired.append((i, t))
+                ok = True
+        return ok
+
+    def _update_moving(self, t: float, m, odo) -> None:
+        i, pose = m.beacon, np.array(odo.pose)
+        if i not in self.moving:
+            rng, sr, sb = self.prior
+            self.moving[i] = MovingBeaconEKF(m.bearing, pose, self.geom.offset_d, range0=rng,
+                                             sigma_range=sr, sigma_bearing=sb)
+            self.moving[i].t = t
+        else:
+            self.moving[i].update(t, m.bearing, self.sigma, pose)
+
+    def estimates(self, t: float, odo, planner, fresh: bool) -> Estimates:
+        """What the planner sees at t: the driving means moved by odo's pending
+        transition; fresh: bearings arrived this step (the cached means are renewed)."""
+        if fresh or self._means is None:
+            drv = self.drive
+            self.known = np.array([f is not None for f in drv], bool)
+            self._means = [(i, *drv[i].mean[0].tolist()) for i in range(self.B)
+                           if drv[i] is not None]
+        c, s = math.cos(odo.acc_th), math.sin(odo.acc_th)
+        au0, au1 = odo.au0, odo.au1
+        rows_m = [(0.0, 0.0)] * self.B        # unknown beacons: 0
+        for i, mx, my in self._means:
+            rows_m[i] = (c * mx + s * my + au0, -s * mx + c * my + au1)
+        means = np.array(rows_m) if self.B else np.zeros((0, 2))
+        self.means = means
+        velocity = None
+        if self.moving is not None:
+            velocity = np.zeros((self.B, 2))
+            for i, mf in self.moving.items():
+                means[i], velocity[i] = mf.body_state(t, np.array(odo.pose))
+        covs = None
+        if self.with_cov:      # the explorer needs the uncertainties too
+            Phi_p = np.array([[c, s], [-s, c]])
+            covs = np.zeros((self.B, 2, 2))
+            for i in np.flatnonzero(self.known):
+                covs[i] = Phi_p @ self.drive[i].cov[0] @ Phi_p.T
+        return Estimates(means, self.known, self.last_seen, velocity, missed=self.missed,
+                         cov=covs)
+
+    def after_plan(self, planner, est: Estimates) -> None:
+        """Nothing to forget: a beacon's filters live for the whole run."""
+
+    # ---- at the end
+    def report(self) -> dict:
+        """rejected: bearings every filter rejected, by reason; reacquired: (beacon, t) of
+        the driving filter's restarts."""
+        rejected: dict[str, int] = {}
+        for fl in self.filters.values():
+            for f in fl:
+                if f is not None:
+                    for r, n in f.rejected.items():
+                        rejected[r] = rejected.get(r, 0) + n
+        return {"rejected": rejected, "reacquired": list(self.reacquired)}
+
+    def world_map(self, odo, start) -> list:
+        """Task map: each beacon's estimate (the driving filter, body frame, moved by the
+        pending odometry) placed in the world with the robot's dead-reckoned pose (start
+        pose composed with wheel odometry; its drift is not in the covariance): rows
+        (beacon, x, y, p11, p12, p22), m and m^2, world frame."""
+        px, py, ph = pose_compose(start, np.array(odo.pose))
+        c, s = math.cos(odo.acc_th), math.sin(odo.acc_th)
+        Phi = np.array([[c, s], [-s, c]])
+        acc_u = np.array([odo.au0, odo.au1])
+        R = np.array([[math.cos(ph), -math.sin(ph)], [math.sin(ph), math.cos(ph)]])
+        rows = []
+        for i, f in enumerate(self.drive):
+            if f is None:
+                continue
+            mb = Phi @ f.mean[0] + np.asarray(acc_u, float)
+            Pb = Phi @ f.cov[0] @ Phi.T
+            mw = np.array([px, py]) + R @ mb
+            Pw = R @ Pb @ R.T
+            rows.append((i, float(mw[0]), float(mw[1]), float(Pw[0, 0]), float(Pw[0, 1]),
+                         float(Pw[1, 1])))
+        return rows
+
+
+__all__ = ["FilterBank", "GATE_NIS"]

@@ -1,0 +1,80 @@
+"""The heap planner (task `heap`): touch every lit beacon once, in any order.
+
+The order over the beacons the robot knows of is re-planned every REPLAN_S
+(`geometry.plan_order`: exhaustive up to 8 beacons, else a 2-opt / or-opt heuristic, on
+path length plus HEAP_TURN_COST per radian of heading change), with hysteresis: the
+current target is kept unless the new plan is clearly better (range estimates wander;
+a target flip-flop costs more than a slightly worse order). A beacon believed touched
+but seen lit again was not touched after all."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from beaconbot.geometry import plan_order, tour_cost
+from beaconbot.onboard.belief import Estimates
+from beaconbot.onboard.planning.base import Planner
+
+#: m of path charged per radian of heading change when ordering a heap: part of the time a
+#: turn costs (turning in place at omega_max costs v_max/omega_max = 0.175 m/rad; most
+#: turning happens on the move). Small enough that the chosen path stays within 5% of
+#: the shortest order (tests/test_closed_loop.py).
+HEAP_TURN_COST = 0.08
+
+
+@dataclass
+class HeapPlanner(Planner):
+    ACTIVE_AVOIDS_OTHERS = False
+    _order: list = field(default_factory=list)
+    _replan_at: float = -1.0
+
+    def targets(self) -> list[int]:
+        return [i for i in range(len(self.scenario.beacons)) if i not in self.touched]
+
+    def _goal_step(self, t: float, est: Estimates):
+        tg = self.targets()
+        for i in list(self.touched):      # seen lit again: it was not touched after all
+            if est.last_seen[i] > self.touched_at.get(i, -math.inf) + 0.3:
+                self.touched.discard(i)
+        known = [i for i in tg if est.known[i]]
+        if not known:          # nothing left that it knows of: look around
+            return self._search()
+        i = self._choose(t, known, est.mean[known])
+        self.target = i
+        r = self._touch(i, est, t)
+        if r == "done":
+            self.touched.add(i)
+            self.touched_at[i] = t
+            self.back_until = t + self.BACK_UP_S
+            return self._step(t, est)
+        return r
+
+    def _choose(self, t: float, known: list[int], pts) -> int:
+        """The next target among the known untouched beacons (positions pts)."""
+        if t >= self._replan_at or self.target not in known:
+            self._order = [known[k] for k in plan_order(pts, turn_radius=HEAP_TURN_COST)]
+            self._replan_at = t + self.REPLAN_S
+        order = [known.index(j) for j in self._order if j in known]
+        order += [k for k in range(len(known)) if known[k] not in self._order]
+        i = known[order[0]]
+        # hysteresis: keep the current target unless the new plan is clearly better
+        cur = self.target
+        if cur in known and cur != i:
+            rest = [known.index(cur)] + [k for k in order if known[k] != cur]
+            if tour_cost(pts, rest, turn_radius=HEAP_TURN_COST) < 1.15 * tour_cost(
+                    pts, order, turn_radius=HEAP_TURN_COST):
+                i = cur
+        return i
+
+    def active_targets(self, t: float, known):
+        """Active sensing drives to the current target (to touch it)."""
+        if t < self.back_until or t < self.hold_until:
+            return None
+        i = self.target
+        if i < 0 or not known[i] or i in self.touched:
+            return None
+        return (i,), True
+
+
+__all__ = ["HeapPlanner", "HEAP_TURN_COST"]

@@ -1,0 +1,331 @@
+"""The judges: what every task's rules share, on ground truth (world side).
+
+A task's rules are a `TaskRules` subclass in `beaconbot.tasks.<name>`, registered in
+`beaconbot.config.names.TASKS`; its `Referee` subclass sees the true poses each step and
+decides events and success, as the festival's judges would. The robot never sees any of
+it: its planner (`beaconbot.onboard.planning`) works on its own estimates.
+
+Rules shared by every task (``../shared/paper/digest.md``, interfaces.md):
+- touching a beacon: the robot's hull footprint comes within CONTACT_DISTANCE of the
+  beacon's post (radius BEACON_RADIUS);
+- passing a gate: the axle midpoint O' crosses the segment AB between the two beacons;
+- a `collision` is a touch of a beacon the robot was not meant to touch (a gate's
+  beacon, a beacon of another stage); any collision makes the run unsuccessful. Brushing
+  again a beacon that the robot already put out with a goal touch is not a collision.
+Each task's own rules (which beacons are lit, which touch is a goal, what a gate pass
+does) are in its module.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from beaconbot.config.arena import BEACON_RADIUS, CONTACT_DISTANCE
+from beaconbot.config.schema import Beacon, RobotConfig, Scenario, Stage
+from beaconbot.geometry import Footprint
+
+#: dm_env reward of each event kind (beaconbot.make_env)
+REWARDS = {"touch": 1.0, "gate": 1.0, "lap": 1.0, "collision": -1.0}
+
+
+def _segment_cross(p0, p1, a, b) -> bool:
+    """True if the segment p0->p1 crosses segment a-b (2-D, proper or touching)."""
+    def orient(p, q, r):
+        return (q[0] - p[0]) * (r[1] - p[1]) - (q[1] - p[1]) * (r[0] - p[0])
+    d1, d2 = orient(a, b, p0), orient(a, b, p1)
+    d3, d4 = orient(p0, p1, a), orient(p0, p1, b)
+    return (d1 * d2 <= 0 and d1 != d2) and d3 * d4 <= 0
+
+
+@dataclass
+class Event:
+    t: float
+    kind: str            # touch | gate | collision | lap
+    beacons: list[int]
+
+    def as_dict(self) -> dict:
+        return {"t": round(self.t, 6), "kind": self.kind, "beacons": list(self.beacons)}
+
+
+class Referee:
+    """Judges an episode from ground truth: which beacons are lit, events, success.
+
+    The base judges touches, collisions and the closest approach; a task's subclass says
+    which beacons are lit (`_initial_lit`), which touch is a goal (`meant_to_touch`) and
+    what a goal touch or a gate pass does (`_goal_touched`, `_gate_passed`).
+    has_gates: gate passes are judged; relights: a stage change lights the next stage
+    (only the current stage is lit); judges_collisions: touching a beacon not meant to be
+    touched is a collision."""
+
+    has_gates = False
+    relights = False
+    judges_collisions = True
+
+    def __init__(self, scenario: Scenario, hull: Footprint):
+        self.sc = scenario
+        self.hull = hull
+        self.n = len(scenario.beacons)
+        self.stage = 0
+        self.events: list[Event] = []
+        self.finished_at: float | None = None
+        self.touched = np.zeros(self.n, bool)
+        self.in_contact = np.zeros(self.n, bool)
+        self._any_contact = False
+        self.legit = np.zeros(self.n, bool)    # in contact since a goal touch: not a collision
+        self._hull_reach = math.hypot(max(-hull.x_min, hull.x_max), hull.half_width)
+        self.min_clearance = math.inf          # to beacons it was not meant to touch
+        self.lit = self._initial_lit()
+
+    # ---- what a task decides
+    def _initial_lit(self) -> np.ndarray:
+        """(B,) bool: the lamps lit at the start. Base: the first stage's."""
+        self.lit = np.zeros(self.n, bool)
+        self._light_stage()
+        return self.lit
+
+    def meant_to_touch(self) -> np.ndarray:
+        """(B,) bool: beacons a touch of which is the goal right now. Base: none."""
+        return np.zeros(self.n, bool)
+
+    def _goal_touched(self, t: float, i: int) -> None:
+        """Beacon i was touched as a goal at t. Base: the next stage."""
+        self._next_stage(t)
+
+    def _gate_passed(self, t: float, st: list, direction: float) -> None:
+        """The current stage's gate st was passed at t in `direction` (+-1, across AB).
+        Base: the next stage."""
+        self._next_stage(t)
+
+    # ---- the machinery
+    def target_of_moving(self) -> int:
+        return self.sc.stages[0].beacons[0] if self.sc.stages else 0
+
+    @property
+    def done(self) -> bool:
+        return self.finished_at is not None
+
+    def _light_stage(self) -> None:
+        self.lit[:] = False
+        if self.stage < len(self.sc.stages):
+            self.lit[list(self.sc.stages[self.stage].beacons)] = True
+
+    def update(self, t: float, beacons_world: np.ndarray, pose, prev_pose) -> None:
+        """One step: beacons_world (B, 2) true positions, pose/prev_pose (x, y, phi) of O'
+        (sequences of three numbers)."""
+        if self.finished_at is not None or self.n == 0:
+            return
+        pts = beacons_world.tolist()
+        if self._all_far(pts, pose):
+            self._check_gate(t, beacons_world, pose, prev_pose, pts)
+            return
+        clear = self._clearances(pts, pose)
+        if not self._any_contact and min(clear) > CONTACT_DISTANCE:
+            # no contact before or now (in_contact and legit stay all False): only the
+            # clearance to the beacons not meant to be touched can change
+            low = [cl for cl, g, lg, tc in zip(clear, self.meant_to_touch().tolist(),
+                                               self.legit.tolist(), self.touched.tolist())
+                   if not (g or lg or tc)]
+            if low:
+                self.min_clearance = min(self.min_clearance, min(low))
+            self._check_gate(t, beacons_world, pose, prev_pose, pts)
+            return
+        self._contacts(t, np.array(clear))
+        self._check_gate(t, beacons_world, pose, prev_pose, pts)
+
+    def _clearances(self, pts, pose) -> list[float]:
+        """Exact clearances (m) of the posts from the hull, plain floats (the footprint in
+        the body frame, as Footprint.distance)."""
+        c, s = math.cos(pose[2]), math.sin(pose[2])
+        x, y = float(pose[0]), float(pose[1])
+        dist = self.hull.distance_xy
+        return [dist(c * (bx - x) + s * (by - y), -s * (bx - x) + c * (by - y)) - BEACON_RADIUS
+                for bx, by in pts]
+
+    def _contacts(self, t: float, clearance: np.ndarray) -> None:
+        contact = clearance <= CONTACT_DISTANCE
+        new = contact & ~self.in_contact
+        # leave contact only with some margin, so one graze is one event
+        self.in_contact = contact | (self.in_contact & (clearance <= 2 * CONTACT_DISTANCE))
+        self._any_contact = bool(self.in_contact.any())
+        self.legit &= self.in_contact
+        goal = self.meant_to_touch()
+        # Brushing a beacon that a goal touch already put out is not a collision (it is
+        # dark and done with); everything else not meant to be touched is.
+        others = ~goal & ~self.legit & ~self.touched
+        if others.any():
+            self.min_clearance = min(self.min_clearance, float(clearance[others].min()))
+        for i in np.flatnonzero(new):
+            if goal[i]:
+                self.events.append(Event(t, "touch", [int(i)]))
+                self.touched[i] = True
+                self.legit[i] = True
+                self._goal_touched(t, int(i))
+            elif self.judges_collisions and not self.touched[i]:
+                self.events.append(Event(t, "collision", [int(i)]))
+
+    def _all_far(self, pts, pose) -> bool:
+        """Fast path (plain floats): True when no beacon can be within contact of the hull
+        and none can lower min_clearance -- then the exact footprint test is skipped.
+        Lower bound of the clearance: distance to O' minus the hull's reach from O' minus
+        the post radius. pts: the beacons' positions as a list of (x, y)."""
+        if self._any_contact:
+            return False
+        reach = self._hull_reach
+        x, y = float(pose[0]), float(pose[1])
+        floor = max(self.min_clearance, 2 * CONTACT_DISTANCE)
+        for bx, by in pts:
+            if math.hypot(bx - x, by - y) - reach - BEACON_RADIUS <= floor:
+                return False
+        return True
+
+    def _check_gate(self, t, beacons_world, pose, prev_pose, pts) -> None:
+        if not (self.has_gates and self.stage < len(self.sc.stages)):
+            return
+        st = self.sc.stages[self.stage].beacons
+        if len(st) != 2:
+            return
+        (ax, ay), (bx, by) = pts[st[0]], pts[st[1]]
+        px, py, qx, qy = float(pose[0]), float(pose[1]), float(prev_pose[0]), float(prev_pose[1])
+        # only near the gate can the step cross it
+        half = 0.5 * math.hypot(bx - ax, by - ay)
+        if math.hypot(px - 0.5 * (ax + bx), py - 0.5 * (ay + by)) > half + 0.5:
+            return
+        # the step must change sides of the line AB before the full test
+        s0 = (bx - ax) * (qy - ay) - (by - ay) * (qx - ax)
+        s1 = (bx - ax) * (py - ay) - (by - ay) * (px - ax)
+        if s0 * s1 > 0:
+            return
+        a, b = beacons_world[st[0]], beacons_world[st[1]]
+        if _segment_cross(prev_pose[:2], pose[:2], a, b):
+            step = np.subtract(pose[:2], prev_pose[:2])
+            normal = np.array([-(b - a)[1], (b - a)[0]])
+            direction = math.copysign(1.0, float(step @ normal))
+            self.events.append(Event(t, "gate", list(st)))
+            self._gate_passed(t, list(st), direction)
+
+    def _next_stage(self, t) -> None:
+        self.stage += 1
+        if self.stage >= len(self.sc.stages):
+            self.finished_at = t
+        if self.relights:
+            self._light_stage()
+
+    @property
+    def collisions(self) -> int:
+        return sum(e.kind == "collision" for e in self.events)
+
+
+def _point_segment(p, a, b):
+    """Closest point of segment a-b to p, and its distance."""
+    ab = b - a
+    u = float(np.clip((p - a) @ ab / max(ab @ ab, 1e-12), 0.0, 1.0))
+    q = a + u * ab
+    return q, float(np.hypot(*(p - q)))
+
+
+class TaskRules:
+    """One task's rules for the world side: its referee, its lower bound on the task
+    time, what success and the reason for a failure are, the dm_env reward, and random
+    layouts. Subclasses override what differs; `referee_class` is the task's referee."""
+
+    referee_class = Referee
+    #: stream key of `beaconbot layouts`' random layouts of this task (None: none)
+    LAYOUT_STREAM: int | None = None
+
+    def __init__(self, scenario: Scenario):
+        self.sc = scenario
+
+    def referee(self, hull: Footprint) -> Referee:
+        return self.referee_class(self.sc, hull)
+
+    # ---- judging a finished record (beaconbot.episode.record.EpisodeRecord)
+    def achieved(self, rec) -> bool:
+        """The task's goal was reached (collisions and stop reasons aside)."""
+        return rec.referee.done
+
+    def finish_time(self, rec, success: bool, t_end: float) -> float | None:
+        """s: the task time, None if the task was not completed."""
+        r = rec.referee
+        return r.finished_at if r.done else None
+
+    def shortfall(self, rec) -> str | None:
+        """Why a run that ended in time without collisions did not complete the task."""
+        return "time limit reached"
+
+    def summary_extra(self, rec) -> dict:
+        """Task-specific entries put first in summary.json."""
+        return {}
+
+    def reward(self, events) -> float:
+        """dm_env reward of a step's events: REWARDS per event."""
+        return sum(REWARDS.get(e.kind, 0.0) for e in events)
+
+    # ---- the shortest time
+    def lower_bound(self, reach: float, v_max: float, omega_max: float) -> float | None:
+        """A lower bound (s) on the task time: the shortest path the axle midpoint must
+        travel, at the robot's top speed v_max, ignoring acceleration limits; None for a
+        task without a goal. Base: the stages in order -- touching a beacon needs O'
+        within `reach` of its centre (hull front + post radius), a gate needs O' on its
+        segment."""
+        sc = self.sc
+        start = np.array(sc.robot.start[:2], float)
+        pos = [np.array(b.pos, float) for b in sc.beacons]
+        length, cur = 0.0, start
+        for st in sc.stages:
+            if len(st.beacons) == 1:
+                p = pos[st.beacons[0]]
+                d = float(np.hypot(*(p - cur)))
+                length += max(0.0, d - reach)
+                cur = p + (cur - p) / max(d, 1e-9) * min(reach, d)
+            else:
+                q, d = _point_segment(cur, pos[st.beacons[0]], pos[st.beacons[1]])
+                length += d
+                cur = q
+        return (length + self._extra_path(v_max, omega_max)) / v_max
+
+    def _extra_path(self, v_max: float, omega_max: float) -> float:
+        """m of path the stages' shortest path leaves out (figure eight: the loops)."""
+        return 0.0
+
+    # ---- random layouts
+    @staticmethod
+    def draw_layout(rng: np.random.Generator) -> dict:
+        """A random competition layout: {"beacons": [(x, y)], "stages": [[i, ...]],
+        "duration": s or None for the scenario's}, drawn from rng (robot at the origin
+        heading +x)."""
+        raise NotImplementedError
+
+    def random_episode(self, seed: int) -> Scenario:
+        """This scenario on a random layout drawn from `seed` (`draw_layout`, stream
+        [seed, LAYOUT_STREAM]): beacons, stages and duration replaced, robot at the
+        origin heading +x, the episode seeded with `seed`; camera, control and faults
+        are the scenario's."""
+        if self.LAYOUT_STREAM is None:
+            raise NotImplementedError(f"task {self.sc.task} has no random layouts")
+        lay = self.draw_layout(np.random.default_rng([seed, self.LAYOUT_STREAM]))
+        beacons = tuple(Beacon(pos=(round(float(p[0]), 4), round(float(p[1]), 4)))
+                        for p in lay["beacons"])
+        duration = self.sc.duration if lay["duration"] is None else float(lay["duration"])
+        return replace(self.sc, seed=int(seed), duration=duration,
+                       beacons=beacons, robot=RobotConfig(start=(0.0, 0.0, 0.0)),
+                       stages=tuple(Stage(beacons=tuple(s)) for s in lay["stages"]))
+
+
+def dead_lamps(rec) -> str:
+    """"; switched off: beacon i at t = s, ..." for the lamps a fault killed, or ""."""
+    dead = [f for f in rec.faults if f["kind"] == "beacon_off" and f["happened"]]
+    if not dead:
+        return ""
+    return "; switched off: " + ", ".join(f"beacon {f['beacon']} at t = {f['t']:g} s"
+                                          for f in dead)
+
+
+__all__ = ["Event", "Referee", "TaskRules", "REWARDS", "dead_lamps"]
+
+
+def far_enough(p, pts, dmin: float) -> bool:
+    """Point p is at least dmin (m) from every point of pts (random layouts)."""
+    return all(math.dist(p, q) >= dmin for q in pts)
