@@ -65,6 +65,7 @@ class Hypothesiser(Protocol):
         ...
 
 
+@dataclass
 class BearingHypothesiser:
     """Predicted bearings, the in-view test, the NIS gate and the assignment costs.
 
@@ -75,16 +76,14 @@ class BearingHypothesiser:
     predicted bearing lies within this of the field of view.
     """
 
-    def __init__(self, camera: CameraGeometry, sigma: float, *, gate: float, p_detect: float,
-                 clutter_density: float, cost: str, edge_margin: float, assign_margin: float):
-        self.camera = camera
-        self.sigma = sigma
-        self.gate = gate
-        self.p_detect = p_detect
-        self.clutter_density = clutter_density
-        self.cost = cost
-        self.edge_margin = edge_margin
-        self.assign_margin = assign_margin
+    camera: CameraGeometry
+    sigma: float
+    gate: float
+    p_detect: float
+    clutter_density: float
+    cost: str
+    edge_margin: float
+    assign_margin: float
 
     def predicted(self, tr) -> tuple[float, float]:
         """(predicted bearing alpha_hat (rad), innovation variance S (rad^2)) of a track."""

@@ -14,6 +14,7 @@ left); ranges m; times s.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Protocol, Sequence
 
 import numpy as np
@@ -39,6 +40,7 @@ class Initiator(Protocol):
         ...
 
 
+@dataclass
 class BearingInitiator:
     """Inverse-depth (or Cartesian) priors and the init-exclusion rule.
 
@@ -51,16 +53,13 @@ class BearingInitiator:
     otherwise stop every new beacon in a wide sector from being tracked.
     """
 
-    def __init__(self, camera: CameraGeometry, filter: str, *, prior_range: float,
-                 prior_sigma_range: float, prior_sigma_bearing: float, exclusion: float,
-                 exclusion_max_sd: float):
-        self.camera = camera
-        self.filter = filter
-        self.prior_range = prior_range
-        self.prior_sigma_range = prior_sigma_range
-        self.prior_sigma_bearing = prior_sigma_bearing
-        self.exclusion = exclusion
-        self.exclusion_max_sd = exclusion_max_sd
+    camera: CameraGeometry
+    filter: str
+    prior_range: float
+    prior_sigma_range: float
+    prior_sigma_bearing: float
+    exclusion: float
+    exclusion_max_sd: float
 
     def initiate(self, t: float, bearings: np.ndarray, association: Association,
                  hypotheses: Hypotheses, tracks: Sequence, first_id: int,

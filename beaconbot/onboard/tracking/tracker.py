@@ -91,17 +91,19 @@ class _Param:
     `tracker.<name>` reads or sets `tracker.<component>.<attr>`, so each value lives in one
     place and an experiment can still change it on the tracker."""
 
-    def __init__(self, component: str, attr: str | None = None):
+    def __init__(self, component: str, attr: str):
         self.component, self.attr = component, attr
-
-    def __set_name__(self, owner, name: str) -> None:
-        self.attr = self.attr or name
 
     def __get__(self, obj, objtype=None):
         return self if obj is None else getattr(getattr(obj, self.component), self.attr)
 
     def __set__(self, obj, value) -> None:
         setattr(getattr(obj, self.component), self.attr, value)
+
+
+def _params(component: str, *attrs: str) -> tuple[_Param, ...]:
+    """One `_Param` per attribute of `component`, in order."""
+    return tuple(_Param(component, a) for a in attrs)
 
 
 class Tracker:
@@ -136,22 +138,17 @@ class Tracker:
 
     FILTERS = ("mpekf", "ekf", "ukf")
 
-    gate = _Param("hypothesiser")
-    p_detect = _Param("hypothesiser")
-    clutter_density = _Param("hypothesiser")
-    cost = _Param("hypothesiser")
-    edge_margin = _Param("hypothesiser")
-    assign_margin = _Param("hypothesiser")
-    jump_gate = _Param("jump_check", "gate")
-    jump_window = _Param("jump_check", "window")
-    confirm = _Param("deleter")
-    delete_after = _Param("deleter")
-    max_range = _Param("deleter")
-    prior_range = _Param("initiator")
-    prior_sigma_range = _Param("initiator")
-    prior_sigma_bearing = _Param("initiator")
-    init_exclusion = _Param("initiator", "exclusion")
-    exclusion_max_sd = _Param("initiator")
+    # the parameters, each held by the component that uses it (tracker.gate is
+    # tracker.hypothesiser.gate, and so on)
+    gate, p_detect, clutter_density, cost, edge_margin, assign_margin = _params(
+        "hypothesiser", "gate", "p_detect", "clutter_density", "cost", "edge_margin",
+        "assign_margin")
+    jump_gate, jump_window = _params("jump_check", "gate", "window")
+    confirm, delete_after, max_range = _params("deleter", "confirm", "delete_after",
+                                               "max_range")
+    prior_range, prior_sigma_range, prior_sigma_bearing, init_exclusion, exclusion_max_sd = (
+        _params("initiator", "prior_range", "prior_sigma_range", "prior_sigma_bearing",
+                "exclusion", "exclusion_max_sd"))
 
     def __init__(self, camera: CameraGeometry, sigma: float, *, filter: str = "mpekf",
                  gate: float = GATE_99, confirm: tuple[int, int] = (5, 6),
