@@ -9,11 +9,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from beaconbot import batch_loop as bl
 from beaconbot.cli import main
 from beaconbot.config.load import load_scenario
 from beaconbot.episode.loop import run_episode
 from beaconbot.studies import montecarlo_loop
+from beaconbot.tasks import rules_for
 from beaconbot.studies.montecarlo_loop import episode_columns
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -40,12 +40,12 @@ def test_batch_engine_writes_episodes_and_summary(tmp_path, monkeypatch):
     assert 0.0 <= s["success_rate"] <= 1.0 and s["physics_steps"] > 0
     assert sum(s["stop_reasons"].values()) == 3
     # a row is an episode that run_episode reproduces (its layout, start and seed)
-    sc = dataclasses.replace(load_scenario(BEACON), duration=5.0)
-    spec = bl.beacon_specs(sc, 3, seed=7)[1]
+    sc = rules_for(load_scenario(BEACON)).random_episode(8)
+    sc = dataclasses.replace(sc, duration=5.0)
     r = rows[1]
-    assert float(r["beacon_2_y"]) == spec.beacons[2][1]
-    assert float(r["start_heading"]) == spec.start[2]
-    rec = run_episode(bl.episode_scenario(sc, spec), seed=spec.seed)
+    assert float(r["beacon_2_y"]) == sc.beacons[2].pos[1]
+    assert float(r["start_heading"]) == sc.robot.start[2]
+    rec = run_episode(sc)
     summ = rec.summary()
     assert r["success"] == ("true" if summ["success"] else "false")
     assert float(r["simulated_time"]) == summ["simulated_time"]
@@ -69,8 +69,27 @@ def test_scenario_layout_and_estimator_default_unchanged(tmp_path):
     assert (est / "montecarlo.csv").exists() and not (est / "episodes.csv").exists()
 
 
+@pytest.mark.parametrize("task", ["gates", "snake", "heap", "figure_eight", "estimate"])
+def test_every_task_runs_on_the_batch_engine(tmp_path, task):
+    f = {"estimate": FIG6}.get(task, ROOT / "scenarios" / f"{task}.toml")
+    out = tmp_path / task
+    assert main(["-q", "montecarlo", str(f), "--engine", "batch", "--runs", "3",
+                 "--duration", "3", "--out", str(out)]) == 0
+    rows = _rows(out)
+    assert [int(r["seed"]) for r in rows] == [load_scenario(f).seed + i for i in range(3)]
+    s = json.loads((out / "summary.json").read_text())
+    assert s["task"] == task and s["runs"] == 3 and s["batch_engine"] == ["lanes"]
+    # each row is the episode run_episode gives for its layout and seed
+    sc = dataclasses.replace(rules_for(load_scenario(f)).random_episode(int(rows[2]["seed"])),
+                             duration=3.0)
+    summ = run_episode(sc, filters=()).summary()
+    assert float(rows[2]["simulated_time"]) == summ["simulated_time"]
+    assert rows[2]["stop_reason"] == summ["stop_reason"]
+
+
 @pytest.mark.parametrize("argv, words", [
-    (["montecarlo", str(FIG6), "--engine", "batch", "--runs", "2"], "task"),
+    (["montecarlo", str(ROOT / "scenarios" / "moving_beacon.toml"), "--engine", "batch",
+      "--runs", "2"], "--layout scenario"),
     (["montecarlo", str(BEACON), "--engine", "batch", "--duration", "0"], "--duration"),
     (["montecarlo", str(BEACON), "--engine", "batch", "--threads", "-1"], "--threads"),
     (["montecarlo", str(FIG6), "--layout", "random"], "--layout"),

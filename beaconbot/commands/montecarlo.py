@@ -5,10 +5,12 @@ Default engine (`--engine estimator`, task estimate): the estimator alone on the
 scenario's kinematic motion, statistics per filter against the Cramer-Rao bound; writes
 montecarlo.csv, summary.json and montecarlo.png into DIR.
 
-`--engine batch` (task beacon): closed-loop physics episodes on mujoco.batch.Batch
-(beaconbot.batch_loop), each with its own seed and -- unless `--layout scenario` -- its
-own random layout (beacons and start pose); writes episodes.csv (one row per episode:
-seed, layout, outcome, time, ...) and summary.json (success rate, times, failures)."""
+`--engine batch` (any task): closed-loop physics episodes stepped together on
+mujoco.batch.Batch, each with its own seed and -- unless `--layout scenario` -- its own
+random layout (its task's: beacon and estimate move the scenario's beacons and start;
+gates, snake, heap, map and figure_eight draw a competition layout); writes episodes.csv
+(one row per episode: seed, layout, outcome, time, ...) and summary.json (success rate,
+times, failures). Each episode equals `beaconbot run` of its layout and seed."""
 
 from __future__ import annotations
 
@@ -31,7 +33,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                                      "--out out/mc\n"
                                      "  beaconbot montecarlo scenarios/beacon.toml --engine batch "
                                      "--runs 256 --out out/mc-beacon")
-    p.add_argument("scenario", help="scenario file (task = \"estimate\"; \"beacon\" with "
+    p.add_argument("scenario", help="scenario file (task = \"estimate\"; any task with "
                                     "--engine batch)")
     p.add_argument("--runs", type=int, default=500, help="number of runs (default 500)")
     p.add_argument("--out", required=True, help="output directory")

@@ -37,8 +37,8 @@ def add_parser(sub) -> argparse.ArgumentParser:
 
 def run(args) -> int:
     from beaconbot.config.load import load_scenario
+    from beaconbot.episode.loop import recorded_filters, run_episode
     from beaconbot.io.outputs import write_episode
-    from beaconbot.episode.loop import run_episode
 
     sc = load_scenario(args.scenario)
     if args.out.exists() and not args.out.is_dir():
@@ -67,7 +67,7 @@ def run(args) -> int:
 
     try:
         rec = run_episode(sc, seed=args.seed, scene=args.model, progress=progress,
-                          filters=_filters(sc), stop_flag=stop_flag)
+                          filters=recorded_filters(sc), stop_flag=stop_flag)
         if bar is not None:
             bar.close()
         extra = {"interrupted_by": caught[0]} if rec.stop_reason == "interrupted" else None
@@ -116,9 +116,3 @@ def _write_media(rec, sc, args) -> list[tuple[str, Path]]:
             if bar is not None:
                 bar.close()
     return out
-
-
-def _filters(sc):
-    if sc.estimate is not None:
-        return tuple(sc.estimate.filters)
-    return ("paper", "ekf", "ukf")

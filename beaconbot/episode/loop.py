@@ -30,6 +30,14 @@ from beaconbot.sim.physics import Physics
 EMPTY_REPORT = {"rejected": {}, "reacquired": []}
 
 
+def recorded_filters(scenario: Scenario) -> tuple[str, ...]:
+    """The filters `beaconbot run` records beside the driving one: the scenario's
+    [estimate] filters, else the paper's filter, the EKF and the UKF."""
+    if scenario.estimate is not None:
+        return tuple(scenario.estimate.filters)
+    return ("paper", "ekf", "ukf")
+
+
 def build_autopilot(scenario: Scenario, me: Self, name: str | None = None):
     """The autopilot `name` (default `[control] autopilot`): a registry name
     (config.names.AUTOPILOTS) or a user's class "module:Class", built with its
@@ -51,7 +59,8 @@ class Episode:
     settings (default the scenario's [control]); scene: an MJCF scene file (default
     models/scene.xml); filters: extra filter names the robot runs for the record;
     autopilot: an object with `act(observation) -> Action` to drive instead of the
-    scenario's (`[control] autopilot`)."""
+    scenario's (`[control] autopilot`), or a callable (scenario, me: onboard.autopilot.Self)
+    that builds one."""
 
     def __init__(self, scenario: Scenario, *, seed: int | None = None,
                  control: ControlConfig | None = None, scene=None, filters=None,
@@ -62,8 +71,11 @@ class Episode:
         self.physics = Physics.for_scenario(scenario, scene)
         self.task = EpisodeTask(scenario, self.physics, seed=seed, control=cfg)
         self.me = robot_facts(scenario, self.physics, self.task, filters)
-        self.autopilot = autopilot if autopilot is not None else build_autopilot(scenario,
-                                                                                 self.me)
+        if autopilot is None:
+            autopilot = build_autopilot(scenario, self.me)
+        elif not hasattr(autopilot, "act"):
+            autopilot = autopilot(scenario, self.me)
+        self.autopilot = autopilot
         reset = getattr(self.autopilot, "reset", None)
         if reset is not None:
             reset(self.task.encoders())
@@ -124,4 +136,4 @@ def run_episode(scenario: Scenario, *, seed: int | None = None,
                    autopilot=autopilot).run(progress=progress, stop_flag=stop_flag)
 
 
-__all__ = ["Episode", "run_episode", "build_autopilot", "robot_facts"]
+__all__ = ["Episode", "run_episode", "build_autopilot", "robot_facts", "recorded_filters"]

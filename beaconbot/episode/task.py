@@ -49,7 +49,7 @@ class EpisodeTask(control.Task):
         self.sc = scenario
         self.seed = scenario.seed if seed is None else int(seed)
         self.cfg = control or ControlConfig(**scenario.control)
-        self.nsub, self.dt = control_substeps(scenario, self.cfg, physics.model.ptr)
+        self.nsub, self.dt = control_substeps(scenario, self.cfg, physics.model_raw)
         self.n_steps = int(math.floor(scenario.duration / self.dt + 1e-9))
         self.rules = rules_for(scenario)
         self.initialize_episode(physics)
@@ -63,7 +63,9 @@ class EpisodeTask(control.Task):
         cam = dataclasses.replace(sc.camera, offset_d=self.camera_d)
         self.detector = None
         if cam.mode == "pixels":
-            from beaconbot.sim.pixels import PixelCamera     # needs an OpenGL context (EGL)
+            from beaconbot.sim.pixels import (
+                PixelCamera,  # needs an OpenGL context (EGL)
+            )
             self.detector = PixelCamera(physics.world, physics.robot, fov_deg=cam.fov_deg,
                                         identities=cam.identities)
         self.sensor = BearingSensor(cam, np.random.default_rng(self.seed), occluder=physics,

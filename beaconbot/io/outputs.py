@@ -11,12 +11,12 @@ import json
 import os
 from pathlib import Path
 
+from beaconbot.episode.record import TRAJECTORY_COLUMNS, EpisodeRecord
 from beaconbot.io.estimate_csv import (
     EstimateRecord,
     MeasurementRecord,
     write_estimate_outputs,
 )
-from beaconbot.episode.record import TRAJECTORY_COLUMNS, EpisodeRecord
 
 
 def atomic_write_text(path: Path, text: str) -> None:

@@ -105,4 +105,46 @@ class Autopilot:
         return out
 
 
-__all__ = ["Autopilot", "Self"]
+class AutopilotN:
+    """`Autopilot`'s twin for N episodes of task beacon (the batch engine's twins):
+    odometry, the driving filter per beacon, the beacon planner, steering, wheel loop and
+    watchdog, each the vectorised twin of its scalar part (beside it in its module).
+    camera_d (N,): each episode's camera offset; wheel_angles (N, 2): the encoders' zero."""
+
+    def __init__(self, scenario: Scenario, me: Self, camera_d, wheel_angles):
+        import numpy as np
+
+        from beaconbot.geometry import CameraGeometry
+        from beaconbot.onboard.build import DEFAULT_PRIOR
+        from beaconbot.onboard.control.steering import SteeringN
+        from beaconbot.onboard.control.watchdog import StuckWatchN
+        from beaconbot.onboard.control.wheels import WheelSpeedControllerN
+        from beaconbot.onboard.estimation.bank import FilterBankN
+        from beaconbot.onboard.odometry import OdometryN
+        from beaconbot.onboard.planning.stages import BeaconPlannerN
+        p, cfg, cam, n = me.params, me.control, scenario.camera, len(camera_d)
+        self.odometry = OdometryN(p.rho, p.l, np.asarray(wheel_angles))
+        self.bank = FilterBankN(n, len(scenario.beacons), cfg.filter, camera_d, cam.fov_deg,
+                                cam.sigma, DEFAULT_PRIOR)
+        self.planner = BeaconPlannerN(scenario, me.hull,
+                                      CameraGeometry(0.0, cam.fov_deg).half_fov, camera_d,
+                                      v_cruise=cfg.v_max)
+        self.steer = SteeringN(p, cfg, me.dt, n)
+        self.wheels = WheelSpeedControllerN(p, cfg.bandwidth, me.dt, n)
+        self.watchdog = StuckWatchN(n)
+
+    def act(self, t: float, wheel_angles, wheel_speeds, got: dict, frames, A):
+        """One control step of the episodes A (bool (N,)): encoders (N, 2), the bearings
+        that arrived (episode -> bearings), frames (N,) arrived. Returns (u (N, 2) V,
+        {episode: stop reason})."""
+        self.odometry.step(wheel_angles)
+        self.bank.update(t, got, frames, self.odometry)
+        means = self.bank.moved_means(self.odometry)
+        b = self.bank
+        psi, v_scale, stop = self.planner.step(t, means, b.known, b.last_seen, b.missed, A)
+        w_ref = self.steer(psi, v_scale, stop, A)
+        u = self.wheels(w_ref, wheel_speeds, A)
+        return u, self.watchdog(t, w_ref, wheel_speeds, A)
+
+
+__all__ = ["Autopilot", "AutopilotN", "Self"]

@@ -24,7 +24,7 @@ from __future__ import annotations
 import math
 
 from beaconbot.config.load import check_anonymous
-from beaconbot.config.names import TASKS
+from beaconbot.config.names import ASSOCIATORS, TASKS, lookup
 from beaconbot.geometry import CameraGeometry
 from beaconbot.onboard.control.motion import OpenLoopMotion
 from beaconbot.onboard.control.steering import Steering
@@ -45,21 +45,23 @@ def prior_of(scenario) -> tuple[float, float, float]:
                                             e.prior_sigma_bearing)
 
 
-def build_parts(scenario, me) -> dict:
-    """Keyword arguments of `Autopilot` for `scenario` and the robot `me`."""
+def build_parts(scenario, me, *, tracked: bool | None = None, associator=None) -> dict:
+    """Keyword arguments of `Autopilot` for `scenario` and the robot `me`. tracked: use the
+    anonymous-bearings tracker (default: when the camera gives no identities);
+    associator: the tracker's data associator (default `[control] associator`)."""
     cfg, p, cam = me.control, me.params, scenario.camera
     geom = CameraGeometry(me.camera_d, cam.fov_deg)
     planner = planner_for(scenario, me.hull, geom.half_fov, v_cruise=cfg.v_max,
                           camera_d=me.camera_d)
-    if cam.identities:
+    if not (cam.identities if tracked is None else not tracked):
+        estimator = tracked_beacons(scenario, me, geom, planner, associator)
+    else:
         estimator = FilterBank(
             len(scenario.beacons), tuple(dict.fromkeys((cfg.filter,) + tuple(me.filters))),
             geom, cam.sigma, prior=prior_of(scenario),
             gate_nis=scenario.estimate.gate_nis if scenario.estimate else None,
             robust=cam.outlier_probability > 0 or cam.clutter_rate > 0,
             moving=TASKS[scenario.task].moving == "required", with_cov=planner.NEEDS_COV)
-    else:
-        estimator = _tracked(scenario, me, geom, planner)
     motion = scenario.motion
     open_loop = (OpenLoopMotion(motion, p.l, p.rho)
                  if motion is not None and motion.mode != "active" else None)
@@ -71,8 +73,9 @@ def build_parts(scenario, me) -> dict:
                 start=scenario.robot.start)
 
 
-def _tracked(scenario, me, geom, planner):
-    """The tracker and its binding, for anonymous bearings."""
+def tracked_beacons(scenario, me, geom, planner, associator=None):
+    """The tracker and its binding, for anonymous bearings; associator: an object with
+    the associator's method (default: `[control] associator` from the registry)."""
     from beaconbot.onboard.tracking.binding import TrackerEstimates
     from beaconbot.onboard.tracking.estimator import TrackedBeacons
     from beaconbot.onboard.tracking.tracker import Tracker
@@ -83,12 +86,13 @@ def _tracked(scenario, me, geom, planner):
                       filter=cfg.filter if cfg.filter in Tracker.FILTERS else "mpekf",
                       prior_range=prior_range, prior_sigma_range=prior_sr,
                       p_detect=min(max(cam.detection_probability, 0.05), 0.99),
-                      clutter_density=max(cam.clutter_rate, 0.1) / (2 * geom.half_fov))
+                      clutter_density=max(cam.clutter_rate, 0.1) / (2 * geom.half_fov),
+                      associator=associator or lookup(ASSOCIATORS, cfg.associator)())
     binder = TrackerEstimates.for_scenario(scenario, camera_d=me.camera_d,
                                            fov_half=geom.half_fov, p_detect=tracker.p_detect)
     search_omega = 2 * geom.half_fov * cam.rate_hz / (2 * (tracker.confirm[1] + 2))
     planner.SEARCH_PSI = min(planner.SEARCH_PSI, search_omega / cfg.k_psi)
-    return TrackedBeacons(tracker, binder, len(scenario.beacons))
+    return TrackedBeacons(tracker, binder, len(scenario.beacons), identities=cam.identities)
 
 
 def _active(scenario, me, geom):

@@ -100,6 +100,7 @@ class Ids:
     motor_actadr: tuple[int, int]      # data.act addresses of the armature currents
     camera: int
     root_qadr: int                     # qpos address of the chassis free joint
+    root_dofadr: int                   # qvel address of the chassis free joint
 
 
 def check_model(model: mujoco.MjModel, *, source: object = "<model>") -> Ids:
@@ -139,6 +140,7 @@ def check_model(model: mujoco.MjModel, *, source: object = "<model>") -> Ids:
         motors=act,
         motor_actadr=tuple(int(model.actuator_actadr[a]) for a in act),
         camera=cam, root_qadr=int(model.jnt_qposadr[free[0]]),
+        root_dofadr=int(model.jnt_dofadr[free[0]]),
     )
 
 

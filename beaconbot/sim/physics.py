@@ -34,7 +34,7 @@ with warnings.catch_warnings():
     from dm_control.mujoco import Physics as _DMPhysics
     from dm_control.mujoco.engine import action_spec as _ctrl_spec
     from dm_control.mujoco.wrapper import MjData, MjModel
-    from dm_control.rl import control      # noqa: F401 (Task and Environment, for episode)
+    from dm_control.rl import control  # noqa: F401 (Task and Environment, for episode)
 
 from beaconbot.config.load import ScenarioError
 from beaconbot.config.schema import ControlConfig, Scenario
@@ -87,6 +87,7 @@ class Physics(_DMPhysics):
         self.robot = Robot(world.model, self.data.ptr)
         self.params = extract_params(world.model, source=world.source)
         self._m, self._d = world.model, self.data.ptr
+        self.model_raw = world.model
         self._occluder = RayOccluder(world, self.robot)
         self._held = False
         self._damping0 = world.model.dof_damping.copy()

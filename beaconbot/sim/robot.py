@@ -68,6 +68,11 @@ class Robot:
         self._u_of = operator.itemgetter(*self._motors)
         self._i_of = operator.itemgetter(*self.ids.motor_actadr)
 
+    @property
+    def u_limits(self) -> tuple[np.ndarray, np.ndarray]:
+        """(lower, upper) (2,) V: the motors' ctrlrange (+-inf where unlimited)."""
+        return self._ulo, self._uhi
+
     def _chassis_frame_at_axle(self) -> bool:
         """True if the chassis frame origin is O' and its x axis is X' (the shipped model):
         then pose and body velocity come straight from the free joint's qpos/qvel."""
@@ -105,12 +110,20 @@ class Robot:
             return (self.planar() + self.drive_state() + self.wheel_speeds_fast()
                     + self.wheel_angles_fast())
         d = self.data
-        x, y, w, qx, qy, qz, ql, qr = self._q_of(d.qpos.tolist())
-        vx, vy, wx, wy, wz, wl, wr = self._v_of(d.qvel.tolist())
-        u0, u1 = self._u_of(d.ctrl.tolist())
+        return self.sample_of(d.qpos.tolist(), d.qvel.tolist(), d.ctrl.tolist(),
+                              d.act.tolist())
+
+    def sample_of(self, qpos: list, qvel: list, ctrl: list, act: list) -> tuple:
+        """`sample` from the state fields given as lists (one MjData's, or one row of a
+        mujoco.batch.Batch's bound arrays: the batch engine's lanes) -- the same plain-float
+        arithmetic, so the same numbers bit for bit. Needs the shipped model's chassis
+        frame (`_fast`)."""
+        x, y, w, qx, qy, qz, ql, qr = self._q_of(qpos)
+        vx, vy, wx, wy, wz, wl, wr = self._v_of(qvel)
+        u0, u1 = self._u_of(ctrl)
         (lo0, lo1), (hi0, hi1) = self._ulo_f, self._uhi_f
         return _planar_of(x, y, w, qx, qy, qz, vx, vy, wx, wy, wz) + (
-            min(max(u0, lo0), hi0), min(max(u1, lo1), hi1)) + self._i_of(d.act.tolist()) + (
+            min(max(u0, lo0), hi0), min(max(u1, lo1), hi1)) + self._i_of(act) + (
             wl, wr, ql, qr)
 
     def wheel_angles_fast(self) -> tuple[float, float]:
@@ -129,11 +142,15 @@ class Robot:
         d = self.data
         if self._warn[0] is not d:        # d.warning.number builds a view each time: keep one
             self._warn = (d, d.warning.number)
-        numbers = self._warn[1].tolist()
-        if any(numbers):
-            return ", ".join(mujoco.mjtWarning(i).name for i, n in enumerate(numbers) if n)
+        return self.instability_of(self._warn[1].tolist(), d.qpos, d.qvel)
+
+    def instability_of(self, warnings: list, qpos, qvel) -> str | None:
+        """`instability` from the warning counters and state fields given (one MjData's or
+        one batch row's)."""
+        if any(warnings):
+            return ", ".join(mujoco.mjtWarning(i).name for i, n in enumerate(warnings) if n)
         # a NaN anywhere reaches the free joint within the step: two scalars suffice
-        if not (math.isfinite(d.qpos[self._qa]) and math.isfinite(d.qvel[self._va])):
+        if not (math.isfinite(qpos[self._qa]) and math.isfinite(qvel[self._va])):
             return "non-finite state"
         return None
 

@@ -6,7 +6,7 @@ peak resident memory is its own and one section's caches do not speed up the nex
 
 - physics:   bare `mj_step` of the scenario's world (the shipped scene plus the beacons),
              in chunks of the control period, with constant voltages: steps/s. The limit.
-- geometric: the closed loop (`runner.run_episode`) on a scenario with the geometric
+- geometric: the closed loop (`episode.loop.run_episode`) on a scenario with the geometric
              camera: simulated s per wall s, and that as a fraction of the bare-physics
              limit at the same timestep (steps/s x timestep), measured just before it in
              the same process. A cProfile pass follows (not timed) and its top entries
@@ -14,22 +14,23 @@ peak resident memory is its own and one section's caches do not speed up the nex
 - pixels:    the same with `[camera] mode = "pixels"` (160 x 120 render at the scenario's
              rate), against real time and against the bare-physics limit.
 - montecarlo: `montecarlo.run_montecarlo` of the Fig. 6 scenario (estimator only, no
-             physics): runs/s, against the issue's target (10,000 runs in 30 s) and against
+             physics): runs/s, against the target (10,000 runs in 30 s) and against
              the closed-loop physics episode of the same scenario run one by one.
-- batch:     `beaconbot.batch_loop`: N = 256 closed-loop episodes of task `beacon`
-             (random layouts, own seeds) stepped together in `mujoco.batch.Batch`, with
-             odometry, filter, planner, steering, wheel-speed control and referee
-             vectorised in numpy across episodes; against the same episodes one by one
-             through `runner.run_episode` (which they equal; the section counts how many
-             agree), against bare `Batch.step` of the same model replaying the same
-             voltages (finished episodes frozen alike), and against bare single mj_step.
-- batch_estimate: `beaconbot.batch`: the same for N open-loop `estimate` episodes (the
-             spin, wheel-speed PI and every filter), against its single-episode reference.
+- batch:     `studies.batch_bench`: N = 256 closed-loop episodes of task `beacon`
+             (random layouts, own seeds) stepped together by `episode.batch.BatchEpisode`
+             on `mujoco.batch.Batch` with the beacon twins (odometry, filter, planner,
+             steering, wheel-speed control and referee vectorised in numpy across
+             episodes); against the same episodes one by one through `run_episode` (which
+             they equal; the section counts how many agree), against bare `Batch.step` of
+             the same model replaying the same voltages (finished episodes frozen alike),
+             and against bare single mj_step.
+- batch_estimate: the same for N open-loop `estimate` episodes (the spin, wheel-speed PI
+             and every filter) on the per-lane engine (each lane's own scalar parts).
 
 Peak memory: `resource.getrusage(RUSAGE_SELF).ru_maxrss` of each section's process
 (whole-process peak RSS, interpreter and libraries included), with the reference the
-same process's RSS after the common imports (mujoco, numpy, beaconbot's runner and Monte
-Carlo), before the section's work.
+same process's RSS after the common imports (mujoco, numpy, beaconbot's episode loop and
+Monte Carlo), before the section's work.
 """
 
 from __future__ import annotations
@@ -261,20 +262,19 @@ def _section_montecarlo(cfg: BenchConfig) -> dict:
 
 
 def _section_batch(cfg: BenchConfig) -> dict:
-    from beaconbot import batch_loop
+    from beaconbot.studies.batch_bench import benchmark
 
-    return batch_loop.benchmark(BATCH_SCENARIO, n=cfg.batch_n, one_by_one=cfg.batch_one_by_one,
-                                duration=cfg.batch_duration, nthread=cfg.threads,
-                                rounds=cfg.batch_loop_rounds, one_by_one_rounds=1)
+    return benchmark(BATCH_SCENARIO, n=cfg.batch_n, one_by_one=cfg.batch_one_by_one,
+                     duration=cfg.batch_duration, nthread=cfg.threads,
+                     rounds=cfg.batch_loop_rounds, one_by_one_rounds=1)
 
 
 def _section_batch_estimate(cfg: BenchConfig) -> dict:
-    from beaconbot import batch
+    from beaconbot.studies.batch_bench import benchmark
 
-    return batch.benchmark(ESTIMATE_SCENARIO, n=cfg.batch_n,
-                           one_by_one=cfg.batch_estimate_one_by_one,
-                           duration=cfg.batch_estimate_duration, nthread=cfg.threads,
-                           rounds=cfg.batch_rounds)
+    return benchmark(ESTIMATE_SCENARIO, n=cfg.batch_n, one_by_one=cfg.batch_estimate_one_by_one,
+                     duration=cfg.batch_estimate_duration, nthread=cfg.threads,
+                     rounds=cfg.batch_rounds, engine="lanes")
 
 
 SECTIONS = {"physics": _section_physics,
@@ -434,11 +434,13 @@ def figures(sec: dict) -> list[dict]:
         out.append(_fig("batch_estimate_vs_bare_batch", be["batch_steps_per_s"], "steps/s",
                         f"bare Batch.step of the same {be['n']} estimate episodes",
                         be["bare_batch_steps_per_s"], "steps/s",
-                        note="open-loop estimate episodes (spin), every filter"))
+                        note="open-loop estimate episodes (spin), every filter, on the "
+                             "per-lane engine (each lane's own scalar parts)"))
         out.append(_fig("batch_estimate_vs_one_by_one", be["batch_steps_per_s"], "steps/s",
                         f"the same episodes one by one ({be['one_by_one']} of {be['n']}, "
-                        "reference loop)", be["one_by_one_steps_per_s"], "steps/s",
-                        note=f"largest difference: {be['max_abs_difference']:.2g}"))
+                        "run_episode)", be["one_by_one_steps_per_s"], "steps/s",
+                        note=f"{be['agree_with_run_episode']} of {be['compared']} agree; "
+                             f"largest difference: {be['max_abs_difference']:.2g}"))
     for name in ("physics", "geometric", "pixels", "montecarlo", "batch", "batch_estimate"):
         s = sec.get(name, {})
         if s.get("baseline_rss_mib") and "skipped" not in s and "error" not in s:

@@ -189,12 +189,11 @@ def scenario_for(spec: Spec, pt: Point):
 
 def run_point(spec: Spec, pt: Point) -> dict:
     """One episode; the row of sweep.csv (and its wall time, not in the row)."""
-    from beaconbot.commands.run import _filters
-    from beaconbot.episode.loop import run_episode
+    from beaconbot.episode.loop import recorded_filters, run_episode
 
     sc = scenario_for(spec, pt)
     t0 = time.perf_counter()
-    rec = run_episode(sc, seed=pt.seed, filters=_filters(sc))   # the filters `run` records
+    rec = run_episode(sc, seed=pt.seed, filters=recorded_filters(sc))
     wall = time.perf_counter() - t0
     summ = rec.summary()
     row = {"run": pt.run, "seed": pt.seed}

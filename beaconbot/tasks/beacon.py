@@ -74,4 +74,67 @@ class BeaconRules(StagedRules):
         return replace(sc, seed=int(seed), beacons=tuple(Beacon(pos=p) for p in pts),
                        robot=RobotConfig(start=(x0, y0, h0)))
 
-__all__ = ["BeaconRules", "StageReferee", "StagedRules"]
+class BeaconRefereeN:
+    """`StageReferee`'s twin for task beacon, N episodes at once (the batch engine).
+
+    The same judging on the same footprint test, vectorised; its fast path
+    (`Referee._all_far`) is skipped -- the full footprint test gives the same events and
+    min_clearance whenever the fast path would have skipped it."""
+
+    def __init__(self, scenario: Scenario, hull, n: int):
+        self.hull, self.N = hull, n
+        B, S = len(scenario.beacons), len(scenario.stages)
+        self.S = S
+        self.stage_beacon = np.array([st.beacons[0] for st in scenario.stages], int)
+        self.stage = np.zeros(n, int)
+        self.lit = np.zeros((n, B), bool)
+        self.lit[:, self.stage_beacon[0]] = True
+        self.touched = np.zeros((n, B), bool)
+        self.in_contact = np.zeros((n, B), bool)
+        self.legit = np.zeros((n, B), bool)
+        self.min_clearance = np.full(n, np.inf)
+        self.finished_at = np.full(n, np.nan)
+        self.collisions = np.zeros(n, int)
+        self.events: list[list] = [[] for _ in range(n)]
+
+    def update(self, t: float, beacons_world: np.ndarray, pose: np.ndarray,
+               A: np.ndarray) -> None:
+        """beacons_world (N, B, 2), pose (N, 3) true; A (N,) bool: the episodes judged."""
+        from beaconbot.config.arena import BEACON_RADIUS, CONTACT_DISTANCE
+        ch, sh = np.cos(pose[:, 2])[:, None], np.sin(pose[:, 2])[:, None]
+        rel = beacons_world - pose[:, None, :2]
+        body = np.stack([ch * rel[..., 0] + sh * rel[..., 1],
+                         -sh * rel[..., 0] + ch * rel[..., 1]], -1)
+        clearance = self.hull.distance(body) - BEACON_RADIUS
+        contact = clearance <= CONTACT_DISTANCE
+        new = A[:, None] & contact & ~self.in_contact
+        # leave contact only with some margin, so one graze is one event
+        keep = self.in_contact & (clearance <= 2 * CONTACT_DISTANCE)
+        self.in_contact = np.where(A[:, None], contact | keep, self.in_contact)
+        self.legit &= self.in_contact
+        goal = np.zeros_like(self.lit)
+        gr = self.stage < self.S
+        goal[np.flatnonzero(gr), self.stage_beacon[self.stage[gr]]] = True
+        others = A[:, None] & ~goal & ~self.legit & ~self.touched
+        self.min_clearance = np.minimum(self.min_clearance,
+                                        np.where(others, clearance, np.inf).min(1))
+        for e in np.flatnonzero(new.any(1)).tolist():
+            for i in np.flatnonzero(new[e]).tolist():
+                self._touch(t, e, i, goal[e, i])
+
+    def _touch(self, t: float, e: int, i: int, goal: bool) -> None:
+        if goal:
+            self.events[e].append((t, "touch", i))
+            self.touched[e, i] = self.legit[e, i] = True
+            self.stage[e] += 1                         # Referee._next_stage
+            if self.stage[e] >= self.S:
+                self.finished_at[e] = t
+            self.lit[e] = False                        # Referee._light_stage
+            if self.stage[e] < self.S:
+                self.lit[e, self.stage_beacon[self.stage[e]]] = True
+        elif not self.touched[e, i]:
+            self.events[e].append((t, "collision", i))
+            self.collisions[e] += 1
+
+
+__all__ = ["BeaconRules", "BeaconRefereeN", "StageReferee", "StagedRules"]

@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from beaconbot.config.schema import ControlConfig
 from beaconbot.params import RobotParams
 
@@ -52,3 +54,31 @@ class Steering:
         p = self.p
         half = 0.5 * om * p.l
         return (v - half) / p.rho, (v + half) / p.rho
+
+
+class SteeringN:
+    """`Steering`'s twin for N episodes: psi, v_scale (N,) arrays, stop (N,) bool (psi
+    None), rows (N,) bool: the episodes that move (the others keep their state).
+    Returns the wheel-speed references (N, 2)."""
+
+    def __init__(self, p: RobotParams, cfg: ControlConfig, dt: float, n: int):
+        self.p, self.cfg = p, cfg
+        self.v, self.omega = np.zeros(n), np.zeros(n)
+        self._tip = math.radians(cfg.turn_in_place_deg)
+        self._dv, self._dw = cfg.accel_max * dt, cfg.alpha_max * dt
+
+    def __call__(self, psi, v_scale, stop, rows) -> np.ndarray:
+        c, p = self.cfg, self.p
+        rev = ~stop & (v_scale < 0)
+        om_t = np.maximum(-c.omega_max, np.minimum(c.omega_max, c.k_psi * psi))
+        a = np.abs(psi) / self._tip
+        v_t = c.v_max * np.maximum(0.0, 1.0 - a * a) * np.maximum(0.0, np.minimum(1.0, v_scale))
+        v_t = np.where(rev, c.v_max * np.maximum(-1.0, v_scale), v_t)
+        om_t = np.where(rev, 0.0, om_t)
+        v_t, om_t = np.where(stop, 0.0, v_t), np.where(stop, 0.0, om_t)
+        dv, dw = self._dv, self._dw
+        self.v = np.where(rows, self.v + np.maximum(-dv, np.minimum(dv, v_t - self.v)), self.v)
+        self.omega = np.where(rows, self.omega + np.maximum(-dw, np.minimum(dw, om_t - self.omega)),
+                              self.omega)
+        half = 0.5 * self.omega * p.l
+        return np.stack([(self.v - half) / p.rho, (self.v + half) / p.rho], -1)

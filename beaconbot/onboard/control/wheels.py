@@ -18,6 +18,8 @@ the robot's own parameters (`RobotParams`, read from the MJCF), not tuned per mo
 
 from __future__ import annotations
 
+import numpy as np
+
 from beaconbot.params import RobotParams
 
 
@@ -49,3 +51,23 @@ class WheelSpeedController:
         if -u_max < u1 < u_max or (u1 >= u_max and e1 < 0) or (u1 <= -u_max and e1 > 0):
             integral[1] += e1 * dt
         return min(max(u0, -u_max), u_max), min(max(u1, -u_max), u_max)
+
+
+class WheelSpeedControllerN:
+    """`WheelSpeedController`'s twin for N episodes: w_ref, w (N, 2) rad/s, rows (N,)
+    bool (the episodes that integrate). Returns the voltages (N, 2)."""
+
+    def __init__(self, p: RobotParams, bandwidth: float, dt: float, n: int):
+        ref = WheelSpeedController(p, bandwidth, dt)
+        self.kp, self.ki, self.ff, self.u_max, self.dt = ref.kp, ref.ki, ref.ff, p.u_max, dt
+        self.integral = np.zeros((n, 2))
+
+    def __call__(self, w_ref: np.ndarray, w: np.ndarray, rows: np.ndarray) -> np.ndarray:
+        u_max = self.u_max
+        err = w_ref - w
+        u = self.ff * w_ref + self.kp * err + self.ki * self.integral
+        free = ((-u_max < u) & (u < u_max)) | ((u >= u_max) & (err < 0)) | \
+            ((u <= -u_max) & (err > 0))
+        self.integral = np.where(free & rows[:, None], self.integral + err * self.dt,
+                                 self.integral)
+        return np.minimum(np.maximum(u, -u_max), u_max)

@@ -227,4 +227,92 @@ class FilterBank:
         return rows
 
 
-__all__ = ["FilterBank", "GATE_NIS"]
+class FilterBankN:
+    """`FilterBank`'s twin for N episodes (rows) at once: the driving filter only, no
+    gating, latency or moving beacons (the scope of the batch engine's twins). One
+    N-row filter per beacon; each row is propagated and updated exactly as the scalar
+    bank would (only where that episode got a bearing). camera_d (N,) m: each episode's
+    camera offset (one geometry per row; the UKF needs them all equal)."""
+
+    def __init__(self, n: int, n_beacons: int, name: str, camera_d: np.ndarray,
+                 fov_deg: float, sigma: float, prior: tuple[float, float, float]):
+        from beaconbot.geometry import CameraGeometry
+        from beaconbot.onboard.estimation.core import polar_cov
+        self.N, self.B, self.sigma, self.prior, self.fov = n, n_beacons, sigma, prior, fov_deg
+        self.d = np.asarray(camera_d, float)
+        self._cls = lookup(FILTERS, name)
+        self.geom = CameraGeometry(float(self.d[0]) if np.ptp(self.d) == 0 else self.d, fov_deg)
+        pr, psr, psb = prior
+        placeholder = np.stack([pr * np.ones(n) - self.d, np.zeros(n)], -1)
+        cov = np.broadcast_to(polar_cov(0.0, pr, psr, psb), (n, 2, 2))
+        self.bank = [self._cls(placeholder, cov, self.geom) for _ in range(n_beacons)]
+        self.known = np.zeros((n, n_beacons), bool)
+        self.means = np.zeros((n, n_beacons, 2))      # driving means at the last update
+        self.last_seen = np.full((n, n_beacons), -np.inf)
+        self.missed = np.zeros((n, n_beacons), int)
+
+    def update(self, t: float, got: dict, frames: np.ndarray, odo) -> None:
+        """got: episode -> its bearings this step (sensors.observation.Bearing); frames (N,)
+        camera frames that arrived; odo: the OdometryN (taken where bearings arrived)."""
+        self.missed += frames[:, None]
+        has = np.zeros(self.N, bool)
+        has[list(got)] = True
+        if not has.any():
+            return
+        Phi = odo.rotation()
+        for bi in range(self.B):
+            sel = has & self.known[:, bi]
+            if sel.any():
+                f = self.bank[bi]
+                old = {n: a.copy() for n, a in f.state().items()}
+                f.predict_transition(Phi, odo.acc_u)
+                f.keep_rows(sel, old)
+        odo.take(has)
+        # each episode's bearings in its own order (rank r), one beacon bank at a time
+        for r in range(max(len(m) for m in got.values())):
+            al = np.full((self.N, self.B), np.nan)
+            for e, ms in got.items():
+                if r < len(ms) and ms[r].beacon >= 0:
+                    al[e, ms[r].beacon] = ms[r].bearing
+            self._update_rank(t, al)
+        for bi in range(self.B):
+            sel = has & self.known[:, bi]
+            if sel.any():
+                self.means[sel, bi] = self.bank[bi].mean[sel]
+
+    def _update_rank(self, t: float, al: np.ndarray) -> None:
+        from beaconbot.geometry import CameraGeometry
+        from beaconbot.onboard.estimation.core import polar_cov
+        here = np.isfinite(al)
+        pr, psr, psb = self.prior
+        for bi in range(self.B):
+            new = here[:, bi] & ~self.known[:, bi]
+            upd = here[:, bi] & self.known[:, bi]
+            ok = np.zeros(self.N, bool)
+            f = self.bank[bi]
+            if upd.any():
+                ok = f.update(np.where(upd, al[:, bi], 0.0), self.sigma, upd)
+            rows = np.flatnonzero(new)
+            if len(rows):
+                a0, dn = al[rows, bi], self.d[rows]
+                m0 = np.stack([pr * np.cos(a0) - dn, pr * np.sin(a0)], -1)
+                gn = CameraGeometry(dn if np.ndim(self.geom.offset_d) else self.geom.offset_d,
+                                    self.fov)
+                f.set_rows(rows, self._cls(m0, polar_cov(a0, pr, psr, psb), gn))
+                self.known[rows, bi] = True
+                ok = ok | new
+            self.last_seen[ok, bi] = t
+            self.missed[ok, bi] = 0
+
+    def moved_means(self, odo) -> np.ndarray:
+        """(N, B, 2): the driving means moved by the pending odometry (0: unknown)."""
+        c, sn = np.cos(odo.acc_th)[:, None], np.sin(odo.acc_th)[:, None]
+        m, u = self.means, odo.acc_u
+        out = np.empty((self.N, self.B, 2))
+        out[..., 0] = c * m[..., 0] + sn * m[..., 1] + u[:, None, 0]
+        out[..., 1] = -sn * m[..., 0] + c * m[..., 1] + u[:, None, 1]
+        out[~self.known] = 0.0
+        return out
+
+
+__all__ = ["FilterBank", "FilterBankN", "GATE_NIS"]

@@ -44,6 +44,8 @@ class BatchFilter:
     _predict(Phi, u), _innovation(alpha, sigma) -> (nu, S) and _apply(alpha, sigma, m)."""
 
     name = "base"
+    #: the arrays that hold the N rows' state (what `keep_rows` / `set_rows` touch)
+    STATE = ("x", "P")
 
     def __init__(self, mean, cov, camera: CameraGeometry, *, gate_nis: float | None = None):
         self.camera = camera
@@ -59,6 +61,23 @@ class BatchFilter:
     @property
     def n(self) -> int:
         return self.x.shape[0]
+
+    def state(self) -> dict:
+        """The rows' state arrays, by name (STATE), as they are now."""
+        return {n: getattr(self, n) for n in self.STATE}
+
+    def keep_rows(self, mask: np.ndarray, before: dict) -> None:
+        """Rows where mask (N,) is False go back to `before` (a `state()` taken earlier
+        and copied): a transition applied to some rows only."""
+        for n in self.STATE:
+            old = before[n]
+            setattr(self, n, np.where(mask.reshape((len(mask),) + (1,) * (old.ndim - 1)),
+                                      getattr(self, n), old))
+
+    def set_rows(self, rows: np.ndarray, other: "BatchFilter") -> None:
+        """Rows `rows` take `other`'s state (a filter of len(rows) rows): new tracks."""
+        for n in self.STATE:
+            getattr(self, n)[rows] = getattr(other, n)
 
     def copy(self) -> "BatchFilter":
         """An independent copy: its own state arrays and counters (the camera geometry,
@@ -266,6 +285,7 @@ class MPEKFBatch(BatchFilter):
     """
 
     name = "mpekf"
+    STATE = ("q", "Q")
     RHO_MIN = 1e-4  # 1/m: ranges beyond 10 km are clamped
 
     def _init(self, mean, cov):

@@ -15,6 +15,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
+
 from beaconbot.onboard.belief import Estimates
 from beaconbot.onboard.guidance import gate_circle_centre, psi_on_arc
 from beaconbot.onboard.planning.base import Planner
@@ -144,4 +146,81 @@ class StagePlanner(Planner):
         return tg, len(tg) == 1
 
 
-__all__ = ["StagePlanner"]
+class BeaconPlannerN:
+    """`StagePlanner`'s twin for task beacon (stages of one beacon), N episodes at once:
+    back up after a believed touch, re-sync the stage from the lit beacon seen, search
+    while the target is unknown, else drive at it, slower within half a metre of the
+    touch; "believed touched" is the scalar `Planner._lost`, called as it is on the few
+    episodes where it can fire. camera_d (N,) m: each episode's camera offset."""
+
+    def __init__(self, scenario, hull, fov_half: float, camera_d: np.ndarray, *,
+                 v_cruise: float):
+        self.one = StagePlanner(scenario, hull, fov_half, v_cruise=v_cruise,
+                                camera_d=float(camera_d[0]))
+        self.d = np.asarray(camera_d, float)
+        n, S = len(self.d), len(scenario.stages)
+        self.S = S
+        self.stage_beacon = np.array([st.beacons[0] for st in scenario.stages], int)
+        self.in_stage = np.zeros((S, len(scenario.beacons)), bool)
+        self.in_stage[np.arange(S), self.stage_beacon] = True
+        self.stage = np.zeros(n, int)
+        self.back_until = np.full(n, -1.0)
+
+    def step(self, t: float, means, known, last_seen, missed, A):
+        """(psi (N,), v_scale (N,), stop (N,) bool) for the episodes A (bool (N,))."""
+        one, S, N = self.one, self.S, len(self.d)
+        back = t < self.back_until
+        self._sync(t, last_seen, A & ~back)
+        done = self.stage >= S
+        tgt = self.stage_beacon[np.minimum(self.stage, S - 1)]
+        tk = known[np.arange(N), tgt]
+        pt = means[np.arange(N), tgt]
+        search = ~back & (done | ~tk)
+        chase = ~back & ~done & tk
+        stop = np.zeros(N, bool)
+        maybe = np.flatnonzero(A & chase & (missed[np.arange(N), tgt] >= one.LOST_FRAMES))
+        for e in maybe.tolist():
+            one.camera_d = float(self.d[e])
+            est = Estimates(means[e], known[e], last_seen[e], missed=missed[e])
+            if one._lost(int(tgt[e]), est, t):
+                self.stage[e] += 1
+                self.back_until[e] = t + one.BACK_UP_S
+                chase[e] = False
+                if self.stage[e] >= S:
+                    stop[e] = True
+                else:
+                    back[e] = True
+        # Planner._touch: psi to the estimate, slower within half a metre of the touch
+        psi_t = _math_map(math.atan2, pt[:, 1], pt[:, 0])
+        dist = _math_map(math.hypot, pt[:, 0], pt[:, 1])
+        slow = np.minimum(1.0, np.maximum(0.35, (dist - one.reach) / 0.5))
+        psi = np.where(chase, psi_t, 0.0)
+        vs = np.where(chase, slow, 0.0)
+        psi, vs = np.where(search, one.SEARCH_PSI, psi), np.where(search, 0.0, vs)
+        psi, vs = np.where(back, 0.0, psi), np.where(back, -0.4, vs)
+        return psi, vs, stop
+
+    def _sync(self, t: float, last_seen, rows_mask) -> None:
+        """Planner._sync_stage: the lit beacon seen recently belongs to another stage."""
+        S = self.S
+        seen = (t - last_seen) < self.one.SEEN_RECENTLY
+        rows = np.flatnonzero(rows_mask & seen.any(1))
+        if not len(rows):
+            return
+        fits = ~(seen[rows, None, :] & ~self.in_stage[None]).any(-1)          # (n, S)
+        st = self.stage[rows]
+        cur = (st < S) & fits[np.arange(len(rows)), np.minimum(st, S - 1)]
+        j = np.arange(S)
+        cost = np.where(fits, np.abs(j[None] - st[:, None]) * (S + 1) + j[None], np.inf)
+        best = np.argmin(cost, 1)
+        move = ~cur & fits.any(1)
+        self.stage[rows[move]] = best[move]
+
+
+def _math_map(f, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """f (math.atan2 or math.hypot) element by element: the scalar planner's rounding
+    (numpy's vectorised arctan2 / hypot round differently in the last bit)."""
+    return np.fromiter(map(f, a.tolist(), b.tolist()), float, count=a.size).reshape(a.shape)
+
+
+__all__ = ["StagePlanner", "BeaconPlannerN"]

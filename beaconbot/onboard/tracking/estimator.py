@@ -17,10 +17,13 @@ import numpy as np
 
 class TrackedBeacons:
     """tracker: `onboard.tracking.tracker.Tracker`; binder: `binding.TrackerEstimates`;
-    n_beacons: B (the slots)."""
+    n_beacons: B (the slots); identities: the camera gives bearings' identities, and they
+    are handed to the tracker (a privileged associator's diagnostics,
+    associator.TruthAssociator); normally the bearings are anonymous."""
 
-    def __init__(self, tracker, binder, n_beacons: int):
+    def __init__(self, tracker, binder, n_beacons: int, *, identities: bool = False):
         self.tracker, self.binder, self.B = tracker, binder, n_beacons
+        self.identities = identities
         # what active sensing would drive on: no identified beacon, ever
         self.drive = [None] * n_beacons
         self.known = np.zeros(n_beacons, bool)
@@ -32,10 +35,13 @@ class TrackedBeacons:
         Phi, u = odo.pending()
         self.tracker.predict_transition(Phi, u)
         by_t: dict[float, list] = {}
+        ids_t: dict[float, list] = {}
         for m in obs.bearings:
             by_t.setdefault(m.t, []).append(m.bearing)
+            ids_t.setdefault(m.t, []).append(m.beacon)
         for tf in sorted(by_t) or [obs.t]:
-            self.tracker.update(tf, by_t.get(tf, []))
+            self.tracker.update(tf, by_t.get(tf, []),
+                                ids_t.get(tf, []) if self.identities else None)
             # the same frame, with the pose it was taken from, for the bearings' evidence
             # on a half gate's side (TrackerEstimates.HALF_EVIDENCE)
             self.binder.frame(odo.pose, by_t.get(tf, []))

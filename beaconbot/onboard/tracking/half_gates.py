@@ -22,7 +22,12 @@ from collections import deque
 import numpy as np
 
 from beaconbot.onboard.tracking.course import (
-    CHI2_2_99, GATE_WIDTH, CourseFrame, gate_line, well_known)
+    CHI2_2_99,
+    GATE_WIDTH,
+    CourseFrame,
+    gate_line,
+    well_known,
+)
 
 #: m: the gate widths a half gate's partner is looked for at (`partner_evidence`)
 EVIDENCE_WIDTHS = np.arange(GATE_WIDTH[0], GATE_WIDTH[1] + 1e-9, 0.025)
