@@ -1,7 +1,7 @@
 """Physical parameters of the robot, in SI units.
 
 `RobotParams` is what the reference equations of `beaconbot.reference` take. It is never
-typed in by hand for the shipped robot: `beaconbot.mj.extract_params` derives it from the
+typed in by hand for the shipped robot: `beaconbot.sim.extract.extract_params` derives it from the
 compiled MJCF, which is the single source of truth. Frames follow the paper: O' is the
 midpoint of the driven-wheel axle, X' points forward, Y' to the left.
 """
@@ -115,7 +115,7 @@ def example_params() -> RobotParams:
     """A plausible 2.5 kg robot, for demos and unit tests of the pure reference models.
 
     The simulation itself never uses these numbers: it reads `models/*.xml` through
-    `beaconbot.mj.extract_params`.
+    `beaconbot.sim.extract.extract_params`.
     """
     return RobotParams(m=2.5, b=0.05, i_z=0.035, rho=0.04, l=0.22, j_w=2.0e-4, c_w=1.0e-3,
                        R=4.0, L=1.0e-3, k_t=0.012, k_e=0.012, gear=30.0, u_max=12.0)

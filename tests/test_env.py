@@ -89,3 +89,11 @@ def test_a_user_policy_is_judged_and_rewarded():
 def test_bad_action_is_refused():
     with pytest.raises(BeaconbotError, match="action"):
         beaconbot.make_env(ROOT / "scenarios" / "gates.toml", action="torque")
+
+
+def test_the_readme_library_example_runs(capsys):
+    text = (ROOT / "README.md").read_text()
+    block = text.split("## Use as a library", 1)[1].split("```python", 1)[1].split("```", 1)[0]
+    exec(compile(block, "README.md", "exec"), {})
+    out = capsys.readouterr().out.splitlines()
+    assert out[0].startswith("True") and out[1].startswith("completed") and out[2] == "True"

@@ -1,4 +1,4 @@
-"""The MJCF robot and beaconbot.mj: compiles, steps cleanly, names, parameter extraction."""
+"""The MJCF robot and beaconbot.sim: compiles, steps cleanly, names, parameter extraction."""
 
 from __future__ import annotations
 

@@ -49,7 +49,7 @@ def _setup(beacons=BEACONS, fov_deg=90.0, **kw):
 
 def _geometric(robot, beacons, fov_deg):
     """Geometric bearings (rad) and in-fov flags at the robot's pose (camera offset d from
-    the model, as the runner computes it)."""
+    the model, as the episode computes it)."""
     g = CameraGeometry(robot.camera_offset(), fov_deg)
     body = world_to_body(np.asarray(beacons, float), robot.pose())
     return g.bearing(body), g.in_fov(body)

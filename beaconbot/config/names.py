@@ -34,7 +34,10 @@ class TaskEntry:
     gates; laps, motion, estimate: the task takes `laps`, a [motion] table, an [estimate]
     table; moving: "required" (a beacon with a velocity), "forbidden"; anonymous:
     `[camera] identities = false` is supported; goal: the task can be completed (not so
-    for estimate and map, which run for their duration or until the robot is done)."""
+    for estimate and map, which run for their duration or until the robot is done);
+    binding: how anonymous tracks are bound to the card's beacons
+    (`onboard.tracking.binding`): "free" (any track is a target), "gates" (pairs of
+    tracks as the next gate), "card" (matched to the card's nominal positions)."""
 
     rules: str
     planner: str
@@ -48,6 +51,7 @@ class TaskEntry:
     moving: str = "forbidden"
     anonymous: bool = False
     goal: bool = True
+    binding: str = "card"
 
 
 _T, _P = "beaconbot.tasks.", "beaconbot.onboard.planning."
@@ -63,8 +67,9 @@ TASKS: dict[str, TaskEntry] = {
                               _P + "figure_eight:FigureEightPlanner", stages="required",
                               stage_sizes=(2,), one_gate=True, gates_checked=True, laps=True),
     "snake": TaskEntry(_T + "snake:SnakeRules", _P + "snake:SnakePlanner", stages="required",
-                       stage_sizes=(2,), gates_checked=True, anonymous=True),
-    "heap": TaskEntry(_T + "heap:HeapRules", _P + "heap:HeapPlanner", anonymous=True),
+                       stage_sizes=(2,), gates_checked=True, anonymous=True, binding="gates"),
+    "heap": TaskEntry(_T + "heap:HeapRules", _P + "heap:HeapPlanner", anonymous=True,
+                      binding="free"),
     "moving_beacon": TaskEntry(_T + "moving_beacon:MovingBeaconRules",
                                _P + "moving:MovingBeaconPlanner", moving="required"),
     "map": TaskEntry(_T + "map:MapRules", _P + "map:MapPlanner", goal=False),

@@ -71,7 +71,8 @@ class PerLane:
             self.robots.append(robot)
         self.nsub = _one({t.nsub for t in self.tasks}, "control rate")
         self.dt = self.tasks[0].dt
-        self.reason: list[str | None] = [None] * len(self.tasks)
+        self.reason: list[str | None] = [None if t.n_steps > 0 else "duration"
+                                         for t in self.tasks]
 
     def sense(self, A: np.ndarray) -> dict:
         lanes = np.flatnonzero(A).tolist()

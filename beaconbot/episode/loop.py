@@ -79,45 +79,57 @@ class Episode:
         reset = getattr(self.autopilot, "reset", None)
         if reset is not None:
             reset(self.task.encoders())
+        #: why the episode ended ("completed", "duration", a stop or instability), None
+        #: while it runs
+        self.reason: str | None = None
 
-    def step(self) -> str | None:
-        """One control step; returns why the episode ended, or None while it runs."""
+    def step(self) -> bool:
+        """One control step; True while the episode runs (`reason` says why it ended)."""
         task, physics = self.task, self.physics
+        if self.reason is not None or task.k >= task.n_steps:
+            self.reason = self.reason or "duration"
+            return False
         obs = task.observation(physics)
         act = self.autopilot.act(obs)
         task.actuate(act, physics)
         if act.stop:
-            return act.stop
+            self.reason = act.stop
+            return False
         task.before_physics(physics)
         physics.step(task.nsub)
-        return task.after_step(physics)
+        why = task.after_step(physics)
+        if why is None and task.k >= task.n_steps:
+            why = "duration"
+        self.reason = why
+        return why is None
 
     def run(self, *, progress=None, stop_flag=None) -> EpisodeRecord:
         """Step to the end (the scenario's duration, completion, or a stop).
 
         progress: optional callable(t_sim) called about once per simulated second.
         stop_flag: optional callable() -> bool; True stops the run early ("interrupted")."""
-        reason, next_progress = "duration", 1.0
-        task = self.task
-        while task.k < task.n_steps:
-            why = self.step()
-            if why is not None:
-                reason = why
-                break
+        next_progress, task = 1.0, self.task
+        while self.step():
             t = task.k * task.dt
             if progress is not None and t >= next_progress:
                 progress(t)
                 next_progress += 1.0
             if stop_flag is not None and stop_flag():
-                reason = "interrupted"
+                self.reason = "interrupted"
                 break
-        return self.finish(reason)
+        return self.finish()
 
-    def finish(self, reason: str) -> EpisodeRecord:
-        """The record, with the robot's report and the wall time since construction."""
+    def record(self) -> EpisodeRecord:
+        """The record of the episode so far (stop reason "running" while it runs)."""
         report = getattr(self.autopilot, "report", None)
-        rec = self.task.finish(reason, report() if report is not None else dict(EMPTY_REPORT),
-                               wall_time=time.perf_counter() - self._wall0)
+        return self.task.finish(self.reason or "running",
+                                report() if report is not None else dict(EMPTY_REPORT),
+                                wall_time=time.perf_counter() - self._wall0)
+
+    def finish(self) -> EpisodeRecord:
+        """The record, with the robot's report and the wall time since construction; the
+        episode's resources (the pixel camera's renderer) are released."""
+        rec = self.record()
         self.task.close()
         return rec
 

@@ -109,7 +109,7 @@ class BeaconTwins:
         self.robot = AutopilotN(sc, me, d, physics.qpos[:, self._wq])
         self.referee = BeaconRefereeN(sc, physics.world.hull, N)
         self.bw = np.array([[b.pos for b in s.beacons] for s in scenarios], float)
-        self.reason: list[str | None] = [None] * N
+        self.reason: list[str | None] = [None if n > 0 else "duration" for n in self.n_steps]
         self.k = 0
         self.k_last = np.zeros(N, int)
         self._pose_vel()

@@ -1,5 +1,5 @@
 """Still pictures of an episode for the documentation: a top-down map (matplotlib) and one
-video frame (MuJoCo's renderer, as in `beaconbot.video`).
+video frame (MuJoCo's renderer, as in `beaconbot.io.video`).
 
 `python -m beaconbot.episode_figures [SCENARIO] [--out docs/img]` runs the episode and writes
 `episode-map.png` and `episode-frame.png`.

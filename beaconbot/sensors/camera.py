@@ -34,7 +34,7 @@ class Measurement:
 
 
 class Occluder(Protocol):
-    """Hook for line of sight (the MuJoCo runner implements it with mj_ray)."""
+    """Hook for line of sight (`sim.physics.Physics` implements it with mj_ray)."""
 
     def visible(self, beacons: Sequence[int]) -> np.ndarray:  # bool per beacon
         ...
@@ -59,7 +59,7 @@ class BearingSensor:
 
     def __init__(self, camera, rng: np.random.Generator, *, occluder: Occluder | None = None,
                  detector: PixelDetector | None = None):
-        """camera: a `scenario.CameraConfig` (or anything with the same attributes)."""
+        """camera: a `config.schema.CameraConfig` (or anything with the same attributes)."""
         self.cfg = camera
         self.geometry = CameraGeometry(camera.offset_d, camera.fov_deg)
         self.rng = rng

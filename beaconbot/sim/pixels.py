@@ -1,14 +1,14 @@
 """The `pixels` camera mode: render the onboard camera, find the lit lamps, bearings from
 pixel columns.
 
-`PixelCamera` implements `beaconbot.camera.PixelDetector`. Each `detect(beacons)` call
+`PixelCamera` implements `beaconbot.sensors.camera.PixelDetector`. Each `detect(beacons)` call
 
 1. renders the MJCF camera named `camera` at the robot's CURRENT mjData state (whatever
    the last `mj_step` / `mj_forward` / `Robot.set_pose` left in it: mjv_updateScene reads
    the kinematics, nothing is recomputed or written) into an offscreen buffer of
    `width` x `height` pixels, kept as `last_image` ((height, width, 3) uint8, row 0 at
    the top of the picture);
-2. thresholds the lit lamp colour (`world.LIT_RGBA`, saturated red; see `red_mask`) and
+2. thresholds the lit lamp colour (`sim.world.LIT_RGBA`, saturated red; see `red_mask`) and
    labels its 8-connected components with `scipy.ndimage.label`; each component is a blob
    with a centroid (u, v) in pixels; blobs cut by the left or right image edge are
    dropped (their centroid is biased inwards; see `edge_blobs`);
@@ -35,7 +35,7 @@ f = (H/2) / tan(fovy/2) = (W/2) / tan(fovx/2) (square pixels), and a column u se
 
     bearing = atan((cx - u) / f)      (rad, positive to the LEFT of the optical axis)
 
--- the same angle as `beaconbot.camera.CameraGeometry.bearing`: the camera looks along its
+-- the same angle as `beaconbot.geometry.CameraGeometry.bearing`: the camera looks along its
 -z axis with x to the right and is level, so a point with camera coordinates p_c is at
 u = cx + f p_c.x / (-p_c.z), i.e. (cx - u)/f = -p_c.x / -p_c.z = tan(atan2(-p_c.x, -p_c.z)).
 
@@ -50,9 +50,9 @@ centroid); the renderer draws with reflections and shadows off (the floor's refl
 would be a second, mirrored red blob).
 
 OpenGL: one context, one MjrContext, one MjvScene, created once and reused. The context
-comes from `beaconbot.video.offscreen_context` (MuJoCo's MUJOCO_GL backend, with the same
+comes from `beaconbot.sim.render.offscreen_context` (MuJoCo's MUJOCO_GL backend, with the same
 headless EGL fallback as the video) rather than `mujoco.Renderer`, whose backend is fixed
-at import and has no such fallback. Raises `beaconbot.video.RenderError` when no context
+at import and has no such fallback. Raises `beaconbot.sim.render.RenderError` when no context
 can be made.
 """
 
@@ -97,7 +97,7 @@ def red_mask(img: np.ndarray) -> np.ndarray:
 class PixelCamera:
     """Bearings to lit lamps from the rendered onboard image (a `PixelDetector`).
 
-    world: the `beaconbot.world.World` the robot lives in (its model is rendered, and its
+    world: the `beaconbot.sim.world.World` the robot lives in (its model is rendered, and its
     `cam_fovy` for the camera `camera` is set from fov_deg); robot: the `Robot` whose
     `data` holds the state to render. width, height: picture size in pixels. fov_deg:
     HORIZONTAL field of view (deg, 0 < fov < 180: a pinhole camera). identities: report

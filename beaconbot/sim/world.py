@@ -70,7 +70,7 @@ def _footprint(model: mujoco.MjModel, data: mujoco.MjData, chassis: int) -> Foot
 def build_world(scenario: Scenario, scene: str | Path | None = None, *,
                 render: bool = True) -> World:
     """Compile the scene with the scenario's beacons added. The robot is NOT placed here;
-    `beaconbot.mj.Robot.set_pose` does that.
+    `beaconbot.sim.robot.Robot.set_pose` does that.
 
     render=False: for a run that never renders, leave out the scene's skybox textures
     (MuJoCo generates them when it compiles: the shipped 512 x 3072 gradient is ~14 of the

@@ -16,7 +16,7 @@ The receding-horizon D-optimal planner of `beaconbot.active` drives the robot in
 
 Everything is the robot's own: the targets come from the task planner
 (`Planner.active_targets`: the heap's target, a stage's beacons), positions and covariances from the driving
-filter (moved by the pending odometry, as the runner does for the means). While engaged,
+filter (moved by the pending odometry, as the filter bank does for the means). While engaged,
 the planner's (v, omega) at each 10 ms substep replaces the output of the steering law (36)
 as the body-velocity reference of the same wheel-speed loop; the steering law's state is
 set to it, so its rate limiter continues smoothly at the handover. The plan is re-made at

@@ -10,7 +10,7 @@ Candidates
 Each candidate c is a target pair (v_c, omega_c) with v_c in v_max x `v_levels` and
 omega_c in omega_max x `omega_levels` (default 5 x 11 = 55). From the robot's current
 commanded (v_0, omega_0) the command approaches the target at the acceleration limits, per
-substep j = 1..S of length dt (the same rate limiting as control.Steering):
+substep j = 1..S of length dt (the same rate limiting as onboard.control.steering.Steering):
 
     v_j     = v_0     + clip(v_c - v_0,         -a_max j dt,     a_max j dt)
     omega_j = omega_0 + clip(omega_c - omega_0, -alpha_max j dt, alpha_max j dt)

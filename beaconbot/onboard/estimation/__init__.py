@@ -1,5 +1,8 @@
-"""Beacon position estimation in the body frame: the paper's filter (31)-(33), an EKF, a
-UKF and a modified-polar EKF, single-run (`filters`) and vectorised across runs (`batch`).
+"""Beacon position estimation in the body frame (robot side): the paper's filter
+(31)-(33), an EKF, a UKF and a modified-polar EKF as one N-row family (`filters`), their
+single-run adapters over filterpy (`single`), the transition (25) and priors (`core`),
+the per-beacon bank of the closed loop (`bank`) and a constant-velocity EKF for moving
+beacons (`moving`). Imports as `onboard`.
 """
 
 from beaconbot.onboard.estimation.core import (

@@ -366,7 +366,7 @@ BATCH_FILTERS = {"paper": PaperBatch, "ekf": EKFBatch, "ukf": UKFBatch, "mpekf":
 
 
 def make_batch_filter(name: str, mean, cov, camera: CameraGeometry, **opts) -> BatchFilter:
-    """Build one of BATCH_FILTERS by name (see scenario.FILTER_NAMES)."""
+    """Build one of BATCH_FILTERS by name (config.names.FILTERS)."""
     try:
         cls = BATCH_FILTERS[name]
     except KeyError:

@@ -1,4 +1,5 @@
-"""Single-beacon filters behind one small interface (what the closed-loop runner uses).
+"""Single-beacon filters behind one small interface (the kinematic estimator's:
+beaconbot.studies.kinematic).
 
     f = make_filter("ekf", mean, cov, CameraGeometry(d, fov_deg), gate_nis=None)
     f.predict(v, omega, dt)        # every control step: exact transition of (25)
@@ -9,7 +10,8 @@
 `paper` and `mpekf` are the batch implementations with one run; `ekf` and `ukf` are thin
 adapters over filterpy 2.0's ExtendedKalmanFilter and UnscentedKalmanFilter (state in the
 body frame, exact transition passed as F/B or inside fx, no process noise, angle-aware
-residuals). `batch.py` holds vectorised twins of all four, cross-checked in the tests.
+residuals). `filters.py` holds the N-row family of all four (what the closed loop runs),
+cross-checked against these in the tests.
 """
 
 from __future__ import annotations

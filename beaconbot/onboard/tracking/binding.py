@@ -1,6 +1,6 @@
 """From anonymous tracks to the Planner's per-beacon `Estimates` (issue 7, item 4).
 
-The Planner (tasks.py) indexes beacons by id (0..B-1, the course card's numbering). With
+The planner (`onboard.planning`) indexes beacons by id (0..B-1, the course card's numbering). With
 identities off the tracker's confirmed tracks carry their own ids, so a stateful mapping,
 `TrackerEstimates`, binds tracks to beacon slots. This module owns the mapping's front:
 the choice of mode (`for_scenario`), the per-call flow (`estimates`: free the slots of
@@ -20,7 +20,7 @@ fill the table) and the frames it records (`frame`). The modes live in their own
   partner on the side where its poorly known partner can be (a "half gate"). Status: see
   README, "The closed loop" (docs/layouts-anonymous/); most of what still fails is the
   tracker's mixing of posts nearly on one line of sight.
-- "card" mode (`slots.py`; not used by the runner: our scenarios' card positions ARE the
+- "card" mode (`slots.py`; not used by the autopilot: our scenarios' card positions ARE the
   true ones): tracks are matched to the course card by geometry. The card gives nominal
   world positions of the beacons (`card_world`, m) and their uncertainty `card_sigma`
   (m); with the robot's odometry pose (start pose composed with dead reckoning) they are
@@ -32,7 +32,7 @@ fill the table) and the frames it records (`frame`). The modes live in their own
 
 `estimates(...)` returns Estimates(mean (B, 2), known (B,), last_seen (B,), missed (B,):
 frames given to the tracker since the track's last bearing), with the means
-moved by the odometry accumulated since the tracker was last propagated (as the runner does
+moved by the odometry accumulated since the tracker was last propagated (as the filter bank does
 for its per-beacon filters). Positions m, body frame O'X'Y' (X' forward, Y' left).
 """
 
@@ -42,6 +42,7 @@ import math
 
 import numpy as np
 
+from beaconbot.config.names import TASKS
 from beaconbot.onboard.belief import Estimates
 from beaconbot.onboard.tracking.course import CHI2_2_99, GATE_WIDTH, PAIR_SIGMA
 from beaconbot.onboard.tracking.gates import GateBinding
@@ -78,14 +79,16 @@ class TrackerEstimates(GateBinding):
     def for_scenario(cls, scenario, *, card_sigma: float = 0.3, camera_d: float = 0.0,
                      fov_half: float | None = None,
                      p_detect: float = 0.9) -> "TrackerEstimates":
-        """heap -> free slots; snake -> "gates" (pairs of tracks ahead, gate by gate); other
-        tasks -> matched to the card (the scenario's nominal beacon positions and start
-        pose). p_detect: the camera's probability of detection, in (0, 1) (the runner
-        passes its tracker's), for the half gates' bearing evidence."""
+        """The task's binding (`config.names.TaskEntry.binding`): "free" slots (heap),
+        "gates" (the snake: pairs of tracks ahead, gate by gate), else "card" (matched to
+        the scenario's nominal beacon positions and start pose). p_detect: the camera's
+        probability of detection, in (0, 1) (the autopilot passes its tracker's), for the
+        half gates' bearing evidence."""
         B = len(scenario.beacons)
-        if scenario.task == "heap":
+        mode = TASKS[scenario.task].binding
+        if mode == "free":
             return cls(B, mode="free")
-        if scenario.task == "snake":
+        if mode == "gates":
             return cls(B, mode="gates", stages=[s.beacons for s in scenario.stages],
                        camera_d=camera_d,
                        fov_half=(math.radians(0.5 * scenario.camera.fov_deg)

@@ -7,7 +7,7 @@ ways of filling it:
 
 - "free" (heap, order is free): each new confirmed track gets a free slot -- never-used
   slots first, then the one freed longest ago -- and keeps it for its whole life.
-- "card" (not used by the runner: our scenarios' card positions ARE the true ones): the
+- "card" (not used by the autopilot: our scenarios' card positions ARE the true ones): the
   card's nominal world positions (`card_world`, m, uncertainty `card_sigma` m) are moved
   into the body frame by the odometry pose (start pose composed with dead reckoning) and
   matched to the confirmed tracks with `linear_sum_assignment` on the squared Mahalanobis

@@ -3,7 +3,7 @@
 The camera reports bearings without beacon identities, with missed detections and clutter
 (`camera.BearingSensor` with `identities = false`, `detection_probability`, `clutter_rate`).
 `Tracker` keeps one single-beacon filter per track (default the modified-polar EKF,
-`estimation.batch.MPEKFBatch`, N = 1) and, per camera frame, composes one component per
+`estimation.filters.MPEKFBatch`, N = 1) and, per camera frame, composes one component per
 step (Stone Soup's layout: each role a small class with one documented method, each in
 its own module; `Tracker.update` only calls them in turn):
 
