@@ -49,3 +49,10 @@ def test_bad_names_and_plugins_are_one_line(value, why):
     with pytest.raises(ScenarioError, match=why) as e:
         parse_scenario(GATES + f'\n[control]\nfilter = "{value}"\n', "g.toml")
     assert e.value.line().startswith("g.toml: control.filter:")
+
+
+def test_the_single_run_adapters_cover_the_registry_filters():
+    from beaconbot.onboard.estimation.single import ADAPTERS
+    assert set(ADAPTERS) == set(names.FILTERS)
+    for name, cls in ADAPTERS.items():
+        assert cls.name == name

@@ -14,23 +14,27 @@ from beaconbot.config.names import TASKS as TASK_ENTRIES
 from beaconbot.config.names import resolve
 from beaconbot.config.schema import Scenario
 
-#: the tasks of the layout studies (each task's generator is its rules' `draw_layout`,
-#: drawn from the stream [seed, LAYOUT_STREAM])
-TASKS = ("gates", "snake", "heap", "map")
+#: the tasks with random layouts (each task's generator is its rules' `draw_layout`, drawn
+#: from the stream [seed, LAYOUT_STREAM]), in the registry's order
+TASKS = tuple(t for t, e in TASK_ENTRIES.items() if resolve(e.rules).LAYOUT_STREAM is not None)
 
 
 def random_layout(task: str, seed: int, *, camera: dict | None = None) -> Scenario:
-    """A random scenario of `task` (gates | snake | heap | map) drawn from `seed`."""
+    """A random scenario of `task` (one of TASKS) drawn from `seed`."""
     rules = resolve(TASK_ENTRIES[task].rules)
     lay = rules.draw_layout(np.random.default_rng([seed, rules.LAYOUT_STREAM]))
+    laps = lay.get("laps")
     doc = {
-        "name": f"{task}-random-{seed}", "task": task, "duration": lay["duration"],
+        "name": f"{task}-random-{seed}", "task": task,
+        "duration": lay["duration"] if lay["duration"] is not None else 35.0 * (laps or 1),
         "seed": int(seed),
         "robot": {"start": [0.0, 0.0, 0.0]},
         "camera": {"rate_hz": 5.0, "noise_deg": 0.5, "fov_deg": 90.0, "mode": "geometric",
                    **(camera or {})},
         "beacons": [{"pos": [round(float(p[0]), 4), round(float(p[1]), 4)]} for p in lay["beacons"]],
     }
+    if laps is not None:
+        doc["laps"] = laps
     if lay["stages"]:
         doc["stages"] = [{"beacons": s} for s in lay["stages"]]
     return scenario_from_dict(doc, file=f"<random {task} layout, seed {seed}>")

@@ -49,14 +49,14 @@ class FigureEightRules(TaskRules):
     @staticmethod
     def draw_layout(rng) -> dict:
         """One gate 0.7-1.0 m wide, its centre 1.5-2.5 m ahead within +-0.3 rad of the
-        start heading and square to the line from the start within +-0.3 rad; the
-        scenario's duration and laps."""
+        start heading and square to the line from the start within +-0.3 rad; two laps
+        (a random episode keeps the scenario's duration and laps)."""
         d, b = rng.uniform(1.5, 2.5), rng.uniform(-0.3, 0.3)
         w, a = rng.uniform(0.7, 1.0), b + math.pi / 2 + rng.uniform(-0.3, 0.3)
         cx, cy = d * math.cos(b), d * math.sin(b)
         ox, oy = 0.5 * w * math.cos(a), 0.5 * w * math.sin(a)
         return {"beacons": [(cx + ox, cy + oy), (cx - ox, cy - oy)], "stages": [[0, 1]],
-                "duration": None}
+                "duration": None, "laps": 2}
 
 
 __all__ = ["FigureEightRules", "FigureEightReferee"]

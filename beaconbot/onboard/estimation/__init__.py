@@ -12,15 +12,13 @@ from beaconbot.onboard.estimation.core import (
            screen,
            transition,
 )
-from beaconbot.onboard.estimation.filters import (
-           BATCH_FILTERS,
-           BatchFilter,
-           make_batch_filter,
-)
-from beaconbot.onboard.estimation.single import FILTERS, BeaconFilter, make_filter
+from beaconbot.config.names import FILTERS
+from beaconbot.onboard.estimation.filters import BatchFilter, make_batch_filter
+from beaconbot.onboard.estimation.single import ADAPTERS, BeaconFilter, make_filter
 
+#: the registry's filter names (config.names.FILTERS)
 FILTER_NAMES = tuple(FILTERS)
 
-__all__ = ["BATCH_FILTERS", "BatchFilter", "make_batch_filter", "REJECT_REASONS", "polar_cov",
-           "prior_from_bearing", "screen", "transition", "FILTERS", "BeaconFilter",
+__all__ = ["BatchFilter", "make_batch_filter", "REJECT_REASONS", "polar_cov",
+           "prior_from_bearing", "screen", "transition", "ADAPTERS", "BeaconFilter",
            "make_filter", "FILTER_NAMES"]

@@ -362,13 +362,12 @@ class MPEKFBatch(BatchFilter):
         self.Q = np.where(m[:, None, None], _sym(Q), self.Q)
 
 
-BATCH_FILTERS = {"paper": PaperBatch, "ekf": EKFBatch, "ukf": UKFBatch, "mpekf": MPEKFBatch}
-
-
 def make_batch_filter(name: str, mean, cov, camera: CameraGeometry, **opts) -> BatchFilter:
-    """Build one of BATCH_FILTERS by name (config.names.FILTERS)."""
+    """Build the filter a registry name (config.names.FILTERS) or a plug-in "module:Class"
+    names."""
+    from beaconbot.config.names import FILTERS, lookup
     try:
-        cls = BATCH_FILTERS[name]
+        cls = lookup(FILTERS, name)
     except KeyError:
-        raise ValueError(f"unknown filter {name!r}; known: {', '.join(BATCH_FILTERS)}") from None
+        raise ValueError(f"unknown filter {name!r}; known: {', '.join(FILTERS)}") from None
     return cls(mean, cov, camera, **opts)

@@ -27,7 +27,7 @@ from filterpy.kalman import (
 
 from beaconbot.geometry import CameraGeometry, wrap_angle
 from beaconbot.onboard.estimation.core import OK, REJECT_REASONS, screen, transition
-from beaconbot.onboard.estimation.filters import BATCH_FILTERS, BatchFilter
+from beaconbot.onboard.estimation.filters import BatchFilter, MPEKFBatch, PaperBatch
 
 
 class BeaconFilter:
@@ -110,14 +110,14 @@ class PaperFilter(_BatchOfOne):
     """The paper's filter (31)-(33); see batch.PaperBatch."""
 
     name = "paper"
-    batch_cls = BATCH_FILTERS["paper"]
+    batch_cls = PaperBatch
 
 
 class MPEKFFilter(_BatchOfOne):
     """Modified-polar EKF; see batch.MPEKFBatch."""
 
     name = "mpekf"
-    batch_cls = BATCH_FILTERS["mpekf"]
+    batch_cls = MPEKFBatch
 
 
 def _angle_residual(a, b):
@@ -212,7 +212,8 @@ class UKFFilter(BeaconFilter):
         return self.ukf.P.copy()
 
 
-FILTERS = {"paper": PaperFilter, "ekf": EKFFilter, "ukf": UKFFilter, "mpekf": MPEKFFilter}
+#: the single-run adapter of each filter of the registry (config.names.FILTERS), by name
+ADAPTERS = {"paper": PaperFilter, "ekf": EKFFilter, "ukf": UKFFilter, "mpekf": MPEKFFilter}
 
 
 def make_filter(name: str, mean, cov, camera: CameraGeometry, *,
@@ -220,7 +221,7 @@ def make_filter(name: str, mean, cov, camera: CameraGeometry, *,
     """Build a single-beacon filter by name: paper | ekf | ukf | mpekf.
     mean (2,) m and cov (2, 2) m^2: the prior in the body frame."""
     try:
-        cls = FILTERS[name]
+        cls = ADAPTERS[name]
     except KeyError:
-        raise ValueError(f"unknown filter {name!r}; known: {', '.join(FILTERS)}") from None
+        raise ValueError(f"unknown filter {name!r}; known: {', '.join(ADAPTERS)}") from None
     return cls(mean, cov, camera, gate_nis=gate_nis)
