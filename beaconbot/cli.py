@@ -45,13 +45,20 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 
+def printable(text: str) -> str:
+    """One line a terminal shows as it is: control characters (newlines, carriage returns,
+    escape sequences from a file's keys or names) escaped as \\xNN."""
+    return "".join(c if c.isprintable() else f"\\x{ord(c):02x}" if ord(c) < 256
+                   else f"\\u{ord(c):04x}" for c in text)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
         return int(args._run(args) or 0)
     except BeaconbotError as err:
-        print(f"beaconbot: error: {err.line()}", file=sys.stderr)
+        print(f"beaconbot: error: {printable(err.line())}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("beaconbot: interrupted", file=sys.stderr)

@@ -4,6 +4,7 @@ same SPEC gives the same table (in this process and on the process pool)."""
 import csv
 import io
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -105,3 +106,9 @@ def test_ray_local_instance_gives_the_process_pool_table(tmp_path):
     finally:
         ray.shutdown()
     assert ray_table == pool
+
+
+def test_the_shipped_sweep_spec_loads():
+    """The SPEC the help text's example names exists and is valid."""
+    spec = sweep.load_spec(Path("scenarios/sweeps/noise.toml"))
+    assert len(spec.points) == 12

@@ -1,5 +1,5 @@
 """`beaconbot sweep SPEC [--out DIR] [--workers N] [--ray ADDRESS]`: closed-loop episodes
-over a grid or random sample of scenario parameters (see beaconbot/sweep.py for the SPEC
+over a grid or random sample of scenario parameters (see beaconbot/studies/sweep.py for the SPEC
 format), on a local process pool or a Ray cluster; one table, DIR/sweep.csv, with the
 inputs of every run, and DIR/sweep.json with the wall times."""
 

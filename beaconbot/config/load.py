@@ -1,7 +1,7 @@
 """Scenario files: load and validate them into `beaconbot.config.schema.Scenario`.
 
-The format is the one in `shared/design/interfaces.md` (TOML, in `scenarios/`). Everything
-is checked before anything runs: unknown keys, wrong types, impossible values, unknown
+The format is TOML, one file a scenario (the files in `scenarios/` show every table).
+Everything is checked before anything runs: unknown keys, wrong types, impossible values, unknown
 tasks, beacons overlapping each other or the robot's start, stage indices out of range,
 tasks that need stages without them. Every problem raises `ScenarioError(file, key,
 reason)`, whose `.line()` is the one line the command line prints.

@@ -13,6 +13,10 @@ from dataclasses import dataclass, field
 
 from beaconbot.config.names import FILTERS
 
+#: rad: the least bearing noise the estimators assume (0.01 deg), see
+#: CameraConfig.filter_sigma
+SIGMA_FLOOR = math.radians(0.01)
+
 WHEELS = ("left", "right")
 
 
@@ -45,6 +49,15 @@ class CameraConfig:
     def sigma(self) -> float:
         """Bearing noise standard deviation in radians."""
         return math.radians(self.noise_deg)
+
+    @property
+    def filter_sigma(self) -> float:
+        """The bearing noise the robot's estimators assume (rad): `sigma`, but at least
+        SIGMA_FLOOR. A noise-free camera (noise_deg = 0) is a legitimate set-up, yet a
+        filter's update needs a positive measurement variance, and a real camera still
+        quantises (a pixel of the 160-pixel, 90 deg image is 0.56 deg; centroids resolve
+        a fiftieth of it)."""
+        return max(self.sigma, SIGMA_FLOOR)
 
     @property
     def half_fov(self) -> float:

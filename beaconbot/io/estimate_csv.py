@@ -14,6 +14,7 @@ from typing import Iterable
 
 import numpy as np
 
+from beaconbot.io.files import atomic_open
 from beaconbot.sensors.camera import Measurement
 
 MEASUREMENT_COLUMNS = ("t", "beacon", "bearing", "bearing_true")
@@ -86,11 +87,9 @@ def write_estimate_outputs(out_dir: str | Path, records: Iterable) -> tuple[Path
     for name, cols, rows in (("measurements.csv", MEASUREMENT_COLUMNS, meas),
                              ("estimates.csv", ESTIMATE_COLUMNS, est)):
         path = out / name
-        tmp = out / (name + ".tmp")
-        with tmp.open("w") as fh:
+        with atomic_open(path) as fh:
             fh.write(",".join(cols) + "\n")
             for row in rows:
                 fh.write(",".join(_fmt(v) for v in row) + "\n")
-        tmp.replace(path)
         paths.append(path)
     return paths[0], paths[1]

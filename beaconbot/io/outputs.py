@@ -8,10 +8,10 @@ a crash or a kill never leaves a half-written summary or CSV. Numbers are writte
 from __future__ import annotations
 
 import json
-import os
 from pathlib import Path
 
 from beaconbot.episode.record import TRAJECTORY_COLUMNS, EpisodeRecord
+from beaconbot.io.files import atomic_write_text
 from beaconbot.io.estimate_csv import (
     EstimateRecord,
     MeasurementRecord,
@@ -19,13 +19,10 @@ from beaconbot.io.estimate_csv import (
 )
 
 
-def atomic_write_text(path: Path, text: str) -> None:
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    with open(tmp, "w", encoding="utf-8", newline="\n") as f:
-        f.write(text)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
+#: every file `beaconbot run` may write into its --out folder (an earlier run's copies are
+#: removed before a new run starts: the folder holds one run's outputs)
+EPISODE_OUTPUTS = ("summary.json", "trajectory.csv", "measurements.csv", "estimates.csv",
+                   "map.csv", "episode.rrd", "episode.mp4")
 
 
 def trajectory_csv(rec: EpisodeRecord) -> str:

@@ -125,7 +125,7 @@ class AutopilotN:
         p, cfg, cam, n = me.params, me.control, scenario.camera, len(camera_d)
         self.odometry = OdometryN(p.rho, p.l, np.asarray(wheel_angles))
         self.bank = FilterBankN(n, len(scenario.beacons), cfg.filter, camera_d, cam.fov_deg,
-                                cam.sigma, DEFAULT_PRIOR)
+                                cam.filter_sigma, DEFAULT_PRIOR)
         self.planner = BeaconPlannerN(scenario, me.hull,
                                       CameraGeometry(0.0, cam.fov_deg).half_fov, camera_d,
                                       v_cruise=cfg.v_max)

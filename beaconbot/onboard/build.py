@@ -58,7 +58,7 @@ def build_parts(scenario, me, *, tracked: bool | None = None, associator=None) -
     else:
         estimator = FilterBank(
             len(scenario.beacons), tuple(dict.fromkeys((cfg.filter,) + tuple(me.filters))),
-            geom, cam.sigma, prior=prior_of(scenario),
+            geom, cam.filter_sigma, prior=prior_of(scenario),
             gate_nis=scenario.estimate.gate_nis if scenario.estimate else None,
             robust=cam.outlier_probability > 0 or cam.clutter_rate > 0,
             moving=TASKS[scenario.task].moving == "required", with_cov=planner.NEEDS_COV)
@@ -82,7 +82,7 @@ def tracked_beacons(scenario, me, geom, planner, associator=None):
     check_anonymous(scenario)
     cfg, cam = me.control, scenario.camera
     prior_range, prior_sr, _ = prior_of(scenario)
-    tracker = Tracker(geom, cam.sigma,
+    tracker = Tracker(geom, cam.filter_sigma,
                       filter=cfg.filter if cfg.filter in Tracker.FILTERS else "mpekf",
                       prior_range=prior_range, prior_sigma_range=prior_sr,
                       p_detect=min(max(cam.detection_probability, 0.05), 0.99),
@@ -106,6 +106,6 @@ def _active(scenario, me, geom):
     from beaconbot.onboard.active.planner import Limits
     p = me.params
     return ActiveDriver("look" if whole else cfg.active, cfg.active_weight, geom=geom,
-                        sigma=scenario.camera.sigma, camera_rate=scenario.camera.rate_hz,
+                        sigma=scenario.camera.filter_sigma, camera_rate=scenario.camera.rate_hz,
                         dt=me.dt, wheel_l=p.l, rho=p.rho,
                         limits=Limits(cfg.v_max, cfg.omega_max, cfg.accel_max, cfg.alpha_max))

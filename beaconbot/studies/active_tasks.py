@@ -1,4 +1,4 @@
-"""Task time with active sensing in the closed loop (issue 10, `[control] active`).
+"""Task time with active sensing in the closed loop (`[control] active`).
 
 Runs the seeded random layouts of `beaconbot.layouts` (seeds 0..n-1) on MuJoCo with
 `[control] active` = off / look / blend (blend at one or more goal weights) and writes

@@ -25,7 +25,7 @@ scenario loader, so a bad value is reported like a bad scenario file. The physic
 (friction, motor constants) is not a sweep parameter yet: `run_episode` builds its world
 from a scene file, and sweeping the MJCF needs a per-run scene.
 
-Each run is `runner.run_episode(scenario, seed=seed)`; its row holds the run index, the
+Each run is `run_episode(scenario, seed=seed)`; its row holds the run index, the
 seed, every parameter, and the episode's summary (success, time, collisions,
 min_clearance, stop_reason, simulated_time, measurements) plus, per filter, the final
 distance of the estimate of each beacon from the truth (m). Rows are in run order whatever

@@ -1,5 +1,5 @@
 """Multi-target tracking metrics: GOSPA per time step, track breaks, identity switches,
-false tracks (issue 7, item 5).
+false tracks.
 
 GOSPA (Rahmathullah, Garcia-Fernandez & Svensson 2017) with alpha = 2, between the set X
 of estimated positions (confirmed tracks) and the set Y of true positions, cut-off c (m)

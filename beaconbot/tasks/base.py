@@ -5,7 +5,7 @@ A task's rules are a `TaskRules` subclass in `beaconbot.tasks.<name>`, registere
 decides events and success, as the festival's judges would. The robot never sees any of
 it: its planner (`beaconbot.onboard.planning`) works on its own estimates.
 
-Rules shared by every task (``../shared/paper/digest.md``, interfaces.md):
+Rules shared by every task (the paper's event rules):
 - touching a beacon: the robot's hull footprint comes within CONTACT_DISTANCE of the
   beacon's post (radius BEACON_RADIUS);
 - passing a gate: the axle midpoint O' crosses the segment AB between the two beacons;

@@ -1,6 +1,8 @@
-"""Task `estimate`: no goal; the robot runs its `[motion]` for the scenario's duration
-while its filters estimate the beacons (the paper's Fig. 6). It succeeds when it ran to
-the end without a collision or a fault stopping it."""
+"""Task `estimate`: the robot runs its `[motion]` for the scenario's duration while its
+filters estimate the beacons (the paper's Fig. 6). It succeeds when every beacon's final
+estimate from the driving filter (`[control] filter`) lies within ESTIMATE_TOLERANCE of
+its true range from the axle midpoint -- not merely because the duration was reached --
+and nothing stopped the run."""
 
 from __future__ import annotations
 
@@ -16,6 +18,8 @@ from beaconbot.tasks.base import Referee, TaskRules
 #: and a uniform bearing within +-LAYOUT_BEARING_DEG of the start heading
 LAYOUT_RANGE = (1.0, 3.0)
 LAYOUT_BEARING_DEG = 30.0
+#: a beacon is located when its final estimate is within this fraction of its true range
+ESTIMATE_TOLERANCE = 0.10
 
 
 class EstimateReferee(Referee):
@@ -28,14 +32,40 @@ class EstimateReferee(Referee):
 class EstimateRules(TaskRules):
     referee_class = EstimateReferee
 
+    def located(self, rec) -> list[tuple[int, float | None, float]]:
+        """(beacon, final error of the driving filter (m; None: never estimated), true
+        range (m)) per beacon, at the last estimate row of each."""
+        last: dict[int, tuple] = {}
+        for row in rec.estimates:
+            if row[2] == rec.control.filter:
+                last[row[1]] = row
+        out = []
+        for i, b in enumerate(self.sc.beacons):
+            r = last.get(i)
+            true_range = (math.hypot(r[8], r[9]) if r is not None else
+                          math.hypot(b.pos[0] - self.sc.robot.start[0],
+                                     b.pos[1] - self.sc.robot.start[1]))
+            err = None if r is None else math.hypot(r[3] - r[8], r[4] - r[9])
+            out.append((i, err, true_range))
+        return out
+
     def achieved(self, rec) -> bool:
-        return True
+        return all(err is not None and err <= ESTIMATE_TOLERANCE * rng
+                   for _, err, rng in self.located(rec))
 
-    def finish_time(self, rec, success: bool, t_end: float) -> float:
-        return t_end
+    def finish_time(self, rec, success: bool, t_end: float) -> float | None:
+        return t_end if success else None
 
-    def shortfall(self, rec) -> None:
-        return None
+    def shortfall(self, rec) -> str:
+        bad = []
+        for i, err, rng in self.located(rec):
+            if err is None:
+                bad.append(f"beacon {i} never estimated")
+            elif err > ESTIMATE_TOLERANCE * rng:
+                bad.append(f"beacon {i} estimated {err:.3g} m off ({100 * err / rng:.0f} % of "
+                           f"its {rng:.3g} m range)")
+        return (f"not located to {100 * ESTIMATE_TOLERANCE:.0f} % of range: "
+                + "; ".join(bad))
 
     def lower_bound(self, reach: float, v_max: float, omega_max: float) -> None:
         return None

@@ -1,4 +1,4 @@
-"""Active sensing in the closed loop: `[control] active = "look" | "blend"` (issue 10).
+"""Active sensing in the closed loop: `[control] active = "look" | "blend"`.
 
 The receding-horizon D-optimal planner of `beaconbot.active` drives the robot in two ways:
 

@@ -1,4 +1,4 @@
-"""From anonymous tracks to the Planner's per-beacon `Estimates` (issue 7, item 4).
+"""From anonymous tracks to the Planner's per-beacon `Estimates`.
 
 The planner (`onboard.planning`) indexes beacons by id (0..B-1, the course card's numbering). With
 identities off the tracker's confirmed tracks carry their own ids, so a stateful mapping,

@@ -1,4 +1,4 @@
-"""Multi-beacon tracking from anonymous bearings, in the body frame (issue 7, item 2).
+"""Multi-beacon tracking from anonymous bearings, in the body frame.
 
 The camera reports bearings without beacon identities, with missed detections and clutter
 (`camera.BearingSensor` with `identities = false`, `detection_probability`, `clutter_rate`).
