@@ -29,17 +29,21 @@ u_right) in volts) the suite
 
 `run_suite` writes `report.md`, `results.json` and PNG plots; the command exits non-zero
 when any case fails. Units SI; angles in the report in degrees.
+
+The suite is split by what each part owns: the case file and the voltage profiles are
+`validate_cases`'s, the comparison and the physics checks (traction budget, energy
+balance, error metrics) are `validate_metrics`'s, and the report is `validate_report`'s;
+this module runs the cases, the convergence study and the suite, and re-exports the
+public names of the other two (`from beaconbot.studies import validate` reaches them all).
 """
 
 from __future__ import annotations
 
 import dataclasses
 import json
-import math
 import platform
 import time
-import tomllib
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
 
@@ -48,381 +52,37 @@ import numpy as np
 
 from beaconbot import sim
 from beaconbot.config.paths import ROOT as PROJECT_ROOT
-from beaconbot.errors import BeaconbotError
 from beaconbot.params import RobotParams
-from beaconbot.reference import (
-    body_accelerations,
-    simulate,
-    simulate_kinematic,
-    wheel_speeds,
-    wheel_torque,
-)
+from beaconbot.reference import simulate, simulate_kinematic
 from beaconbot.reference import body_velocity as kin_body_velocity
+from beaconbot.studies.validate_cases import (  # noqa: F401  (re-exported)
+    DEFAULT_CASES,
+    Case,
+    CaseError,
+    Suite,
+    Tolerance,
+    load_cases,
+    voltage_profile,
+)
+from beaconbot.studies.validate_metrics import (  # noqa: F401  (re-exported)
+    Traction,
+    _check,
+    _scales,
+    compare,
+    energy_balance,
+    traction_budget,
+)
 
 ROOT = PROJECT_ROOT
-DEFAULT_CASES = ROOT / "validation" / "cases.toml"
 DEFAULT_OUT = ROOT / "validation" / "report"
 MODELS = ("extended", "paper", "kinematic")
-
-
-class CaseError(BeaconbotError):
-    """A validation case file is missing or wrong (names the file, the key and why)."""
-
-    def __init__(self, source: object, key: str, reason: str):
-        self.source, self.key, self.reason = str(source), key, reason
-        where = self.source if key == "file" else f"{self.source}: {key}"
-        super().__init__(f"cases file {where}: {reason}")
-
-
-# --------------------------------------------------------------------------- cases
-@dataclass(frozen=True)
-class Tolerance:
-    """Largest admissible errors (see cases.toml). None = not checked."""
-
-    position_frac: float | None = None
-    heading_deg: float | None = None
-    v_frac: float | None = None
-    omega_frac: float | None = None
-    current_frac: float | None = None
-    energy_residual_frac: float | None = None
-
-
-_PROFILE_KEYS = {
-    "ramp": {"left": float, "right": float, "ramp": float},
-    "sine": {"mean": list, "amp": list, "freq": float, "phase": list, "ramp": float},
-    "chirp": {"mean": float, "amp": float, "f0": float, "f1": float, "ramp": float},
-    "random": {"seed": int, "modes": int, "f_lo": float, "f_hi": float, "mean": float,
-               "common": float, "differential": float, "ramp": float},
-}
-_CASE_KEYS = {"name", "description", "profile", "duration", "expect", "tolerance",
-              "tolerance_kinematic"}
-
-
-@dataclass(frozen=True)
-class Case:
-    name: str
-    description: str
-    profile: str
-    params: dict
-    duration: float
-    expect: str                     # "no-slip" or "slip"
-    tolerance: Tolerance
-    tolerance_kinematic: Tolerance
-
-    def voltage(self) -> Callable[[float], np.ndarray]:
-        return voltage_profile(self.profile, self.params, self.duration)
-
-
-@dataclass(frozen=True)
-class Suite:
-    source: str
-    cases: tuple[Case, ...]
-    sample_dt: float
-    convergence: dict = field(default_factory=dict)
-
-    def select(self, names) -> "Suite":
-        if not names:
-            return self
-        known = {c.name for c in self.cases}
-        for n in names:
-            if n not in known:
-                raise CaseError(self.source, f"case {n!r}", f"unknown case (have {sorted(known)})")
-        return dataclasses.replace(self, cases=tuple(c for c in self.cases if c.name in names))
-
-
-def _number(src, key, v, kind):
-    if kind is int:
-        if isinstance(v, bool) or not isinstance(v, int):
-            raise CaseError(src, key, f"must be an integer, got {v!r}")
-        return v
-    if kind is float:
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-            raise CaseError(src, key, f"must be a finite number, got {v!r}")
-        return float(v)
-    if kind is list:
-        if (not isinstance(v, list) or len(v) != 2
-                or not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in v)):
-            raise CaseError(src, key, f"must be a [left, right] pair of numbers, got {v!r}")
-        return [float(x) for x in v]
-    raise AssertionError(kind)
-
-
-def _tolerance(src, where, table, base: Tolerance) -> Tolerance:
-    if table is None:
-        return base
-    if not isinstance(table, dict):
-        raise CaseError(src, where, "must be a table")
-    names = {f.name for f in dataclasses.fields(Tolerance)}
-    out = {}
-    for k, v in table.items():
-        if k not in names:
-            raise CaseError(src, f"{where}.{k}", f"unknown tolerance (known: {sorted(names)})")
-        v = _number(src, f"{where}.{k}", v, float)
-        if v <= 0:
-            raise CaseError(src, f"{where}.{k}", f"must be > 0, got {v!r}")
-        out[k] = v
-    return dataclasses.replace(base, **out)
-
-
-def load_cases(path: str | Path | None = None) -> Suite:
-    """Read and check a cases file (TOML). Raises CaseError naming the file and key."""
-    path = Path(DEFAULT_CASES if path is None else path)
-    if not path.is_file():
-        raise CaseError(path, "file", "not found")
-    try:
-        doc = tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as exc:
-        raise CaseError(path, "file", f"not valid TOML ({exc})") from None
-    src = str(path)
-    top = {"duration", "sample_dt", "tolerance", "tolerance_kinematic", "case", "convergence"}
-    for k in doc:
-        if k not in top:
-            raise CaseError(src, k, f"unknown key (known: {sorted(top)})")
-    duration = _number(src, "duration", doc.get("duration", 8.0), float)
-    sample_dt = _number(src, "sample_dt", doc.get("sample_dt", 1e-3), float)
-    if not (0 < sample_dt <= 0.1):
-        raise CaseError(src, "sample_dt", f"must be in (0, 0.1] s, got {sample_dt}")
-    tol = _tolerance(src, "tolerance", doc.get("tolerance"), Tolerance())
-    tol_k = _tolerance(src, "tolerance_kinematic", doc.get("tolerance_kinematic"), Tolerance())
-    cases = []
-    raw = doc.get("case", [])
-    if not isinstance(raw, list) or not raw:
-        raise CaseError(src, "case", "needs at least one [[case]] table")
-    for n, c in enumerate(raw):
-        where = f"case[{n}]"
-        name = c.get("name")
-        if not isinstance(name, str) or not name:
-            raise CaseError(src, f"{where}.name", "missing or not a string")
-        where = f"case {name!r}"
-        prof = c.get("profile")
-        if prof not in _PROFILE_KEYS:
-            raise CaseError(src, f"{where}.profile", f"unknown profile {prof!r} "
-                                                     f"(known: {sorted(_PROFILE_KEYS)})")
-        keys = _PROFILE_KEYS[prof]
-        params = {}
-        for k, v in c.items():
-            if k in _CASE_KEYS:
-                continue
-            if k not in keys:
-                raise CaseError(src, f"{where}.{k}", f"unknown key for profile {prof!r} "
-                                                     f"(known: {sorted(keys)})")
-            params[k] = _number(src, f"{where}.{k}", v, keys[k])
-        params.setdefault("ramp", 0.0 if prof == "ramp" else 1.0)
-        missing = set(keys) - set(params) - {"phase"}
-        if missing:
-            raise CaseError(src, f"{where}", f"missing keys {sorted(missing)}")
-        params.setdefault("phase", [0.0, 0.0]) if prof == "sine" else None
-        if params["ramp"] < 0:
-            raise CaseError(src, f"{where}.ramp", "must be >= 0")
-        if prof == "random" and not (0 < params["f_lo"] <= params["f_hi"]) or \
-                prof == "random" and params["modes"] < 1:
-            raise CaseError(src, where, "random profile needs modes >= 1 and 0 < f_lo <= f_hi")
-        dur = _number(src, f"{where}.duration", c.get("duration", duration), float)
-        if not (0 < dur <= 60):
-            raise CaseError(src, f"{where}.duration", f"must be in (0, 60] s, got {dur}")
-        expect = c.get("expect", "no-slip")
-        if expect not in ("no-slip", "slip"):
-            raise CaseError(src, f"{where}.expect", f"must be 'no-slip' or 'slip', got {expect!r}")
-        cases.append(Case(name=name, description=str(c.get("description", "")), profile=prof,
-                          params=params, duration=dur, expect=expect,
-                          tolerance=_tolerance(src, f"{where}.tolerance", c.get("tolerance"), tol),
-                          tolerance_kinematic=_tolerance(src, f"{where}.tolerance_kinematic",
-                                                         c.get("tolerance_kinematic"), tol_k)))
-    names = [c.name for c in cases]
-    if len(set(names)) != len(names):
-        raise CaseError(src, "case", "case names must be unique")
-    conv = doc.get("convergence", {})
-    if conv:
-        for k in conv:
-            if k not in ("cases", "timesteps", "timeconsts"):
-                raise CaseError(src, f"convergence.{k}", "unknown key")
-        for n in conv.get("cases", []):
-            if n not in names:
-                raise CaseError(src, "convergence.cases", f"unknown case {n!r}")
-    return Suite(source=src, cases=tuple(cases), sample_dt=sample_dt, convergence=dict(conv))
-
-
-def voltage_profile(profile: str, q: dict, duration: float) -> Callable[[float], np.ndarray]:
-    """u(t) -> array (u_left, u_right) in V for one profile (formulas in cases.toml)."""
-    ramp = q["ramp"]
-
-    def env(t):
-        return 1.0 if ramp <= 0 else min(max(t / ramp, 0.0), 1.0)
-
-    if profile == "ramp":
-        side = np.array([q["left"], q["right"]])
-        return lambda t: env(t) * side
-    if profile == "sine":
-        mean, amp, ph = np.array(q["mean"]), np.array(q["amp"]), np.array(q["phase"])
-        w = 2 * math.pi * q["freq"]
-        return lambda t: env(t) * (mean + amp * np.sin(w * t + ph))
-    if profile == "chirp":
-        f0, f1, mean, amp = q["f0"], q["f1"], q["mean"], q["amp"]
-
-        def u(t):
-            s = amp * math.sin(2 * math.pi * (f0 * t + (f1 - f0) * t * t / (2 * duration)))
-            return env(t) * np.array([mean - s, mean + s])
-        return u
-    if profile == "random":
-        rng = np.random.default_rng(q["seed"])
-        comps = []
-        for amp in (q["common"], q["differential"]):
-            f = rng.uniform(q["f_lo"], q["f_hi"], q["modes"])
-            a = rng.uniform(0.5, 1.0, q["modes"])
-            ph = rng.uniform(0, 2 * math.pi, q["modes"])
-            comps.append((2 * math.pi * f, amp * a / a.sum(), ph))
-
-        def u(t):
-            c, d = (float(np.sum(a * np.sin(w * t + p))) for w, a, p in comps)
-            return env(t) * np.array([q["mean"] + c - d, q["mean"] + c + d])
-        return u
-    raise CaseError("<profile>", "profile", f"unknown profile {profile!r}")
-
-
-# --------------------------------------------------------------------------- physics checks
-@dataclass(frozen=True)
-class Traction:
-    """Traction budget along a no-slip trajectory (arrays (2, N): left, right).
-
-    force_long, force_lat: friction force each tyre must supply (N, body frame);
-    normal: normal force (N); use: |F| / (mu N) (> 1: outside the no-slip model).
-    """
-
-    force_long: np.ndarray
-    force_lat: np.ndarray
-    normal: np.ndarray
-    use: np.ndarray
-
-    @property
-    def max_use(self) -> float:
-        return float(np.max(self.use))
-
-    @property
-    def exceeded(self) -> bool:
-        return self.max_use > 1.0
-
-
-def traction_budget(v, omega, current, p: RobotParams, s: sim.Support) -> Traction:
-    """Friction each wheel needs to follow the no-slip trajectory, against mu N.
-
-    Along the extended reference (v, omega (N,), currents (2, N)) with (12):
-      wheel torque tau_i = gear k_t I_i (14, errata 1); wheel spin w_i from (16);
-      longitudinal ground force F_i = (tau_i - j_w w_i' - c_w w_i) / rho;
-      so F_l + F_r = m (v' + b omega^2), the centre of mass's forward acceleration;
-      lateral force F_l,y + F_r,y = m (v omega - b omega'), shared in proportion to the
-      normal forces (the rigid model leaves the split undetermined; tyres creep alike).
-    Normal forces, quasi-static with the centre of mass at height h, caster at x' = -a:
-      N_caster = m (b g + h a_x) / a,  a_x = v' + b omega^2   (pitch moment about the axle)
-      N_l + N_r = m g - N_caster,   N_l - N_r = -2 h m a_y / l,  a_y = v omega - b omega'
-    A wheel whose normal force vanishes has use = inf.
-    """
-    tau = wheel_torque(np.asarray(current), p)
-    dv, dw = body_accelerations(v, omega, tau[0], tau[1], p)
-    wl, wr = wheel_speeds(v, omega, p)
-    dwl, dwr = wheel_speeds(dv, dw, p)
-    f_long = np.vstack([(tau[0] - p.j_w * dwl - p.c_w * wl) / p.rho,
-                        (tau[1] - p.j_w * dwr - p.c_w * wr) / p.rho])
-    ax = dv + p.b * omega**2
-    ay = v * omega - p.b * dw
-    a = -s.caster_x
-    n_c = p.m * (p.b * s.g + s.h * ax) / a
-    n_sum = p.m * s.g - n_c
-    n_diff = -2.0 * s.h * p.m * ay / p.l
-    normal = np.vstack([0.5 * (n_sum + n_diff), 0.5 * (n_sum - n_diff)])
-    with np.errstate(divide="ignore", invalid="ignore"):
-        share = np.where(n_sum > 0, normal / n_sum, 0.5)
-        f_lat = p.m * ay * share
-        use = np.where(normal > 0, np.hypot(f_long, f_lat) / (s.mu * normal), np.inf)
-    return Traction(force_long=f_long, force_lat=f_lat, normal=normal, use=use)
-
-
-def _integral(y, t):
-    return float(np.trapezoid(y, t))
-
-
-def energy_balance(tr: sim.Trajectory, p: RobotParams) -> dict:
-    """Energy accounts of a MuJoCo run (J), integrals by the trapezoidal rule.
-
-    Electrical side, per motor (13):  integral U I = integral R I^2 + [L I^2 / 2]
-                                                    + integral k_e gear w I   (converted)
-    Mechanical side: converted = delta(kinetic + potential) + integral c_w w^2
-                                 + contact dissipation,
-    with contact dissipation = -integral qfrc_constraint . qvel (tyre creep and slip,
-    normal-direction damping). `residual` = input - Joule - magnetic - delta KE - delta PE
-    - damping - contact: the integration error (MuJoCo integrates the current exactly
-    over a step with the back-EMF frozen). Fractions are of the input energy.
-    """
-    t, i, u, w = tr.t, tr.current, tr.voltage, tr.wheel_speed
-    e_in = _integral(np.sum(u * i, axis=0), t)
-    joule = _integral(np.sum(p.R * i**2, axis=0), t)
-    magnetic = float(0.5 * p.L * np.sum(i[:, -1] ** 2 - i[:, 0] ** 2))
-    converted = _integral(np.sum(p.k_e * p.gear * w * i, axis=0), t)
-    damping = _integral(np.sum(p.c_w * w**2, axis=0), t)
-    contact = -_integral(tr.constraint_power, t)
-    d_kin = float(tr.energy[1, -1] - tr.energy[1, 0])
-    d_pot = float(tr.energy[0, -1] - tr.energy[0, 0])
-    residual = e_in - joule - magnetic - d_kin - d_pot - damping - contact
-    scale = max(abs(e_in), 1e-12)
-    return dict(input=e_in, joule=joule, magnetic=magnetic, converted=converted,
-                kinetic=d_kin, potential=d_pot, damping=damping, contact=contact,
-                residual=residual, residual_frac=residual / scale,
-                contact_frac=contact / scale,
-                electrical_residual_frac=(e_in - joule - magnetic - converted) / scale,
-                mechanical_residual_frac=(converted - d_kin - d_pot - damping - contact) / scale)
-
-
-def _scales(tr: sim.Trajectory, p: RobotParams) -> dict:
-    """Normalisers for the fractional errors (documented in the report).
-
-    v: peak |v|, but at least 10% of the peak |omega| l/2 (a spin in place has no v);
-    omega: peak |omega|, but at least 10% of 2 peak |v| / l (a straight run has no omega);
-    current: peak |I|, but at least 5% of the stall current u_max / R.
-    """
-    pv, pw = float(np.max(np.abs(tr.v))), float(np.max(np.abs(tr.omega)))
-    pi = float(np.max(np.abs(tr.current)))
-    path = _integral(0.5 * p.rho * np.sum(np.abs(tr.wheel_speed), axis=0), tr.t)
-    return dict(v=max(pv, 0.1 * pw * p.l / 2), omega=max(pw, 0.1 * 2 * pv / p.l),
-                current=max(pi, 0.05 * p.u_max / p.R), path=max(path, 1e-9),
-                peak_v=pv, peak_omega=pw, peak_current=pi)
-
-
-def compare(tr: sim.Trajectory, pose, v, omega, current, scales: dict) -> dict:
-    """Errors of a reference (pose (3, N), v, omega (N,), current (2, N) or None) against
-    the MuJoCo run on the same time grid."""
-    ep = np.hypot(pose[0] - tr.pose[0], pose[1] - tr.pose[1])
-    eh = np.degrees(np.abs(pose[2] - tr.pose[2]))
-    ev, ew = np.abs(v - tr.v), np.abs(omega - tr.omega)
-    out = dict(position_max=float(ep.max()), position_rms=float(np.sqrt(np.mean(ep**2))),
-               position_frac=float(ep.max() / scales["path"]),
-               position_final=float(ep[-1]),
-               heading_max_deg=float(eh.max()), heading_rms_deg=float(np.sqrt(np.mean(eh**2))),
-               v_max=float(ev.max()), v_rms=float(np.sqrt(np.mean(ev**2))),
-               v_frac=float(ev.max() / scales["v"]),
-               omega_max=float(ew.max()), omega_rms=float(np.sqrt(np.mean(ew**2))),
-               omega_frac=float(ew.max() / scales["omega"]))
-    if current is not None:
-        ei = np.abs(np.asarray(current) - tr.current)
-        out.update(current_max=float(ei.max()), current_rms=float(np.sqrt(np.mean(ei**2))),
-                   current_frac=float(ei.max() / scales["current"]))
-    return out
-
-
-_CHECKS = (("position_frac", "position_frac"), ("heading_deg", "heading_max_deg"),
-           ("v_frac", "v_frac"), ("omega_frac", "omega_frac"), ("current_frac", "current_frac"))
-
-
-def _check(errors: dict, tol: Tolerance, label: str) -> list[str]:
-    misses = []
-    for tname, ename in _CHECKS:
-        lim = getattr(tol, tname)
-        if lim is not None and ename in errors and not errors[ename] <= lim:
-            misses.append(f"{label} {ename} {errors[ename]:.4g} > {lim:.4g}")
-    return misses
 
 
 # --------------------------------------------------------------------------- one case
 @dataclass
 class CaseResult:
+    """One case's metrics (what results.json holds), verdict, misses and plot series."""
+
     case: Case
     metrics: dict
     passed: bool
@@ -458,8 +118,19 @@ def run_case(case: Case, model: mujoco.MjModel, p: RobotParams, support: sim.Sup
     long_slip = np.vstack([p.rho * tr.wheel_speed[0] - (tr.v - tr.omega * p.l / 2),
                            p.rho * tr.wheel_speed[1] - (tr.v + tr.omega * p.l / 2)])
     energy = energy_balance(tr, p)
+    metrics = _case_metrics(tr, sc, errs, trac, long_slip, energy, dt, sdt)
+    misses = _misses(case, errs, trac, energy, metrics)
+    series = dict(t=tr.t, mj=tr, ref=refs, kin=kin, traction=trac, long_slip=long_slip)
+    return CaseResult(case=case, metrics=metrics, passed=not misses, misses=misses,
+                      series=series, runtime_s=time.perf_counter() - t0)
+
+
+def _case_metrics(tr: sim.Trajectory, sc: dict, errs: dict, trac: Traction, long_slip,
+                  energy: dict, dt: float, sdt: float) -> dict:
+    """A case's metrics (results.json's keys, in their order): scales, the errors of each
+    reference, MuJoCo's slip, the traction budget, the energy balance, the steps (s)."""
     fu = tr.friction_use[np.isfinite(tr.friction_use)]
-    metrics = dict(
+    return dict(
         path_length=sc["path"], peak_v=sc["peak_v"], peak_omega=sc["peak_omega"],
         peak_current=sc["peak_current"], scale_v=sc["v"], scale_omega=sc["omega"],
         scale_current=sc["current"],
@@ -481,6 +152,11 @@ def run_case(case: Case, model: mujoco.MjModel, p: RobotParams, support: sim.Sup
         energy=energy,
         timestep=dt, sample_dt=sdt,
     )
+
+
+def _misses(case: Case, errs: dict, trac: Traction, energy: dict, metrics: dict) -> list[str]:
+    """Why the case fails (empty: it passes). A "slip" case must exceed the traction
+    budget; a "no-slip" case must stay within it and within its tolerances."""
     misses = []
     if case.expect == "slip":
         if not trac.exceeded:
@@ -495,9 +171,7 @@ def run_case(case: Case, model: mujoco.MjModel, p: RobotParams, support: sim.Sup
         lim = case.tolerance.energy_residual_frac
         if lim is not None and not abs(energy["residual_frac"]) <= lim:
             misses.append(f"energy residual {energy['residual_frac']:.3g} beyond +-{lim:.3g}")
-    series = dict(t=tr.t, mj=tr, ref=refs, kin=kin, traction=trac, long_slip=long_slip)
-    return CaseResult(case=case, metrics=metrics, passed=not misses, misses=misses,
-                      series=series, runtime_s=time.perf_counter() - t0)
+    return misses
 
 
 # --------------------------------------------------------------------------- convergence
