@@ -55,96 +55,119 @@ def write(res: "V.SuiteResult", out: Path, *, plots: bool = True,
 
 
 # --------------------------------------------------------------------------- plots
+_STYLES = dict(mujoco=("k", "-"), extended=("tab:blue", "--"), paper=("tab:red", ":"),
+               kinematic=("tab:green", "-."))     # colour and line style of each model
+
+
 def _plots(res, out: Path, convergence_fresh: bool) -> dict:
+    """Write the PNG plots into out; returns {figure key: file name} for the report."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     figs = {}
-    styles = dict(mujoco=("k", "-"), extended=("tab:blue", "--"), paper=("tab:red", ":"),
-                  kinematic=("tab:green", "-."))
     for r in res.results:
-        s = r.series
-        tr, t = s["mj"], s["t"]
-        fig, ax = plt.subplots(1, 3, figsize=(10.5, 3.0), dpi=72)
-        curves = dict(mujoco=tr.pose, extended=s["ref"]["extended"].s[:3],
-                      paper=s["ref"]["paper"].s[:3], kinematic=s["kin"])
-        for name, pose in curves.items():
-            c, ls = styles[name]
-            ax[0].plot(pose[0], pose[1], color=c, ls=ls, lw=1.2, label=name)
-        ax[0].set_aspect("equal", adjustable="datalim")
-        ax[0].set_xlabel("x (m)"); ax[0].set_ylabel("y (m)")
-        ax[0].set_title(f"{r.case.name}: path of O'", fontsize=9)
-        ax[0].legend(fontsize=6, loc="best")
-        for name in ("extended", "paper", "kinematic"):
-            c, ls = styles[name]
-            pose = curves[name]
-            ep = np.hypot(pose[0] - tr.pose[0], pose[1] - tr.pose[1])
-            eh = np.degrees(np.abs(pose[2] - tr.pose[2]))
-            ax[1].semilogy(t, np.maximum(ep, 1e-7), color=c, ls=ls, lw=1, label=name)
-            ax[2].semilogy(t, np.maximum(eh, 1e-6), color=c, ls=ls, lw=1, label=name)
-        tol = r.case.tolerance
-        if tol.position_frac and r.case.expect == "no-slip":
-            ax[1].axhline(tol.position_frac * r.metrics["path_length"], color="0.5", lw=0.8,
-                          label="tolerance")
-        if tol.heading_deg and r.case.expect == "no-slip":
-            ax[2].axhline(tol.heading_deg, color="0.5", lw=0.8, label="tolerance")
-        ax[1].set_title("position error vs MuJoCo (m)", fontsize=9)
-        ax[2].set_title("heading error vs MuJoCo (deg)", fontsize=9)
-        for a in ax[1:]:
-            a.set_xlabel("t (s)"); a.legend(fontsize=6, loc="lower right")
-        for a in ax:
-            a.tick_params(labelsize=7)
-        fig.tight_layout()
-        name = f"case_{r.case.name}.png"
-        fig.savefig(out / name)
-        plt.close(fig)
-        figs[r.case.name] = name
+        figs[r.case.name] = _case_plot(plt, r, out)
         if r.case.expect == "slip":
-            fig, ax = plt.subplots(1, 2, figsize=(8, 2.8), dpi=72)
-            ax[0].plot(t, s["traction"].use[0], label="required / available, left")
-            ax[0].plot(t, s["traction"].use[1], ls="--", label="right")
-            ax[0].axhline(1, color="0.5", lw=0.8)
-            ax[0].set_yscale("log"); ax[0].set_xlabel("t (s)")
-            ax[0].set_ylim(1e-2, 2 * max(float(np.max(s["traction"].use)), 1.0))
-            tx = min(float(t[-1]), 2.0)
-            ax[0].set_xlim(0, tx); ax[1].set_xlim(0, tx)
-            ax[0].set_title("traction budget along the no-slip reference", fontsize=9)
-            ax[1].plot(t, s["long_slip"][0], label="left")
-            ax[1].plot(t, s["long_slip"][1], ls="--", label="right")
-            ax[1].set_xlabel("t (s)"); ax[1].set_title("MuJoCo wheel slip rho w - v_ground (m/s)",
-                                                      fontsize=9)
-            for a in ax:
-                a.legend(fontsize=6); a.tick_params(labelsize=7)
-            fig.tight_layout()
-            fig.savefig(out / f"slip_{r.case.name}.png")
-            plt.close(fig)
-            figs[f"slip_{r.case.name}"] = f"slip_{r.case.name}.png"
+            figs[f"slip_{r.case.name}"] = _slip_plot(plt, r, out)
     conv = res.convergence
     if conv and conv.get("rows") and (convergence_fresh or not (out / "convergence.png").exists()):
-        rows = conv["rows"]
-        fig, ax = plt.subplots(1, 2, figsize=(9, 3.2), dpi=72)
-        for tc in conv["timeconsts"]:
-            sel = [r for r in rows if r["timeconst"] == tc]
-            if not sel:
-                continue
-            dts = sorted({r["timestep"] for r in sel})
-            worst_p = [max(r["position_frac"] for r in sel if r["timestep"] == d) for d in dts]
-            worst_h = [max(r["heading_max_deg"] for r in sel if r["timestep"] == d) for d in dts]
-            ax[0].loglog(np.array(dts) * 1e3, np.array(worst_p) * 100, "o-", label=f"solref {tc*1e3:g} ms")
-            ax[1].loglog(np.array(dts) * 1e3, worst_h, "o-", label=f"solref {tc*1e3:g} ms")
-        sh = conv["shipped"]
-        ax[0].set_title("worst position error (% of path)", fontsize=9)
-        ax[1].set_title("worst heading error (deg)", fontsize=9)
-        for a in ax:
-            a.set_xlabel("timestep (ms)"); a.legend(fontsize=6); a.tick_params(labelsize=7)
-            a.axvline(sh["timestep"] * 1e3, color="0.6", lw=0.8)
-        fig.tight_layout()
-        fig.savefig(out / "convergence.png")
-        plt.close(fig)
+        _convergence_plot(plt, conv, out)
     if conv and (out / "convergence.png").exists():
         figs["convergence"] = "convergence.png"
     return figs
+
+
+def _case_plot(plt, r, out: Path) -> str:
+    """case_<name>.png: the paths of O', the position and heading errors against MuJoCo
+    (with the tolerances of a no-slip case). Returns the file name."""
+    s = r.series
+    tr, t = s["mj"], s["t"]
+    fig, ax = plt.subplots(1, 3, figsize=(10.5, 3.0), dpi=72)
+    curves = dict(mujoco=tr.pose, extended=s["ref"]["extended"].s[:3],
+                  paper=s["ref"]["paper"].s[:3], kinematic=s["kin"])
+    for name, pose in curves.items():
+        c, ls = _STYLES[name]
+        ax[0].plot(pose[0], pose[1], color=c, ls=ls, lw=1.2, label=name)
+    ax[0].set_aspect("equal", adjustable="datalim")
+    ax[0].set_xlabel("x (m)"); ax[0].set_ylabel("y (m)")
+    ax[0].set_title(f"{r.case.name}: path of O'", fontsize=9)
+    ax[0].legend(fontsize=6, loc="best")
+    for name in ("extended", "paper", "kinematic"):
+        c, ls = _STYLES[name]
+        pose = curves[name]
+        ep = np.hypot(pose[0] - tr.pose[0], pose[1] - tr.pose[1])
+        eh = np.degrees(np.abs(pose[2] - tr.pose[2]))
+        ax[1].semilogy(t, np.maximum(ep, 1e-7), color=c, ls=ls, lw=1, label=name)
+        ax[2].semilogy(t, np.maximum(eh, 1e-6), color=c, ls=ls, lw=1, label=name)
+    tol = r.case.tolerance
+    if tol.position_frac and r.case.expect == "no-slip":
+        ax[1].axhline(tol.position_frac * r.metrics["path_length"], color="0.5", lw=0.8,
+                      label="tolerance")
+    if tol.heading_deg and r.case.expect == "no-slip":
+        ax[2].axhline(tol.heading_deg, color="0.5", lw=0.8, label="tolerance")
+    ax[1].set_title("position error vs MuJoCo (m)", fontsize=9)
+    ax[2].set_title("heading error vs MuJoCo (deg)", fontsize=9)
+    for a in ax[1:]:
+        a.set_xlabel("t (s)"); a.legend(fontsize=6, loc="lower right")
+    for a in ax:
+        a.tick_params(labelsize=7)
+    fig.tight_layout()
+    name = f"case_{r.case.name}.png"
+    fig.savefig(out / name)
+    plt.close(fig)
+    return name
+
+
+def _slip_plot(plt, r, out: Path) -> str:
+    """slip_<name>.png: the traction budget along the no-slip reference and MuJoCo's
+    wheel slip, over the first 2 s. Returns the file name."""
+    s = r.series
+    t = s["t"]
+    fig, ax = plt.subplots(1, 2, figsize=(8, 2.8), dpi=72)
+    ax[0].plot(t, s["traction"].use[0], label="required / available, left")
+    ax[0].plot(t, s["traction"].use[1], ls="--", label="right")
+    ax[0].axhline(1, color="0.5", lw=0.8)
+    ax[0].set_yscale("log"); ax[0].set_xlabel("t (s)")
+    ax[0].set_ylim(1e-2, 2 * max(float(np.max(s["traction"].use)), 1.0))
+    tx = min(float(t[-1]), 2.0)
+    ax[0].set_xlim(0, tx); ax[1].set_xlim(0, tx)
+    ax[0].set_title("traction budget along the no-slip reference", fontsize=9)
+    ax[1].plot(t, s["long_slip"][0], label="left")
+    ax[1].plot(t, s["long_slip"][1], ls="--", label="right")
+    ax[1].set_xlabel("t (s)"); ax[1].set_title("MuJoCo wheel slip rho w - v_ground (m/s)",
+                                              fontsize=9)
+    for a in ax:
+        a.legend(fontsize=6); a.tick_params(labelsize=7)
+    fig.tight_layout()
+    fig.savefig(out / f"slip_{r.case.name}.png")
+    plt.close(fig)
+    return f"slip_{r.case.name}.png"
+
+
+def _convergence_plot(plt, conv: dict, out: Path) -> None:
+    """convergence.png: worst position and heading errors against the timestep, one
+    line per contact time constant, the shipped timestep marked."""
+    rows = conv["rows"]
+    fig, ax = plt.subplots(1, 2, figsize=(9, 3.2), dpi=72)
+    for tc in conv["timeconsts"]:
+        sel = [r for r in rows if r["timeconst"] == tc]
+        if not sel:
+            continue
+        dts = sorted({r["timestep"] for r in sel})
+        worst_p = [max(r["position_frac"] for r in sel if r["timestep"] == d) for d in dts]
+        worst_h = [max(r["heading_max_deg"] for r in sel if r["timestep"] == d) for d in dts]
+        ax[0].loglog(np.array(dts) * 1e3, np.array(worst_p) * 100, "o-", label=f"solref {tc*1e3:g} ms")
+        ax[1].loglog(np.array(dts) * 1e3, worst_h, "o-", label=f"solref {tc*1e3:g} ms")
+    sh = conv["shipped"]
+    ax[0].set_title("worst position error (% of path)", fontsize=9)
+    ax[1].set_title("worst heading error (deg)", fontsize=9)
+    for a in ax:
+        a.set_xlabel("timestep (ms)"); a.legend(fontsize=6); a.tick_params(labelsize=7)
+        a.axvline(sh["timestep"] * 1e3, color="0.6", lw=0.8)
+    fig.tight_layout()
+    fig.savefig(out / "convergence.png")
+    plt.close(fig)
 
 
 # --------------------------------------------------------------------------- markdown
@@ -211,8 +234,16 @@ def _runtime(res) -> str:
 
 
 def _markdown(res, data, figs) -> str:
+    """report.md: the header and verdict, then one section after the other."""
+    L = (_md_header(res, data) + _md_parameters(res) + _md_summary(res, data)
+         + _md_cases(res) + _md_energy(res) + _md_convergence(res, figs)
+         + _md_normalisations() + _md_plots(res, figs))
+    return "\n".join(L) + "\n"
+
+
+def _md_header(res, data) -> list[str]:
+    """Title, verdict, runtime and versions, the model's solver settings."""
     s = res.settings
-    p = res.params
     L = []
     verdict = "PASS" if res.passed else "FAIL: " + ", ".join(data["summary"]["failed"])
     L += ["# beaconbot validation report", "",
@@ -224,7 +255,13 @@ def _markdown(res, data, figs) -> str:
           f"{s['integrator']}, cone {s['cone']}, tyre solref {s['tyre_solref']}, solimp "
           f"{s['tyre_solimp']}. Cases: `{Path(s['cases']).name}`; comparison grid "
           f"{s['sample_dt']*1e3:g} ms.", ""]
+    return L
 
+
+def _md_parameters(res) -> list[str]:
+    """The table of the parameters extracted from the compiled model."""
+    p = res.params
+    L = []
     L += ["## Parameters extracted from the compiled model", "",
           "| symbol | value | unit | meaning |", "|---|---|---|---|"]
     meaning = dict(m=("kg", "total mass"), b=("m", "centre of mass behind the axle midpoint O'"),
@@ -245,7 +282,13 @@ def _markdown(res, data, figs) -> str:
           f"| m_eff | {p.mass_eff:.4g} | kg | m + 2 j_w/ρ² |",
           f"| I_eff | {p.inertia_eff:.4g} | kg m² | i_z + j_w l²/(2ρ²) |",
           f"| v_0 | {p.no_load_speed:.3g} | m/s | no-load speed at u_max |", ""]
+    return L
 
+
+def _md_summary(res, data) -> list[str]:
+    """Worst error per model over the no-slip cases, the targets, the paper's gap."""
+    p = res.params
+    L = []
     sm = data["summary"]
     L += ["## Summary: worst error over the no-slip cases", "",
           "| model | position (% path) | position max (m) | heading (deg) | v (% peak) | ω (% peak) | current (% peak) |",
@@ -270,7 +313,12 @@ def _markdown(res, data, figs) -> str:
           f"the translational and {p.j_w * p.l**2 / (2 * p.rho**2):.3g} kg m² "
           f"({100 * p.j_w * p.l**2 / (2 * p.rho**2) / p.i_z:.0f} % of i_z) to the yaw inertia, "
           "and the damping shifts the steady speeds.", ""]
+    return L
 
+
+def _md_cases(res) -> list[str]:
+    """The table of all cases, their misses, and what the slip cases show."""
+    L = []
     L += ["## All cases", "",
           "Errors are maxima over the run against MuJoCo. pos: % of the path rolled by the "
           "wheels; hdg: deg; v, ω, I: % of peak. trac: largest required/available friction "
@@ -309,7 +357,12 @@ def _markdown(res, data, figs) -> str:
               f"misses by {_pct(r.metrics['errors']['extended']['position_frac'], 2)} % of the path "
               f"and {_pct(r.metrics['errors']['extended']['v_frac'], 0)} % of peak v. "
               "Its errors are reported, not checked."]
+    return L
 
+
+def _md_energy(res) -> list[str]:
+    """The energy balance of each MuJoCo run (J)."""
+    L = []
     L += ["", "## Energy balance (MuJoCo runs, J)", "",
           "input ∫U·I dt = Joule ∫R I² dt + magnetic ΔL I²/2 + ΔKE + ΔPE + damping ∫c_w w² dt "
           "+ contact (−∫ qfrc_constraint·qvel dt) + residual (integration error). The electrical "
@@ -323,7 +376,12 @@ def _markdown(res, data, figs) -> str:
                  f"{en['kinetic']:.3f} | {en['potential']:.2e} | {en['damping']:.3f} | "
                  f"{en['contact']:.3f} | {en['residual']:.2e} | {_pct(en['residual_frac'], 2)} | "
                  f"{_pct(en['electrical_residual_frac'], 4)} |")
+    return L
 
+
+def _md_convergence(res, figs) -> list[str]:
+    """The convergence study's table and reading, or that it was not run."""
+    L = []
     conv = res.convergence
     L += ["", "## Convergence study: timestep × contact time constant", ""]
     if not conv:
@@ -351,7 +409,12 @@ def _markdown(res, data, figs) -> str:
         L += ["", _convergence_reading(conv)]
         if "convergence" in figs:
             L += ["", f"![convergence]({figs['convergence']})"]
+    return L
 
+
+def _md_normalisations() -> list[str]:
+    """How the metrics are defined and normalised."""
+    L = []
     L += ["", "## Metrics and normalisations", "",
           "- Position: distance between the axle midpoints O' (m); fraction of the path "
           "rolled by the wheels ∫ρ(|w_l| + |w_r|)/2 dt (for a spin in place the wheels' arc).",
@@ -367,7 +430,12 @@ def _markdown(res, data, figs) -> str:
           "- Traction budget: see `beaconbot.validate.traction_budget` (quasi-static load "
           "transfer with the centre-of-mass height, caster frictionless, lateral force shared "
           "in proportion to the normal forces).", ""]
+    return L
 
+
+def _md_plots(res, figs) -> list[str]:
+    """The plots of each case (and of its slip, for slip cases)."""
+    L = []
     L += ["## Plots", ""]
     for r in res.results:
         if r.case.name in figs:
@@ -375,4 +443,4 @@ def _markdown(res, data, figs) -> str:
                   f"![{r.case.name}]({figs[r.case.name]})", ""]
         if f"slip_{r.case.name}" in figs:
             L += [f"![slip {r.case.name}]({figs['slip_' + r.case.name]})", ""]
-    return "\n".join(L) + "\n"
+    return L
