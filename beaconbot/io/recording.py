@@ -1,4 +1,4 @@
-"""Rerun recordings of an episode (`episode.rrd`): the ONLY module that imports rerun.
+"""Rerun recordings of an episode (`episode.rrd`).
 
 `write_recording(rec, world, path)` turns an `EpisodeRecord` into a recording file, written
 without a viewer, with a default blueprint (open it with `beaconbot view FILE.rrd`):
@@ -26,12 +26,17 @@ without a viewer, with a default blueprint (open it with `beaconbot view FILE.rr
 Units SI; angles in rad; world frame x, y on the floor, z up. The map is subsampled
 (`map_rate_hz`, plus every measurement time) to keep files small; time series keep every
 control step.
+
+rerun is imported by the recording modules of io/ only: this one (the episode),
+`validation_recording` (the validation suite's recording), `rerun_stream` (the timeline,
+the file written under a temporary name, time series) and `recording_files` (reading a
+recording back, checking a file, the viewer command). Their public names are all
+importable from here.
 """
 
 from __future__ import annotations
 
 import math
-import os
 import uuid
 from collections import defaultdict
 from pathlib import Path
@@ -41,8 +46,18 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from beaconbot.crlb import crlb_rmse, posterior_crlb
+from beaconbot.io.recording_files import (  # noqa: F401  (re-exported)
+    RecordingFileError,
+    check_recording,
+    read_entities,
+    viewer_command,
+)
+from beaconbot.io.rerun_stream import TIMELINE, log_series, recording_file
+from beaconbot.io.validation_recording import (  # noqa: F401  (re-exported)
+    MODEL_COLORS,
+    write_validation_recording,
+)
 
-TIMELINE = "sim_time"
 CHI2_2_95 = math.sqrt(5.991464547107979)     # 95 % ellipse of a 2-D Gaussian, in sigmas
 LIT_COLOR = (255, 20, 10)
 DARK_COLOR = (110, 110, 118)
@@ -57,6 +72,7 @@ BEACON_DRAW_RADIUS = 0.05     # m, the beacon's base radius (scenario.BEACON_RAD
 
 # --------------------------------------------------------------------------- pure helpers
 def filter_color(name: str, k: int = 0):
+    """The RGB colour of a filter: its own, else the k-th of the extra colours."""
     return FILTER_COLORS.get(name, EXTRA_COLORS[k % len(EXTRA_COLORS)])
 
 
@@ -179,17 +195,8 @@ def default_blueprint(filters, map_centre, map_size, *, camera: bool = False) ->
 
 
 # --------------------------------------------------------------------------- logging
-def _series(rs, path, t, values, *, color=None, name=None):
-    values = np.asarray(values, float)
-    if len(values) == 0:
-        return
-    rs.log(path, rr.SeriesLines(colors=None if color is None else [color],
-                                names=None if name is None else [name]), static=True)
-    rs.send_columns(path, indexes=[rr.TimeColumn(TIMELINE, duration=np.asarray(t, float))],
-                    columns=rr.Scalars.columns(scalars=values))
-
-
 def _log_static_map(rs, rec, world, bounds):
+    """Static map entities: the arena and its 0.5 m grid, the true path, the hull, the camera."""
     (x0, y0), (x1, y1) = bounds
     rect = [[x0, y0, 0], [x1, y0, 0], [x1, y1, 0], [x0, y1, 0], [x0, y0, 0]]
     grid = []
@@ -221,6 +228,8 @@ def _log_static_map(rs, rec, world, bounds):
 
 
 def _log_map_over_time(rs, rec, rows):
+    """At each sampled row: the robot's pose, its plan, and the beacons when they move or
+    their lamps change."""
     traj = rec.traj
     B = rec.lit.shape[1] if rec.lit is not None else 0
     moving = rec.beacons_world is not None and len(rec.beacons_world) > 1
@@ -306,6 +315,7 @@ def _log_rays(rs, rec):
 
 
 def _log_estimates(rs, rec, filters):
+    """Each estimate in the world frame with its 95 % covariance ellipse, at its time."""
     t_traj = rec.traj[:, 0]
     for t, b, name, x, y, p11, p12, p22, _xt, _yt in rec.estimates:
         k = row_at(t_traj, t)
@@ -320,11 +330,13 @@ def _log_estimates(rs, rec, filters):
 
 
 def _log_time_series(rs, rec, filters):
+    """The plots' series: estimation errors and their CRLB (static beacons), psi, v, omega,
+    the voltages, currents, wheel speeds and traction use."""
     traj = rec.traj
     t = traj[:, 0]
     for (name, b), (te, err) in sorted(estimation_errors(rec.estimates).items()):
-        _series(rs, f"errors/{name}/beacon_{b}", te, err,
-                color=filter_color(name, filters.index(name)), name=f"{name} #{b}")
+        log_series(rs, f"errors/{name}/beacon_{b}", te, err,
+                   color=filter_color(name, filters.index(name)), name=f"{name} #{b}")
     moving = rec.beacons_world is not None and len(rec.beacons_world) > 1
     if not moving:
         try:
@@ -332,28 +344,29 @@ def _log_time_series(rs, rec, filters):
         except (np.linalg.LinAlgError, ValueError):
             bounds = {}
         for b, (tb, val) in sorted(bounds.items()):
-            _series(rs, f"errors/crlb/beacon_{b}", tb, val, color=CRLB_COLOR, name=f"CRLB #{b}")
+            log_series(rs, f"errors/crlb/beacon_{b}", tb, val, color=CRLB_COLOR, name=f"CRLB #{b}")
     if rec.psi is not None:
-        _series(rs, "signals/psi", t, rec.psi, name="psi")
-    _series(rs, "signals/v", t, traj[:, 4], color=(40, 120, 230), name="v")
-    _series(rs, "signals/omega", t, traj[:, 5], color=(230, 120, 40), name="omega")
+        log_series(rs, "signals/psi", t, rec.psi, name="psi")
+    log_series(rs, "signals/v", t, traj[:, 4], color=(40, 120, 230), name="v")
+    log_series(rs, "signals/omega", t, traj[:, 5], color=(230, 120, 40), name="omega")
     for side, cu, ci, col in (("left", 6, 8, (40, 120, 230)), ("right", 7, 9, (230, 60, 60))):
-        _series(rs, f"signals/voltage/{side}", t, traj[:, cu], color=col, name=f"u {side}")
-        _series(rs, f"signals/current/{side}", t, traj[:, ci], color=col, name=f"i {side}")
+        log_series(rs, f"signals/voltage/{side}", t, traj[:, cu], color=col, name=f"u {side}")
+        log_series(rs, f"signals/current/{side}", t, traj[:, ci], color=col, name=f"i {side}")
     wheels = getattr(rec, "wheels", None)
     if wheels is not None and len(wheels) == len(t):
         for j, (side, col) in enumerate((("left", (40, 120, 230)), ("right", (230, 60, 60)))):
-            _series(rs, f"signals/wheel/{side}", t, wheels[:, j], color=col, name=f"w {side}")
+            log_series(rs, f"signals/wheel/{side}", t, wheels[:, j], color=col, name=f"w {side}")
     _log_traction(rs, rec, t)
 
 
 def _log_traction(rs, rec, t):
+    """Each tyre's friction use |F_t|/(mu F_n) where it is finite (if recorded)."""
     tr = getattr(rec, "traction", None)
     if tr is None or len(tr) != len(t):
         return
     for j, (side, col) in enumerate((("left", (40, 120, 230)), ("right", (230, 60, 60)))):
         ok = np.isfinite(tr[:, j])
-        _series(rs, f"signals/traction/{side}", t[ok], tr[ok, j], color=col, name=f"{side} tyre")
+        log_series(rs, f"signals/traction/{side}", t[ok], tr[ok, j], color=col, name=f"{side} tyre")
 
 
 def _log_camera_images(rs, rec):
@@ -382,19 +395,13 @@ def write_recording(rec, world=None, path="episode.rrd", *, map_rate_hz: float =
     temporary name and renamed into place. Returns the path.
     """
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
     filters = list(dict.fromkeys(e[2] for e in rec.estimates))
     (x0, y0), (x1, y1) = bounds = map_bounds(rec)
     bp = default_blueprint(filters, ((x0 + x1) / 2, (y0 + y1) / 2), max(x1 - x0, y1 - y0),
                            camera=bool(getattr(rec, "images", None)))
     # a recording id derived from the scenario and seed: the same episode, the same id
     rid = uuid.uuid5(uuid.NAMESPACE_URL, f"beaconbot:{rec.scenario.name}:{rec.seed}")
-    rs = rr.RecordingStream("beaconbot", recording_id=rid)
-    rs.set_log_time_enabled(False)       # simulated time is the only timeline
-    rs.set_log_tick_enabled(False)
-    try:
-        rs.save(tmp, default_blueprint=bp)
+    with recording_file(path, "beaconbot", rid, bp) as rs:
         rs.send_recording_name(f"{rec.scenario.name} seed {rec.seed}")
         _log_static_map(rs, rec, world, bounds)
         meas_times = sorted({float(m[0]) for m in rec.measurements})
@@ -404,122 +411,4 @@ def write_recording(rec, world=None, path="episode.rrd", *, map_rate_hz: float =
         _log_estimates(rs, rec, filters)
         _log_time_series(rs, rec, filters)
         _log_camera_images(rs, rec)
-        rs.flush()
-    finally:
-        rs.disconnect()
-    os.replace(tmp, path)
-    return path
-
-
-def read_entities(path) -> dict:
-    """{entity_path: set of timeline names} of a recording (static-only entities map to an
-    empty set), read with rerun's own reader. For tests and checks."""
-    from rerun.chunk import RrdReader
-    out: dict[str, set] = defaultdict(set)
-    for chunk in RrdReader(path).stream():
-        out[chunk.entity_path].update(chunk.timeline_names)
-    return dict(out)
-
-
-class RecordingFileError(Exception):
-    """A path that is not a readable rerun recording (wrapped by the command line)."""
-
-
-def check_recording(path) -> int:
-    """Number of recording stores in the .rrd at `path`; raises RecordingFileError if the
-    file is missing or rerun cannot read it as a recording."""
-    from rerun.chunk import RrdReader
-    path = Path(path)
-    if not path.is_file():
-        raise RecordingFileError(f"{path}: no such file")
-    try:
-        n = len(RrdReader(path).recordings())
-    except Exception as err:   # rerun raises plain exceptions for unreadable files
-        raise RecordingFileError(f"{path}: not a rerun recording "
-                                 f"({' '.join(str(err).split())[:120]})") from None
-    if n == 0:
-        raise RecordingFileError(f"{path}: holds no recording")
-    return n
-
-
-def viewer_command(path) -> list[str]:
-    """The command that opens the rerun viewer (of the installed rerun-sdk's version) on
-    `path`: the `rerun` executable next to this Python if there is one, else
-    `python -m rerun`."""
-    import shutil
-    import sys
-    exe = Path(sys.executable).with_name("rerun")
-    if exe.is_file() and os.access(exe, os.X_OK):
-        return [str(exe), str(path)]
-    found = shutil.which("rerun")
-    return [found, str(path)] if found else [sys.executable, "-m", "rerun", str(path)]
-
-
-# --------------------------------------------------------------------------- validation
-MODEL_COLORS = {"mujoco": (20, 20, 20), "extended": (40, 120, 230), "paper": (230, 60, 60),
-                "kinematic": (40, 170, 80)}
-
-
-def write_validation_recording(res, path, *, rate_hz: float = 100.0) -> Path:
-    """The validation suite as a rerun recording: per case, MuJoCo against the extended,
-    the paper's and the kinematic reference overlaid -- paths on a top-down map (static,
-    one entity per case and model) and, on the `sim_time` timeline, v, omega, the motor
-    currents and the position error of each reference. `res` is a
-    `beaconbot.validate.SuiteResult`. Written under a temporary name, then renamed."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    names = [r.case.name for r in res.results]
-    bp = rrb.Blueprint(rrb.Horizontal(
-        rrb.Spatial3DView(origin="cases", name="paths: MuJoCo vs references", line_grid=False),
-        rrb.Vertical(
-            rrb.TimeSeriesView(contents=[f"cases/{n}/v/**" for n in names], name="v (m/s)"),
-            rrb.TimeSeriesView(contents=[f"cases/{n}/omega/**" for n in names],
-                               name="omega (rad/s)"),
-            rrb.TimeSeriesView(contents=[f"cases/{n}/position_error/**" for n in names],
-                               name="position error vs MuJoCo (m)"),
-            rrb.TimeSeriesView(contents=[f"cases/{n}/current/**" for n in names],
-                               name="motor current (A)"),
-        ), column_shares=[3, 2]), collapse_panels=False)
-    rid = uuid.uuid5(uuid.NAMESPACE_URL, "beaconbot:validation:" + ",".join(names))
-    rs = rr.RecordingStream("beaconbot-validation", recording_id=rid)
-    rs.set_log_time_enabled(False)
-    rs.set_log_tick_enabled(False)
-    try:
-        rs.save(tmp, default_blueprint=bp)
-        for k, r in enumerate(res.results):
-            s = r.series
-            t = s["t"]
-            stride = max(1, int(round(1.0 / (rate_hz * max(float(t[1] - t[0]), 1e-9)))))
-            idx = np.arange(0, len(t), stride)
-            mjt, ref, kin = s["mj"], s["ref"], s["kin"]
-            poses = {"mujoco": mjt.pose, "extended": ref["extended"].s[:3],
-                     "paper": ref["paper"].s[:3], "kinematic": kin}
-            y_off = 0.0          # paths of different cases drawn side by side
-            for model, pose in poses.items():
-                xy = np.column_stack([pose[0, idx], pose[1, idx] + y_off, np.zeros(len(idx))])
-                rs.log(f"cases/{r.case.name}/paths/{model}",
-                       rr.LineStrips3D([xy], colors=[MODEL_COLORS[model]], radii=[0.004]),
-                       static=True)
-            tt = t[idx]
-            series = {"v": {"mujoco": mjt.v, "extended": ref["extended"].v,
-                            "paper": ref["paper"].v},
-                      "omega": {"mujoco": mjt.omega, "extended": ref["extended"].omega,
-                                "paper": ref["paper"].omega},
-                      "current": {"mujoco": mjt.current[0], "extended": ref["extended"].current[0],
-                                  "paper": ref["paper"].current[0]}}
-            for what, per in series.items():
-                for model, vals in per.items():
-                    _series(rs, f"cases/{r.case.name}/{what}/{model}", tt,
-                            np.asarray(vals)[idx], color=MODEL_COLORS[model],
-                            name=f"{r.case.name} {model}")
-            for model in ("extended", "paper", "kinematic"):
-                pose = poses[model]
-                err = np.hypot(pose[0, idx] - mjt.pose[0, idx], pose[1, idx] - mjt.pose[1, idx])
-                _series(rs, f"cases/{r.case.name}/position_error/{model}", tt, err,
-                        color=MODEL_COLORS[model], name=f"{r.case.name} {model}")
-        rs.flush()
-    finally:
-        rs.disconnect()
-    os.replace(tmp, path)
     return path
