@@ -218,6 +218,7 @@ def convergence_study(suite: Suite, model_path, p: RobotParams, support: sim.Sup
 
 
 def _subsample(r, stride):
+    """Every stride-th sample of a reference result (the grid of a coarser timestep)."""
     if stride == 1:
         return r
     return dataclasses.replace(r, t=r.t[::stride], s=r.s[:, ::stride], u=r.u[:, ::stride])
@@ -226,6 +227,7 @@ def _subsample(r, stride):
 # --------------------------------------------------------------------------- the suite
 @dataclass
 class SuiteResult:
+    """Every case's result, the model's parameters and settings, the convergence study."""
     results: list[CaseResult]
     params: RobotParams
     support: sim.Support
@@ -236,10 +238,12 @@ class SuiteResult:
 
     @property
     def passed(self) -> bool:
+        """The verdict: every case passed."""
         return all(r.passed for r in self.results)
 
 
 def _shipped_settings(model: mujoco.MjModel) -> dict:
+    """The model's timestep, integrator, friction cone and tyre contact parameters."""
     ids = sim.check_model(model)
     tyre = sim.wheel_geom(model, ids.wheel_bodies[0], "left_wheel", "<model>")
     return dict(timestep=float(model.opt.timestep),
@@ -299,6 +303,7 @@ def run_suite(*, cases: str | Path | None = None, model_path: str | Path | None 
 def results_json(res: SuiteResult) -> dict:
     """The machine-readable results (what results.json holds)."""
     def case_json(r: CaseResult):
+        """One case's entry of results.json: the case, its verdict and its metrics."""
         c = r.case
         return dict(name=c.name, description=c.description, profile=c.profile,
                     params=c.params, duration=c.duration, expect=c.expect,

@@ -16,6 +16,7 @@ from beaconbot.studies import validate as V
 
 
 def _json_default(o):
+    """numpy scalars and arrays, and paths, as JSON values."""
     if isinstance(o, (np.floating, np.integer)):
         return o.item()
     if isinstance(o, np.ndarray):
@@ -38,6 +39,8 @@ def _clean(o):
 
 def write(res: "V.SuiteResult", out: Path, *, plots: bool = True,
           convergence_fresh: bool = False) -> None:
+    """Write results.json, the plots (unless plots=False), report.md and, after a fresh
+    convergence study, convergence.json into out."""
     out.mkdir(parents=True, exist_ok=True)
     data = V.results_json(res)
     if res.convergence is not None:
@@ -218,14 +221,17 @@ def _convergence_reading(conv) -> str:
 
 
 def _pct(x, nd=3):
+    """x as a percentage with nd decimals, a dash for None."""
     return "—" if x is None else f"{100 * x:.{nd}f}"
 
 
 def _f(x, fmt=".3g"):
+    """x formatted, a dash for None or a non-finite number."""
     return "—" if x is None or (isinstance(x, float) and not math.isfinite(x)) else format(x, fmt)
 
 
 def _runtime(res) -> str:
+    """The report's runtime: of the cases, and of a fresh convergence study."""
     conv = res.convergence
     if conv and not conv.get("stale") and conv.get("runtime_s"):
         return (f"{res.runtime_s - conv['runtime_s']:.1f} s for the cases + "
