@@ -1,0 +1,303 @@
+"""The tables of a scenario file, each checked into its `beaconbot.config.schema` value:
+`[robot]`, `[camera]`, `[[beacons]]`, `[[stages]]`, `[motion]`, `[estimate]`, `[control]`
+(with `CONTROL_KEYS`, the ranges of its numbers), the lap count, and the checks across
+tables (beacons overlapping each other or the robot's start, gates too narrow or too
+wide, moving beacons for tasks that take them). The `[faults]` table is
+`beaconbot.config.faults_table`'s.
+
+Which task takes what comes from its registry entry (`beaconbot.config.names.TASKS`);
+every problem raises `ScenarioError` through the `_Checker` (`beaconbot.config.checker`).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from beaconbot.config.arena import (
+    BEACON_RADIUS,
+    FIELD_SIZE,
+    MIN_GATE_WIDTH,
+    ROBOT_START_RADIUS,
+    ROBOT_WIDTH,
+)
+from beaconbot.config.checker import _Checker, _short, _tname
+from beaconbot.config.names import (
+    ASSOCIATORS,
+    AUTOPILOTS,
+    FILTERS,
+    TASKS,
+    check_plugin,
+    is_plugin,
+)
+from beaconbot.config.schema import (
+    ACTIVE_MODES,
+    CAMERA_MODES,
+    MOTION_MODES,
+    Beacon,
+    CameraConfig,
+    EstimateConfig,
+    MotionConfig,
+    RobotConfig,
+    Stage,
+)
+
+
+def _tasks_with(flag: str) -> list[str]:
+    """The tasks whose registry entry sets `flag` (config.names.TaskEntry)."""
+    return [t for t, e in TASKS.items() if getattr(e, flag) not in (False, "forbidden")]
+
+
+def _laps(c: _Checker, doc: dict, task: str, entry) -> int | None:
+    """The lap count (>= 1): required by the tasks with laps, refused by the others."""
+    if "laps" in doc:
+        if not entry.laps:
+            c.fail("laps", f"only for task {' or '.join(_tasks_with('laps'))}, not {task}")
+        return c.integer(doc["laps"], "laps", lo=1)
+    if entry.laps:
+        c.fail("laps", f"missing (task {task} needs a lap count >= 1)")
+    return None
+
+
+def _task_table(c: _Checker, doc: dict, task: str, key: str, parse, missing: str | None):
+    """A table only some tasks take ([motion], [estimate]: TaskEntry.motion / .estimate):
+    parsed if given, refused for other tasks; where the task needs it, `missing` (a
+    reason) or, with missing None, the table's defaults."""
+    wanted = getattr(TASKS[task], key)
+    if key in doc:
+        if not wanted:
+            c.fail(key, f"only for task {' or '.join(_tasks_with(key))}, not {task}")
+        return parse(c, doc[key])
+    if wanted:
+        if missing is not None:
+            c.fail(key, f"missing (task {task} {missing})")
+        return parse(c, {})
+    return None
+
+
+def _check_moving(c: _Checker, beacons: tuple[Beacon, ...], task: str, entry) -> None:
+    """Moving beacons: required by some tasks, refused by those that forbid them."""
+    moving = [i for i, b in enumerate(beacons) if b.velocity != (0.0, 0.0)]
+    if entry.moving == "required" and not moving:
+        c.fail("beacons", f"task {task} needs a beacon with a non-zero velocity")
+    if entry.moving == "forbidden" and moving:
+        c.fail(f"beacons[{moving[0]}].velocity",
+               f"moving beacons only in task {' or '.join(_tasks_with('moving'))}, not {task}")
+
+
+def _robot(c: _Checker, t: Any) -> RobotConfig:
+    """[robot]: the start pose (x, y, heading) in m, m, rad."""
+    t = c.table(t, "robot")
+    c.keys(t, "robot", ("start",))
+    start = c.vector(t.get("start", [0.0, 0.0, 0.0]), "robot.start", 3)
+    return RobotConfig(start=start)  # type: ignore[arg-type]
+
+
+def _camera(c: _Checker, t: Any) -> CameraConfig:
+    """[camera]: the given keys checked, the others CameraConfig's defaults."""
+    t = c.table(t, "camera")
+    allowed = ("rate_hz", "noise_deg", "fov_deg", "mode", "identities",
+               "detection_probability", "clutter_rate", "offset_d", "latency_s",
+               "dropout_probability", "outlier_probability")
+    c.keys(t, "camera", allowed)
+    d = CameraConfig()
+    kw: dict[str, Any] = {}
+    if "rate_hz" in t:
+        kw["rate_hz"] = c.number(t["rate_hz"], "camera.rate_hz", positive=True, hi=1000.0)
+    if "noise_deg" in t:
+        kw["noise_deg"] = c.number(t["noise_deg"], "camera.noise_deg", nonneg=True, hi=45.0)
+    if "fov_deg" in t:
+        kw["fov_deg"] = c.number(t["fov_deg"], "camera.fov_deg", lo=0.0, lo_open=True, hi=360.0)
+    if "mode" in t:
+        kw["mode"] = c.string(t["mode"], "camera.mode", CAMERA_MODES)
+    if "identities" in t:
+        kw["identities"] = c.boolean(t["identities"], "camera.identities")
+    for k in ("detection_probability", "dropout_probability", "outlier_probability"):
+        if k in t:
+            kw[k] = c.number(t[k], f"camera.{k}", lo=0.0, hi=1.0)
+    if "detection_probability" in kw and kw["detection_probability"] == 0.0:
+        c.fail("camera.detection_probability", "must be > 0 (the camera would see nothing)")
+    if "dropout_probability" in kw and kw["dropout_probability"] == 1.0:
+        c.fail("camera.dropout_probability", "must be < 1 (every frame would be lost)")
+    if "clutter_rate" in t:
+        kw["clutter_rate"] = c.number(t["clutter_rate"], "camera.clutter_rate", nonneg=True, hi=100.0)
+    if "offset_d" in t:
+        kw["offset_d"] = c.number(t["offset_d"], "camera.offset_d", lo=-1.0, hi=1.0)
+    if "latency_s" in t:
+        kw["latency_s"] = c.number(t["latency_s"], "camera.latency_s", nonneg=True, hi=10.0)
+    return CameraConfig(**{**d.__dict__, **kw})
+
+
+def _beacons(c: _Checker, lst: Any) -> tuple[Beacon, ...]:
+    """[[beacons]]: positions (m, within 1000 m of the origin) and velocities (<= 10 m/s)."""
+    if not isinstance(lst, list):
+        c.fail("beacons", f"must be an array of tables ([[beacons]]), got {_tname(lst)}")
+    out = []
+    for i, b in enumerate(lst):
+        key = f"beacons[{i}]"
+        b = c.table(b, key)
+        c.keys(b, key, ("pos", "velocity"))
+        if "pos" not in b:
+            c.fail(f"{key}.pos", "missing (required)")
+        pos = c.vector(b["pos"], f"{key}.pos", 2)
+        if max(abs(pos[0]), abs(pos[1])) > 1000.0:
+            c.fail(f"{key}.pos", "must lie within 1000 m of the origin")
+        vel = c.vector(b.get("velocity", [0.0, 0.0]), f"{key}.velocity", 2)
+        if math.hypot(*vel) > 10.0:
+            c.fail(f"{key}.velocity", "speed must be <= 10 m/s")
+        out.append(Beacon(pos=pos, velocity=vel))  # type: ignore[arg-type]
+    return tuple(out)
+
+
+def _stages(c: _Checker, lst: Any, n_beacons: int, task: str) -> tuple[Stage, ...]:
+    """[[stages]]: 1 or 2 beacon indices each, as many and as large as the task needs."""
+    if not isinstance(lst, list):
+        c.fail("stages", f"must be an array of tables ([[stages]]), got {_tname(lst)}")
+    out = []
+    for i, s in enumerate(lst):
+        key = f"stages[{i}]"
+        s = c.table(s, key)
+        c.keys(s, key, ("beacons",))
+        if "beacons" not in s:
+            c.fail(f"{key}.beacons", "missing (required)")
+        idx = s["beacons"]
+        if not isinstance(idx, list) or len(idx) not in (1, 2):
+            c.fail(f"{key}.beacons", f"must be a list of 1 or 2 beacon indices, got {_short(idx)}")
+        ids = tuple(c.integer(j, f"{key}.beacons[{k}]", lo=0) for k, j in enumerate(idx))
+        for k, j in enumerate(ids):
+            if j >= n_beacons:
+                c.fail(f"{key}.beacons[{k}]",
+                       f"index {j} out of range: there are {n_beacons} beacons (0..{n_beacons - 1})")
+        if len(ids) == 2 and ids[0] == ids[1]:
+            c.fail(f"{key}.beacons", "a gate needs two different beacons")
+        out.append(Stage(beacons=ids))
+    entry = TASKS[task]
+    if entry.stages == "required" and not out:
+        c.fail("stages", f"task {task} needs at least one [[stages]] entry")
+    if entry.one_gate and (len(out) != 1 or len(out[0].beacons) != 2):
+        c.fail("stages", f"task {task} needs exactly one stage with two beacons")
+    for i, s in enumerate(out):
+        if len(s.beacons) not in entry.stage_sizes:
+            c.fail(f"stages[{i}].beacons", f"task {task} needs gates: two beacon indices"
+                   if entry.stage_sizes == (2,) else f"task {task} needs one beacon index per stage")
+    return tuple(out)
+
+
+def _motion(c: _Checker, t: Any) -> MotionConfig:
+    """[motion]: mode, v (m/s), omega amplitude (rad/s) and angular frequency (rad/s)."""
+    t = c.table(t, "motion")
+    c.keys(t, "motion", ("mode", "v", "omega_amplitude", "omega_frequency"))
+    d = MotionConfig()
+    return MotionConfig(
+        mode=c.string(t.get("mode", d.mode), "motion.mode", MOTION_MODES),
+        v=c.number(t.get("v", d.v), "motion.v", lo=-5.0, hi=5.0),
+        omega_amplitude=c.number(t.get("omega_amplitude", d.omega_amplitude),
+                                 "motion.omega_amplitude", lo=-20.0, hi=20.0),
+        omega_frequency=c.number(t.get("omega_frequency", d.omega_frequency),
+                                 "motion.omega_frequency", nonneg=True, hi=100.0),
+    )
+
+
+def _estimate(c: _Checker, t: Any) -> EstimateConfig:
+    """[estimate]: the filters (each once) and their prior, gate and substep."""
+    t = c.table(t, "estimate")
+    c.keys(t, "estimate", ("filters", "prior_sigma_range", "prior_sigma_bearing_deg",
+                           "prior_range", "gate_nis", "substep_s"))
+    d = EstimateConfig()
+    filters = t.get("filters", list(d.filters))
+    if not isinstance(filters, list) or not filters:
+        c.fail("estimate.filters", f"must be a non-empty list of filter names, got {_short(filters)}")
+    names = tuple(_plugin_or(c, f, f"estimate.filters[{i}]", FILTERS)
+                  for i, f in enumerate(filters))
+    if len(set(names)) != len(names):
+        c.fail("estimate.filters", "lists a filter twice")
+    gate = t.get("gate_nis", None)
+    if gate is not None:
+        gate = c.number(gate, "estimate.gate_nis", positive=True)
+    return EstimateConfig(
+        filters=names,
+        prior_sigma_range=c.number(t.get("prior_sigma_range", d.prior_sigma_range),
+                                   "estimate.prior_sigma_range", positive=True),
+        prior_sigma_bearing_deg=c.number(t.get("prior_sigma_bearing_deg", d.prior_sigma_bearing_deg),
+                                         "estimate.prior_sigma_bearing_deg", positive=True, hi=90.0),
+        prior_range=c.number(t.get("prior_range", d.prior_range), "estimate.prior_range", positive=True),
+        gate_nis=gate,
+        substep_s=c.number(t.get("substep_s", d.substep_s), "estimate.substep_s",
+                           positive=True, hi=1.0),
+    )
+
+
+#: [control] keys and their ranges; the values override `beaconbot.control.ControlConfig`.
+CONTROL_KEYS = {
+    "rate_hz": (1.0, 1000.0),        # control rate; physics runs at the MJCF timestep
+    "v_max": (0.05, 2.0),            # m/s cruise speed
+    "omega_max": (0.1, 20.0),        # rad/s turn-rate limit
+    "k_psi": (0.1, 50.0),            # 1/s steering gain k of (36)
+    "accel_max": (0.05, 20.0),       # m/s^2
+    "active_weight": (0.01, 1000.0),  # nats/m: blend mode's goal weight (active_control.py)
+}
+
+
+def _control(c: _Checker, t: Any) -> dict:
+    """[control]: the CONTROL_KEYS numbers, the filter, autopilot and associator (a name
+    or a module:Class), the active mode ("off" left out)."""
+    t = c.table(t, "control")
+    c.keys(t, "control", tuple(CONTROL_KEYS) + ("filter", "active", "autopilot", "associator"))
+    out = {}
+    for k, (lo, hi) in CONTROL_KEYS.items():
+        if k in t:
+            out[k] = c.number(t[k], f"control.{k}", positive=True, lo=lo, hi=hi)
+    for key, registry in (("filter", FILTERS), ("autopilot", AUTOPILOTS),
+                          ("associator", ASSOCIATORS)):
+        if key in t:
+            out[key] = _plugin_or(c, t[key], f"control.{key}", registry)
+    if "active" in t:
+        mode = c.string(t["active"], "control.active", ACTIVE_MODES)
+        if mode != "off":          # "off" is the default: the same scenario as no key
+            out["active"] = mode
+    return out
+
+
+def _plugin_or(c: _Checker, value: Any, key: str, registry: dict) -> str:
+    """A registry name, or a user's class as "module:Class" that can be imported."""
+    if isinstance(value, str) and is_plugin(value):
+        why = check_plugin(value)
+        if why is not None:
+            c.fail(key, why)
+        return value
+    return c.string(value, key, tuple(registry))
+
+
+def _check_overlaps(c: _Checker, beacons: tuple[Beacon, ...], robot: RobotConfig):
+    """Refuse a beacon on the robot's start or on another beacon."""
+    x0, y0, _ = robot.start
+    for i, b in enumerate(beacons):
+        gap = math.hypot(b.pos[0] - x0, b.pos[1] - y0) - BEACON_RADIUS - ROBOT_START_RADIUS
+        if gap < 0:
+            c.fail(f"beacons[{i}].pos",
+                   f"overlaps the robot's start {list(robot.start[:2])} (centres must be "
+                   f">= {BEACON_RADIUS + ROBOT_START_RADIUS:.2f} m apart)")
+        for j in range(i):
+            a = beacons[j]
+            if math.hypot(b.pos[0] - a.pos[0], b.pos[1] - a.pos[1]) < 2 * BEACON_RADIUS:
+                c.fail(f"beacons[{i}].pos",
+                       f"overlaps beacons[{j}] (centres must be >= {2 * BEACON_RADIUS:.2f} m apart)")
+
+
+def _check_gates(c: _Checker, beacons: tuple[Beacon, ...], stages: tuple[Stage, ...]):
+    """Refuse a gate the robot cannot pass or wider than the field."""
+    for k, st in enumerate(stages):
+        if len(st.beacons) != 2:
+            continue
+        a, b = (beacons[i].pos for i in st.beacons)
+        w = math.hypot(a[0] - b[0], a[1] - b[1])
+        if w < MIN_GATE_WIDTH:
+            c.fail(f"stages[{k}].beacons",
+                   f"gate {list(st.beacons)} is {w:.3f} m wide (between centres): narrower "
+                   f"than the robot can pass; it needs >= {MIN_GATE_WIDTH:.2f} m "
+                   f"(robot {ROBOT_WIDTH} m + 2 x beacon radius {BEACON_RADIUS} m)")
+        if w > FIELD_SIZE:
+            c.fail(f"stages[{k}].beacons",
+                   f"gate {list(st.beacons)} is {w:.1f} m wide: wider than the field "
+                   f"(<= {FIELD_SIZE:g} m)")
+
