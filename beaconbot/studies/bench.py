@@ -31,6 +31,10 @@ Peak memory: `resource.getrusage(RUSAGE_SELF).ru_maxrss` of each section's proce
 (whole-process peak RSS, interpreter and libraries included), with the reference the
 same process's RSS after the common imports (mujoco, numpy, beaconbot's episode loop and
 Monte Carlo), before the section's work.
+
+This module measures (the sections, each run in its own process, and `run_bench`, which
+writes bench.json); turning the numbers into figures and the printed table is
+`beaconbot.studies.bench_figures`'s (`figures` and `table` are importable from here).
 """
 
 from __future__ import annotations
@@ -47,6 +51,7 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 
 from beaconbot.config.paths import SCENARIOS_DIR as SCENARIOS  # noqa: E402
+from beaconbot.studies.bench_figures import figures, table  # noqa: F401  (table re-exported)
 
 GEOMETRIC_SCENARIO = SCENARIOS / "figure_eight.toml"
 ESTIMATE_SCENARIO = SCENARIOS / "fig6-spin.toml"
@@ -73,6 +78,7 @@ class BenchConfig:
 
     @classmethod
     def quick(cls) -> "BenchConfig":
+        """Sizes for tests and development (a few seconds a section)."""
         return cls(physics_steps=10_000, geometric_duration=5.0, pixels_duration=2.0,
                    mc_runs=500, mc_reference_episodes=1, batch_n=16, batch_one_by_one=4,
                    batch_duration=1.0, batch_rounds=1, batch_estimate_duration=1.0,
@@ -159,6 +165,7 @@ def replay_physics(model, start, voltages, nsub: int, min_steps: int = 0) -> dic
 
 # --------------------------------------------------------------------------- sections
 def _section_physics(cfg: BenchConfig) -> dict:
+    """Section "physics": bare mj_step of the figure_eight world."""
     from beaconbot.config.load import load_scenario
     from beaconbot.sim.world import build_world
 
@@ -168,6 +175,8 @@ def _section_physics(cfg: BenchConfig) -> dict:
 
 
 def _closed_loop(sc, cfg_steps: int, *, profile: bool = False) -> dict:
+    """One run_episode of sc timed, against bare mj_step replaying its voltages in the
+    same process (and with constant voltages); the loop alone from the progress ticks."""
     from beaconbot.episode.loop import run_episode
     from beaconbot.sim.world import build_world
 
@@ -217,6 +226,7 @@ def profile_episode(sc, top: int = 15) -> list[dict]:
 
 
 def _section_geometric(cfg: BenchConfig) -> dict:
+    """Section "geometric": the closed loop with the geometric camera, then a profile."""
     from beaconbot.config.load import load_scenario
 
     sc = load_scenario(GEOMETRIC_SCENARIO)
@@ -228,6 +238,7 @@ def _section_geometric(cfg: BenchConfig) -> dict:
 
 
 def _section_pixels(cfg: BenchConfig) -> dict:
+    """Section "pixels": the closed loop rendering 160 x 120 frames (skipped without GL)."""
     from beaconbot.config.load import load_scenario
     from beaconbot.sim.render import gl_available
 
@@ -243,6 +254,7 @@ def _section_pixels(cfg: BenchConfig) -> dict:
 
 
 def _section_montecarlo(cfg: BenchConfig) -> dict:
+    """Section "montecarlo": the estimator Monte Carlo against closed-loop episodes."""
     from beaconbot.config.load import load_scenario
     from beaconbot.episode.loop import run_episode
     from beaconbot.studies.montecarlo import run_montecarlo
@@ -262,6 +274,7 @@ def _section_montecarlo(cfg: BenchConfig) -> dict:
 
 
 def _section_batch(cfg: BenchConfig) -> dict:
+    """Section "batch": closed-loop beacon episodes on the batch engine."""
     from beaconbot.studies.batch_bench import benchmark
 
     return benchmark(BATCH_SCENARIO, n=cfg.batch_n, one_by_one=cfg.batch_one_by_one,
@@ -270,6 +283,7 @@ def _section_batch(cfg: BenchConfig) -> dict:
 
 
 def _section_batch_estimate(cfg: BenchConfig) -> dict:
+    """Section "batch_estimate": open-loop estimate episodes on the per-lane engine."""
     from beaconbot.studies.batch_bench import benchmark
 
     return benchmark(ESTIMATE_SCENARIO, n=cfg.batch_n, one_by_one=cfg.batch_estimate_one_by_one,
@@ -306,6 +320,7 @@ def _import_common() -> float:
 
 
 def _child(name: str, cfg: BenchConfig, conn) -> None:
+    """The body of a section's process: its result (or error) sent back through conn."""
     try:
         base = _import_common()
         out = SECTIONS[name](cfg)
@@ -341,114 +356,6 @@ def run_section(name: str, cfg: BenchConfig, *, isolate: bool = True) -> dict:
     return out if status == "ok" else {"error": out}
 
 
-# --------------------------------------------------------------------------- figures
-def _fig(name, value, unit, ref_name, ref_value, ref_unit, *, ratio=None, target=None,
-         note=None) -> dict:
-    if ratio is None:
-        ratio = value / ref_value if ref_value else None
-    f = dict(name=name, value=value, unit=unit,
-             reference=dict(name=ref_name, value=ref_value, unit=ref_unit), ratio=ratio)
-    if target is not None:
-        op, bound = target
-        f["target"] = dict(ratio=op + " " + repr(bound))
-        f["meets_target"] = bool(ratio is not None and (ratio >= bound if op == ">=" else ratio <= bound))
-    if note:
-        f["note"] = note
-    return f
-
-
-def figures(sec: dict) -> list[dict]:
-    """bench.json's figures from the sections' raw numbers."""
-    out = []
-    ph = sec.get("physics", {})
-    if "steps_per_s" in ph:
-        out.append(_fig("bare_physics", ph["steps_per_s"], "steps/s", "real time at the "
-                        "timestep", 1.0 / ph["timestep_s"], "steps/s",
-                        note="mj_step of the shipped scene with the figure_eight beacons; the "
-                             "ratio is the real-time factor of bare physics"))
-    g = sec.get("geometric", {})
-    if "sim_per_wall" in g:
-        out.append(_fig("closed_loop_geometric", g["sim_per_wall"], "sim s / wall s",
-                        "bare mj_step replaying the episode's voltages, same process",
-                        g["physics_limit_sim_per_wall"], "sim s / wall s", target=(">=", 0.5),
-                        note=f"run_episode({g['scenario']}), {g['sim_s']:.1f} sim s, "
-                             f"{g['stop_reason']}"))
-        if "loop_sim_per_wall" in g:
-            out.append(_fig("closed_loop_geometric_loop_only", g["loop_sim_per_wall"],
-                            "sim s / wall s", "bare mj_step replaying the episode's voltages, same process",
-                            g["physics_limit_sim_per_wall"], "sim s / wall s",
-                            note="from the first to the last progress tick: set-up excluded"))
-        out.append(_fig("closed_loop_geometric_realtime", g["sim_per_wall"], "sim s / wall s",
-                        "real time", 1.0, "sim s / wall s", target=(">=", 50.0)))
-    px = sec.get("pixels", {})
-    if "sim_per_wall" in px:
-        out.append(_fig("closed_loop_pixels_realtime", px["sim_per_wall"], "sim s / wall s",
-                        "real time", 1.0, "sim s / wall s", target=(">=", 2.0),
-                        note=f"{px['width']}x{px['height']} at {px['rate_hz']:g} Hz, "
-                             f"{px['sim_s']:.1f} sim s"))
-        out.append(_fig("closed_loop_pixels", px["sim_per_wall"], "sim s / wall s",
-                        "bare mj_step replaying the episode's voltages, same process",
-                        px["physics_limit_sim_per_wall"], "sim s / wall s"))
-    mc = sec.get("montecarlo", {})
-    if "runs_per_s" in mc:
-        out.append(_fig("montecarlo_estimator", mc["runs_per_s"], "runs/s",
-                        "target: 10,000 runs in 30 s", mc["target_runs_per_s"], "runs/s",
-                        target=(">=", 1.0),
-                        note=f"{mc['runs']} runs of {mc['scenario']}, filters "
-                             f"{','.join(mc['filters'])}; 10,000 runs would take "
-                             f"{mc['projected_10000_s']:.1f} s"))
-        out.append(_fig("montecarlo_vs_closed_loop", mc["runs_per_s"], "runs/s",
-                        "closed-loop physics episodes one by one", mc["closed_loop_runs_per_s"],
-                        "runs/s"))
-    b = sec.get("batch", {})
-    if "batch_steps_per_s" in b:
-        what = f"{b['n']} closed-loop {b.get('task', 'beacon')} episodes"
-        agree = (f"; {b['agree_with_run_episode']} of {b['compared']} agree with run_episode"
-                 if "agree_with_run_episode" in b else "")
-        out.append(_fig("batch_closed_loop_vs_bare_batch", b["batch_steps_per_s"], "steps/s",
-                        f"bare Batch.step of the same {b['n']} episodes (recorded voltages)",
-                        b["bare_batch_steps_per_s"], "steps/s", target=(">=", 0.8),
-                        note=what))
-        out.append(_fig("batch_closed_loop_vs_one_by_one", b["batch_steps_per_s"], "steps/s",
-                        f"the same episodes one by one ({b['one_by_one']} of {b['n']}"
-                        + (", run_episode)" if agree else ")"),
-                        b["one_by_one_steps_per_s"], "steps/s", target=(">=", 3.0),
-                        note=f"largest difference batch vs one by one: "
-                             f"{b['max_abs_difference']:.2g}{agree}"))
-        out.append(_fig("batch_closed_loop_vs_bare_physics", b["batch_steps_per_s"], "steps/s",
-                        "bare mj_step replaying one episode", b["bare_physics_steps_per_s"],
-                        "steps/s"))
-        if "batch_steps_per_cpu_s" in b:
-            out.append(_fig("batch_closed_loop_vs_bare_batch_cpu", b["batch_steps_per_cpu_s"],
-                            "steps/CPU s", "bare Batch.step of the same episodes, per CPU "
-                            "second", b["bare_batch_steps_per_cpu_s"], "steps/CPU s",
-                            note="process CPU time, all threads: steadier than wall time "
-                                 "on a loaded machine"))
-            out.append(_fig("batch_closed_loop_vs_one_by_one_cpu", b["batch_steps_per_cpu_s"],
-                            "steps/CPU s", "the same episodes one by one, per CPU second",
-                            b["one_by_one_steps_per_cpu_s"], "steps/CPU s",
-                            note="work per CPU second; the wall-time ratio adds the batch's "
-                                 "threads"))
-    be = sec.get("batch_estimate", {})
-    if "batch_steps_per_s" in be:
-        out.append(_fig("batch_estimate_vs_bare_batch", be["batch_steps_per_s"], "steps/s",
-                        f"bare Batch.step of the same {be['n']} estimate episodes",
-                        be["bare_batch_steps_per_s"], "steps/s",
-                        note="open-loop estimate episodes (spin), every filter, on the "
-                             "per-lane engine (each lane's own scalar parts)"))
-        out.append(_fig("batch_estimate_vs_one_by_one", be["batch_steps_per_s"], "steps/s",
-                        f"the same episodes one by one ({be['one_by_one']} of {be['n']}, "
-                        "run_episode)", be["one_by_one_steps_per_s"], "steps/s",
-                        note=f"{be['agree_with_run_episode']} of {be['compared']} agree; "
-                             f"largest difference: {be['max_abs_difference']:.2g}"))
-    for name in ("physics", "geometric", "pixels", "montecarlo", "batch", "batch_estimate"):
-        s = sec.get(name, {})
-        if s.get("baseline_rss_mib") and "skipped" not in s and "error" not in s:
-            out.append(_fig(f"peak_memory_{name}", s["peak_rss_mib"], "MiB",
-                            "the same process after its imports", s["baseline_rss_mib"], "MiB"))
-    return out
-
-
 def run_bench(out_dir: str | Path | None = None, *, quick: bool = False,
               sections: list[str] | None = None, isolate: bool = True,
               log=None) -> dict:
@@ -479,6 +386,7 @@ def run_bench(out_dir: str | Path | None = None, *, quick: bool = False,
 
 
 def _json_default(o):
+    """numpy scalars as numbers, non-finite floats as null, anything else as its str."""
     try:
         import numpy as np
         if isinstance(o, np.generic):
@@ -488,25 +396,3 @@ def _json_default(o):
     if isinstance(o, float) and not math.isfinite(o):
         return None
     return str(o)
-
-
-def table(doc: dict) -> str:
-    """The figures as a plain-text table."""
-    m = doc["machine"]
-    lines = [f"machine: {m['cpu_model']}, {m['cores_usable']} of {m['cores']} cores, load "
-             f"{m['load_average_1_5_15']}; mujoco {m['mujoco']}, numpy {m['numpy']}"]
-    hdr = f"{'figure':36s} {'value':>14s} {'unit':16s} {'reference':>14s}  {'ratio':>9s}  target"
-    lines += [hdr, "-" * len(hdr)]
-    for f in doc["figures"]:
-        r = f["reference"]
-        t = f.get("target")
-        mark = "" if t is None else (t["ratio"] + ("  ok" if f["meets_target"] else "  MISS"))
-        ratio = "" if f["ratio"] is None else f"{f['ratio']:.3g}"
-        lines.append(f"{f['name']:36s} {f['value']:14.4g} {f['unit']:16s} {r['value']:14.4g}"
-                     f"  {ratio:>9s}  {mark}")
-    for name, s in doc["sections"].items():
-        if "error" in s:
-            lines.append(f"section {name}: ERROR {s['error'].splitlines()[0]}")
-        if "skipped" in s:
-            lines.append(f"section {name}: skipped ({s['skipped']})")
-    return "\n".join(lines)
