@@ -26,6 +26,7 @@ from beaconbot.sim.model import (
 
 # --------------------------------------------------------------------------- parameters
 def _kinematics(model: mujoco.MjModel) -> mujoco.MjData:
+    """Data at qpos0 with positions and centres of mass computed (no dynamics)."""
     data = mujoco.MjData(model)
     mujoco.mj_kinematics(model, data)
     mujoco.mj_comPos(model, data)
@@ -33,6 +34,7 @@ def _kinematics(model: mujoco.MjModel) -> mujoco.MjData:
 
 
 def _subtree(model, root: int) -> list[int]:
+    """Ids of the bodies in the subtree of `root`, root included."""
     out = []
     for b in range(model.nbody):
         k = b
@@ -89,9 +91,26 @@ def extract_params(model: mujoco.MjModel, *, source: object = "<model>") -> Robo
     """
     ids = check_model(model, source=source)
     data = _kinematics(model)
-    zhat = np.array([0.0, 0.0, 1.0])
+    o, ex, ey = _axle_frame(data, ids, source)
+    m, com, b, i_z = _mass_properties(model, data, ids.chassis, o, ex)
+    radii, jw, cw, l = _wheels(model, data, ids, ey, source)
+    motor = [_motor(model, a) for a in ids.motors]
+    rho = _same(source, "wheel radius", radii)
+    j_w = _same(source, "wheel spin inertia", jw)
+    c_w = _same(source, "wheel damping", cw)
+    R, L, K, gear, u_max = _same(source, "motor parameters", motor)
+    if abs(float((com - o) @ ey)) > 1e-6 * max(l, 1.0):
+        raise ModelError(source, "the centre of mass must lie on the X' axis "
+                                 "(paper assumption 2: a symmetric platform)")
+    return RobotParams(m=m, b=b, i_z=float(i_z), rho=float(rho), l=l, j_w=float(j_w),
+                       c_w=float(c_w), R=R, L=L, k_t=K, k_e=K, gear=gear, u_max=u_max)
 
-    # Axle frame (same construction as Robot.axle)
+
+def _axle_frame(data: mujoco.MjData, ids, source):
+    """The axle frame (same construction as Robot.axle): O' (the midpoint of the wheel
+    joints' anchors), X' forward and Y' to the left, horizontal unit vectors. Both
+    wheel joints' axes must lie along the axle and point to the left."""
+    zhat = np.array([0.0, 0.0, 1.0])
     jl, jr = ids.wheel_joints
     pl, pr = data.xanchor[jl], data.xanchor[jr]
     o = 0.5 * (pl + pr)
@@ -105,18 +124,27 @@ def extract_params(model: mujoco.MjModel, *, source: object = "<model>") -> Robo
         if ax @ ey < 0:
             raise ModelError(source, f"joint {name!r} axis must point to the left "
                                      "(positive rotation = rolling forward)")
+    return o, ex, ey
 
-    # Mass, centre of mass, inertia about the vertical through O'
-    bodies = _subtree(model, ids.chassis)
-    m = float(model.body_subtreemass[ids.chassis])
-    com = data.subtree_com[ids.chassis]
+
+def _mass_properties(model, data, chassis: int, o, ex):
+    """Mass m (kg), centre of mass (world), b = -(com - O') . X' (m) and i_z, the inertia
+    of the chassis subtree about the vertical through O' (kg m^2)."""
+    bodies = _subtree(model, chassis)
+    m = float(model.body_subtreemass[chassis])
+    com = data.subtree_com[chassis]
     b = float(-(com - o) @ ex)
     i_z = 0.0
     for k in bodies:
         r = data.xipos[k] - o
         i_z += _body_inertia_world(model, data, k)[2, 2] + model.body_mass[k] * (r[0]**2 + r[1]**2)
+    return m, com, b, i_z
 
-    # Wheels: radius, track, spin inertia, damping
+
+def _wheels(model, data, ids, ey, source):
+    """Per wheel (left, right): rolling radius (m), spin inertia j_w (kg m^2) and damping
+    c_w (N m s/rad) as in extract_params; and the track l between the wheels' collision
+    geom centres along Y' (m)."""
     radii, centres, jw, cw = [], [], [], []
     for name, bw, j, a in zip(WHEEL_BODIES, ids.wheel_bodies, ids.wheel_joints, ids.motors):
         g = wheel_geom(model, bw, name, source)
@@ -133,32 +161,27 @@ def extract_params(model: mujoco.MjModel, *, source: object = "<model>") -> Robo
         cw.append(float(model.dof_damping[model.jnt_dofadr[j]])
                   + float(model.actuator_damping[a]) * gear**2)
     l = float(abs((centres[0] - centres[1]) @ ey))
+    return radii, jw, cw, l
 
-    motor = []
-    for a in ids.motors:
-        R, K = (float(v) for v in model.actuator_gainprm[a][:2])
-        L = float(model.actuator_dynprm[a][0]) * R
-        gear = float(model.actuator_gear[a][0])
-        u_max = (float(np.max(np.abs(model.actuator_ctrlrange[a])))
-                 if model.actuator_ctrllimited[a] else 12.0)
-        motor.append((R, L, K, gear, u_max))
 
-    def same(name, pair, rtol=1e-9):
-        a0, a1 = pair
-        if not np.allclose(a0, a1, rtol=rtol, atol=1e-15):
-            raise ModelError(source, f"left and right {name} differ ({a0!r} vs {a1!r}); "
-                                     "the reference model assumes a symmetric robot")
-        return a0
+def _motor(model, a: int) -> tuple:
+    """(R, L, K, gear, u_max) of the dcmotor actuator a (Ohm, H, N m/A = V s/rad, -, V)."""
+    R, K = (float(v) for v in model.actuator_gainprm[a][:2])
+    L = float(model.actuator_dynprm[a][0]) * R
+    gear = float(model.actuator_gear[a][0])
+    u_max = (float(np.max(np.abs(model.actuator_ctrlrange[a])))
+             if model.actuator_ctrllimited[a] else 12.0)
+    return (R, L, K, gear, u_max)
 
-    rho = same("wheel radius", radii)
-    j_w = same("wheel spin inertia", jw)
-    c_w = same("wheel damping", cw)
-    R, L, K, gear, u_max = same("motor parameters", motor)
-    if abs(float((com - o) @ ey)) > 1e-6 * max(l, 1.0):
-        raise ModelError(source, "the centre of mass must lie on the X' axis "
-                                 "(paper assumption 2: a symmetric platform)")
-    return RobotParams(m=m, b=b, i_z=float(i_z), rho=float(rho), l=l, j_w=float(j_w),
-                       c_w=float(c_w), R=R, L=L, k_t=K, k_e=K, gear=gear, u_max=u_max)
+
+def _same(source, name, pair, rtol=1e-9):
+    """The left value of a (left, right) pair, which must agree with the right one (the
+    reference model assumes a symmetric robot)."""
+    a0, a1 = pair
+    if not np.allclose(a0, a1, rtol=rtol, atol=1e-15):
+        raise ModelError(source, f"left and right {name} differ ({a0!r} vs {a1!r}); "
+                                 "the reference model assumes a symmetric robot")
+    return a0
 
 
 @dataclass(frozen=True)
