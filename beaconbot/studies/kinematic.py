@@ -47,24 +47,46 @@ def run_estimate_scenario(sc: Scenario, out_dir: str | Path, seed: int | None = 
     time: when that filter's error last entered the 5% band (its convergence time).
     """
     seed = sc.seed if seed is None else seed
+    motion, truth, meas, m0, P0 = _inputs(sc, seed)
+    cam = CameraGeometry(sc.camera.offset_d, sc.camera.fov_deg)
+    B = truth.shape[1]
+    names = sc.estimate.filters
+    filt = {(b, n): make_filter(n, m0[b], P0[b], cam, gate_nis=sc.estimate.gate_nis)
+            for b in range(B) for n in names}
+    records = _run_filters(sc, motion, truth, meas, filt, cam)
+    write_estimate_outputs(out_dir, records)
+    _write_trajectory(Path(out_dir), motion)
+    summary = _summary(sc, seed, motion, truth, filt, records, cam)
+    out = Path(out_dir)
+    tmp = out / "summary.json.tmp"
+    tmp.write_text(json.dumps(summary, indent=2) + "\n")
+    tmp.replace(out / "summary.json")
+    return summary
+
+
+def _inputs(sc: Scenario, seed: int):
+    """The run's motion, true body-frame beacons (K, B, 2) at the frames, bearings (K, B)
+    and prior (means (B, 2), covariances (B, 2, 2))."""
     if sc.motion is not None and sc.motion.mode == "active":
         # the planner drives from its own filter's estimate (active.simulate_active, one
         # run): the same motion, bearings and prior as run 0 of a Monte Carlo with this seed
         from beaconbot.studies.active_sim import simulate_active
 
         sim = simulate_active(sc, [seed])
-        motion, truth, meas, m0, P0 = sim.motion.run(0), sim.truth[0], sim.meas[0], sim.m0[0], sim.P0
-    else:
-        motion = kinematic_motion(sc)
-        truth = truth_body(sc, motion)  # (K, B, 2)
-        meas, m0 = draw_run(sc, seed, truth)
-        P0 = prior_cov(sc, truth[0])
-    cam = CameraGeometry(sc.camera.offset_d, sc.camera.fov_deg)
+        return sim.motion.run(0), sim.truth[0], sim.meas[0], sim.m0[0], sim.P0
+    motion = kinematic_motion(sc)
+    truth = truth_body(sc, motion)  # (K, B, 2)
+    meas, m0 = draw_run(sc, seed, truth)
+    P0 = prior_cov(sc, truth[0])
+    return motion, truth, meas, m0, P0
+
+
+def _run_filters(sc: Scenario, motion, truth, meas, filt: dict, cam) -> list:
+    """Every filter through the frames: predict at every substep, update at every frame;
+    the records of each measurement and of each estimate at its arrival time."""
     sigma = sc.camera.sigma
     K, B = truth.shape[:2]
     names = sc.estimate.filters
-    filt = {(b, n): make_filter(n, m0[b], P0[b], cam, gate_nis=sc.estimate.gate_nis)
-            for b in range(B) for n in names}
     lat = sc.camera.latency_s
     fr = motion.frame_idx
     records: list = []
@@ -91,9 +113,15 @@ def run_estimate_scenario(sc: Scenario, out_dir: str | Path, seed: int | None = 
                     _predict_span(f, motion, fr[k], ta)
                 tr = truth[k, b] if lat == 0 else _truth_at(sc, motion, ta, b)
                 records.append(EstimateRecord.of(ta, b, f, tr))
-    write_estimate_outputs(out_dir, records)
-    _write_trajectory(Path(out_dir), motion)
-    # summary
+    return records
+
+
+def _summary(sc: Scenario, seed: int, motion, truth, filt: dict, records: list, cam) -> dict:
+    """summary.json: success and time from the first filter's convergence (5 % of the
+    final range), the start clearance of a spin in place, each filter's final estimates."""
+    B = truth.shape[1]
+    names = sc.estimate.filters
+    lat = sc.camera.latency_s
     first = names[0]
     conv, ok = [], True
     for b in range(B):
@@ -114,15 +142,10 @@ def run_estimate_scenario(sc: Scenario, out_dir: str | Path, seed: int | None = 
             beacon=b, x=float(f.x[0]), y=float(f.x[1]),
             error_m=float(np.linalg.norm(f.x - truth[-1, b])) if lat == 0 else None,
             rejected=f.rejected, accepted=f.accepted))
-    summary = dict(scenario=sc.name, task=sc.task, seed=seed, success=bool(ok),
-                   time=(max(conv) if ok else None), events=[], min_clearance=clear,
-                   kinematic=True, filters=list(names), convergence_filter=first,
-                   convergence_time_s=conv, final=final)
-    out = Path(out_dir)
-    tmp = out / "summary.json.tmp"
-    tmp.write_text(json.dumps(summary, indent=2) + "\n")
-    tmp.replace(out / "summary.json")
-    return summary
+    return dict(scenario=sc.name, task=sc.task, seed=seed, success=bool(ok),
+                time=(max(conv) if ok else None), events=[], min_clearance=clear,
+                kinematic=True, filters=list(names), convergence_filter=first,
+                convergence_time_s=conv, final=final)
 
 
 def _predict_span(f: BeaconFilter, motion, i0: int, t_end: float) -> None:
@@ -150,6 +173,8 @@ def _truth_at(sc: Scenario, motion, t: float, b: int):
 
 
 def _write_trajectory(out: Path, motion) -> None:
+    """trajectory.csv of the kinematic motion: the last substep's v, omega held at the
+    end; the motor columns NaN (there are no motors)."""
     cols = ("t", "x", "y", "heading", "v", "omega", "u_left", "u_right", "i_left", "i_right")
     tmp = out / "trajectory.csv.tmp"
     v = np.append(motion.v, motion.v[-1] if len(motion.v) else 0.0)
