@@ -162,22 +162,7 @@ def run_montecarlo(sc: Scenario, runs: int, *, seed: int | None = None,
     if not sigma > 0:
         raise BeaconbotError(f"{sc.path}: camera.noise_deg: the filters need noise_deg > 0")
     per_run = motion is None and sc.motion is not None and sc.motion.mode == "active"
-    if per_run:
-        from beaconbot.studies.active_sim import simulate_active
-
-        sim = simulate_active(sc, seeds, config=active)
-        motion = sim.motion
-        truth_runs, meas, m0, P0 = sim.truth, sim.meas, sim.m0, sim.P0
-        truth = truth_runs.mean(0)
-    else:
-        motion = motion if motion is not None else kinematic_motion(sc)
-        truth = truth_body(sc, motion)  # (K, B, 2)
-        truth_runs = None
-        draws = [draw_run(sc, s, truth) for s in seeds]
-        meas = np.stack([d[0] for d in draws])  # (N, K, B)
-        m0 = np.stack([d[1] for d in draws])  # (N, B, 2)
-        P0 = prior_cov(sc, truth[0])  # (B, 2, 2)
-    K, B = truth.shape[:2]
+    motion, truth, truth_runs, meas, m0, P0 = _draw_runs(sc, seeds, motion, active, per_run)
     cam = CameraGeometry(sc.camera.offset_d, sc.camera.fov_deg)
     res = MonteCarloResult(scenario=sc, seeds=seeds, times=motion.frame_times, truth=truth,
                            measured=np.isfinite(meas), truth_runs=truth_runs, motion=motion)
@@ -186,28 +171,69 @@ def run_montecarlo(sc: Scenario, runs: int, *, seed: int | None = None,
     if per_run:
         phis, us = np.swapaxes(phis, 0, 1), np.swapaxes(us, 0, 1)  # (S, N, ...)
     for name in filters:
-        means = np.empty((runs, K, B, 2))
-        covs = np.empty((runs, K, B, 2, 2))
-        rej = {r: 0 for r in REJECT_REASONS}
-        acc = 0
-        for b in range(B):
-            f = make_batch_filter(name, m0[:, b], np.broadcast_to(P0[b], (runs, 2, 2)), cam,
-                                  gate_nis=sc.estimate.gate_nis)
-            for k in range(K):
-                if k:
-                    for j in range(motion.frame_idx[k - 1], motion.frame_idx[k]):
-                        f.predict_transition(phis[j], us[j])
-                present = np.isfinite(meas[:, k, b])
-                if present.any():
-                    f.update(meas[:, k, b], sigma, present)
-                means[:, k, b] = f.mean
-                covs[:, k, b] = f.cov
-            for r in REJECT_REASONS:
-                rej[r] += f.rejected[r]
-            acc += f.accepted
+        means, covs, rej, acc = _run_filter(sc, name, motion, meas, m0, P0, cam, phis, us)
         res.means[name], res.covs[name] = means, covs
         res.rejected[name], res.accepted[name] = rej, acc
-    # CRLB, per run (the measured mask may differ between runs)
+    res.crlb_cov = _crlb(res, motion, truth, truth_runs, P0, cam, phis, per_run, sigma)
+    res.elapsed_s = time.perf_counter() - t0
+    return res
+
+
+def _draw_runs(sc: Scenario, seeds: list[int], motion, active, per_run: bool):
+    """The runs' motion, true body-frame beacons (mean over runs (K, B, 2), and per run
+    (N, K, B, 2) or None when the motion is shared), bearings (N, K, B) and prior (means
+    (N, B, 2), covariance (B, 2, 2)): from the active planner per run, or one motion
+    (given, or the scenario's) with each run's own camera stream."""
+    if per_run:
+        from beaconbot.studies.active_sim import simulate_active
+
+        sim = simulate_active(sc, seeds, config=active)
+        truth_runs = sim.truth
+        return sim.motion, truth_runs.mean(0), truth_runs, sim.meas, sim.m0, sim.P0
+    motion = motion if motion is not None else kinematic_motion(sc)
+    truth = truth_body(sc, motion)  # (K, B, 2)
+    draws = [draw_run(sc, s, truth) for s in seeds]
+    meas = np.stack([d[0] for d in draws])  # (N, K, B)
+    m0 = np.stack([d[1] for d in draws])  # (N, B, 2)
+    P0 = prior_cov(sc, truth[0])  # (B, 2, 2)
+    return motion, truth, None, meas, m0, P0
+
+
+def _run_filter(sc: Scenario, name: str, motion, meas, m0, P0, cam, phis, us):
+    """One filter, vectorised across runs, beacon by beacon: its means (N, K, B, 2) and
+    covariances (N, K, B, 2, 2) after each frame's update, rejections by reason and
+    accepted updates summed over beacons."""
+    runs = len(m0)
+    K, B = meas.shape[1:]
+    sigma = sc.camera.sigma
+    means = np.empty((runs, K, B, 2))
+    covs = np.empty((runs, K, B, 2, 2))
+    rej = {r: 0 for r in REJECT_REASONS}
+    acc = 0
+    for b in range(B):
+        f = make_batch_filter(name, m0[:, b], np.broadcast_to(P0[b], (runs, 2, 2)), cam,
+                              gate_nis=sc.estimate.gate_nis)
+        for k in range(K):
+            if k:
+                for j in range(motion.frame_idx[k - 1], motion.frame_idx[k]):
+                    f.predict_transition(phis[j], us[j])
+            present = np.isfinite(meas[:, k, b])
+            if present.any():
+                f.update(meas[:, k, b], sigma, present)
+            means[:, k, b] = f.mean
+            covs[:, k, b] = f.cov
+        for r in REJECT_REASONS:
+            rej[r] += f.rejected[r]
+        acc += f.accepted
+    return means, covs, rej, acc
+
+
+def _crlb(res: MonteCarloResult, motion, truth, truth_runs, P0, cam, phis, per_run: bool,
+          sigma: float) -> np.ndarray:
+    """The posterior CRLB (N, K, B, 2, 2) per run (the measured mask may differ between
+    runs), with the transitions from frame to frame accumulated from the substeps'."""
+    runs = len(res.seeds)
+    K, B = truth.shape[:2]
     fr = motion.frame_idx
     lead = phis.shape[1:-2]  # () shared, (N,) per run
     phik = np.empty((K,) + lead + (2, 2))
@@ -224,9 +250,7 @@ def run_montecarlo(sc: Scenario, runs: int, *, seed: int | None = None,
         states = truth[:, b] if truth_runs is None else truth_runs[:, :, b]
         crlb[:, :, b] = posterior_crlb(P0[b], phik, states, sigma, cam.offset_d,
                                        measured=res.measured[:, :, b])
-    res.crlb_cov = crlb
-    res.elapsed_s = time.perf_counter() - t0
-    return res
+    return crlb
 
 
 def statistics(res: MonteCarloResult) -> list[dict]:
