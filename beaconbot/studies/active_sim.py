@@ -73,8 +73,6 @@ def simulate_active(sc, seeds, *, config: ActiveConfig | None = None,
     own seed, so it is reproducible and equals a one-run simulation with that seed.
     goal: world-frame point (2,) for the progress term, or None.
     """
-    from beaconbot.studies.montecarlo import prior_cov, run_streams
-
     if sc.camera.latency_s > 0:
         raise BeaconbotError(f"{sc.path}: motion.mode \"active\" needs camera.latency_s = 0 "
                              "in the kinematic runner (the planner would plan on stale frames)")
@@ -92,13 +90,7 @@ def simulate_active(sc, seeds, *, config: ActiveConfig | None = None,
     world = np.array([b.pos for b in sc.beacons], float)
     B = len(world)
     pose = np.tile(np.asarray(sc.robot.start, float), (N, 1))
-    s_start = _world_to_body(world, pose[:1])[0]
-    P0 = prior_cov(sc, s_start)
-    streams = [run_streams(sc, s, s_start) for s in seeds]
-    sensors = [st[0] for st in streams]
-    m0 = np.stack([st[1] for st in streams])
-    filt = [make_batch_filter(cfg.drive_filter, m0[:, b], np.broadcast_to(P0[b], (N, 2, 2)), cam,
-                              gate_nis=sc.estimate.gate_nis) for b in range(B)]
+    sensors, m0, P0, filt = _start(sc, seeds, cam, cfg, world, pose)
     V = np.zeros((N, S))
     W = np.zeros((N, S))
     poses = np.empty((N, S + 1, 3))
@@ -112,12 +104,7 @@ def simulate_active(sc, seeds, *, config: ActiveConfig | None = None,
     for k in range(K):
         s_true = _world_to_body(world, pose)
         truth[:, k] = s_true
-        for i in range(N):
-            meas[i, k] = sensors[i].measure_sequence(s_true[i][None])[0][0]
-        for b in range(B):
-            present = np.isfinite(meas[:, k, b])
-            if present.any():
-                filt[b].update(meas[:, k, b], sc.camera.sigma, present)
+        _measure_and_update(sensors, filt, s_true, meas[:, k], sc.camera.sigma)
         if k == K - 1:
             break
         means = np.stack([f.mean for f in filt], 1)
@@ -125,21 +112,63 @@ def simulate_active(sc, seeds, *, config: ActiveConfig | None = None,
         g = None if goal_w is None else _world_to_body(goal_w[None], pose)[:, 0]
         plan = planner.plan(v_now, w_now, means, covs, goal=g)
         targets[:, k], lds[:, k] = plan.target, plan.logdet
-        for j in range(n_sub):
-            idx = k * n_sub + j
-            v_j, w_j = plan.v[:, j], plan.omega[:, j]
-            V[:, idx], W[:, idx] = v_j, w_j
-            phi, u = transition(v_j, w_j, dt)
-            for f in filt:
-                f.predict_transition(phi, u)
-            th = w_j * dt
-            fx = v_j * dt * np.sinc(th / np.pi)
-            fy = v_j * dt * (th / 2.0) * np.sinc(th / (2.0 * np.pi)) ** 2
-            c, s = np.cos(pose[:, 2]), np.sin(pose[:, 2])
-            pose = np.stack([pose[:, 0] + c * fx - s * fy, pose[:, 1] + s * fx + c * fy,
-                             pose[:, 2] + th], -1)
-            poses[:, idx + 1] = pose
+        pose = _drive(plan, filt, pose, k * n_sub, n_sub, dt, V, W, poses)
         v_now, w_now = V[:, (k + 1) * n_sub - 1], W[:, (k + 1) * n_sub - 1]
     motion = ActiveMotion(t=t, dt=np.diff(t), v=V, omega=W, pose=poses,
                           frame_idx=np.arange(K) * n_sub, target=targets, logdet=lds)
     return ActiveSimulation(motion=motion, truth=truth, meas=meas, m0=m0, P0=P0)
+
+
+def _start(sc, seeds: list, cam, cfg: ActiveConfig, world, pose):
+    """Each run's camera (montecarlo.run_streams of its seed) and prior mean (N, B, 2),
+    the prior covariance (B, 2, 2) at the start, and the driving filter of each beacon
+    (vectorised over runs)."""
+    from beaconbot.studies.montecarlo import prior_cov, run_streams
+
+    N, B = len(seeds), len(world)
+    s_start = _world_to_body(world, pose[:1])[0]
+    P0 = prior_cov(sc, s_start)
+    streams = [run_streams(sc, s, s_start) for s in seeds]
+    sensors = [st[0] for st in streams]
+    m0 = np.stack([st[1] for st in streams])
+    filt = [make_batch_filter(cfg.drive_filter, m0[:, b], np.broadcast_to(P0[b], (N, 2, 2)), cam,
+                              gate_nis=sc.estimate.gate_nis) for b in range(B)]
+    return sensors, m0, P0, filt
+
+
+def _measure_and_update(sensors, filt, s_true, meas_k, sigma: float) -> None:
+    """One frame: every run's camera measures its true beacons s_true (N, B, 2) into
+    meas_k (N, B, NaN none), and each beacon's filter updates the runs that saw it."""
+    for i in range(len(sensors)):
+        meas_k[i] = sensors[i].measure_sequence(s_true[i][None])[0][0]
+    for b in range(len(filt)):
+        present = np.isfinite(meas_k[:, b])
+        if present.any():
+            filt[b].update(meas_k[:, b], sigma, present)
+
+
+def _drive(plan, filt, pose, i0: int, n_sub: int, dt: float, V, W, poses):
+    """Execute the plan's first frame interval, substeps i0 .. i0 + n_sub - 1: record
+    (v, omega) into V, W and the poses, predict every filter with them (odometry), move
+    along exact arcs. Returns the pose (N, 3) at the frame's end."""
+    for j in range(n_sub):
+        idx = i0 + j
+        v_j, w_j = plan.v[:, j], plan.omega[:, j]
+        V[:, idx], W[:, idx] = v_j, w_j
+        phi, u = transition(v_j, w_j, dt)
+        for f in filt:
+            f.predict_transition(phi, u)
+        pose = _arc(pose, v_j, w_j, dt)
+        poses[:, idx + 1] = pose
+    return pose
+
+
+def _arc(pose, v, w, dt: float):
+    """Poses (N, 3) after dt at constant v, omega: the exact circular arc (a straight
+    line for omega = 0, through sinc)."""
+    th = w * dt
+    fx = v * dt * np.sinc(th / np.pi)
+    fy = v * dt * (th / 2.0) * np.sinc(th / (2.0 * np.pi)) ** 2
+    c, s = np.cos(pose[:, 2]), np.sin(pose[:, 2])
+    return np.stack([pose[:, 0] + c * fx - s * fy, pose[:, 1] + s * fx + c * fy,
+                     pose[:, 2] + th], -1)
