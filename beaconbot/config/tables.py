@@ -128,17 +128,26 @@ def _camera(c: _Checker, t: Any) -> CameraConfig:
     return CameraConfig(**{**d.__dict__, **kw})
 
 
+def _array_of_tables(c: _Checker, lst: Any, name: str, allowed: tuple[str, ...],
+                     required: str):
+    """The entries of an array of tables [[name]], one at a time: (its key `name[i]`, the
+    table), each checked to be a table with only `allowed` keys and with `required`.
+    A generator, so that entry i is checked, then used, before entry i + 1 is read."""
+    if not isinstance(lst, list):
+        c.fail(name, f"must be an array of tables ([[{name}]]), got {_tname(lst)}")
+    for i, t in enumerate(lst):
+        key = f"{name}[{i}]"
+        t = c.table(t, key)
+        c.keys(t, key, allowed)
+        if required not in t:
+            c.fail(f"{key}.{required}", "missing (required)")
+        yield key, t
+
+
 def _beacons(c: _Checker, lst: Any) -> tuple[Beacon, ...]:
     """[[beacons]]: positions (m, within 1000 m of the origin) and velocities (<= 10 m/s)."""
-    if not isinstance(lst, list):
-        c.fail("beacons", f"must be an array of tables ([[beacons]]), got {_tname(lst)}")
     out = []
-    for i, b in enumerate(lst):
-        key = f"beacons[{i}]"
-        b = c.table(b, key)
-        c.keys(b, key, ("pos", "velocity"))
-        if "pos" not in b:
-            c.fail(f"{key}.pos", "missing (required)")
+    for key, b in _array_of_tables(c, lst, "beacons", ("pos", "velocity"), "pos"):
         pos = c.vector(b["pos"], f"{key}.pos", 2)
         if max(abs(pos[0]), abs(pos[1])) > 1000.0:
             c.fail(f"{key}.pos", "must lie within 1000 m of the origin")
@@ -151,15 +160,8 @@ def _beacons(c: _Checker, lst: Any) -> tuple[Beacon, ...]:
 
 def _stages(c: _Checker, lst: Any, n_beacons: int, task: str) -> tuple[Stage, ...]:
     """[[stages]]: 1 or 2 beacon indices each, as many and as large as the task needs."""
-    if not isinstance(lst, list):
-        c.fail("stages", f"must be an array of tables ([[stages]]), got {_tname(lst)}")
     out = []
-    for i, s in enumerate(lst):
-        key = f"stages[{i}]"
-        s = c.table(s, key)
-        c.keys(s, key, ("beacons",))
-        if "beacons" not in s:
-            c.fail(f"{key}.beacons", "missing (required)")
+    for key, s in _array_of_tables(c, lst, "stages", ("beacons",), "beacons"):
         idx = s["beacons"]
         if not isinstance(idx, list) or len(idx) not in (1, 2):
             c.fail(f"{key}.beacons", f"must be a list of 1 or 2 beacon indices, got {_short(idx)}")
