@@ -161,27 +161,50 @@ class Recorder:
     positions, and the lamps' history (written when they change). n_steps: the most
     control steps of the run; bw0 (B, 2): the beacons' start positions (m, world);
     moving: record their positions every step; traction: callable () -> the tyres'
-    friction use (left, right)."""
+    friction use (left, right).
+
+    The arrays grow with the run (doubling from GROW_FROM rows), never sized from the
+    worst case up front: a long `duration` costs memory only for the steps it runs."""
+
+    #: rows the step arrays start with (or n_steps + 1, if fewer)
+    GROW_FROM = 4096
 
     def __init__(self, n_steps: int, bw0: np.ndarray, *, moving: bool, traction):
-        n_beacons = len(bw0)
-        self.traj = np.full((n_steps + 1, len(TRAJECTORY_COLUMNS)), 0.0)
-        self.lit = np.zeros((n_steps + 1, n_beacons), bool)
-        self.psi = np.full(n_steps + 1, np.nan)
-        self.wheels = np.zeros((n_steps + 1, 2))
-        self.plan = np.full((n_steps + 1, 5), np.nan)    # planner.plan per step (body frame)
-        self.traction = np.full((n_steps + 1, 2), np.nan)
-        self.bw = np.zeros((n_steps + 1 if moving else 1, n_beacons, 2))
-        self.bw[0] = bw0
+        self.n_beacons = len(bw0)
         self.moving, self._traction = moving, traction
+        self._cap = 0
+        self._ensure(min(n_steps + 1, self.GROW_FROM))
+        self.bw[0] = bw0
         self.measurements = RowTable(4)
         self.estimates = RowTable(10, str_col=2)
         self._rows: list[tuple] = []
         self._rows_from = 0
         self._lit_from = 0           # lit[lit_from:] is still to be filled with the lamps
 
+    def _ensure(self, n: int) -> None:
+        """Room for rows 0..n-1 in every step array (grown to at least double)."""
+        if n <= self._cap:
+            return
+        cap = max(n, 2 * self._cap)
+        B = self.n_beacons
+        fresh = {"traj": np.full((cap, len(TRAJECTORY_COLUMNS)), 0.0),
+                 "lit": np.zeros((cap, B), bool),
+                 "psi": np.full(cap, np.nan),
+                 "wheels": np.zeros((cap, 2)),
+                 "plan": np.full((cap, 5), np.nan),   # planner.plan per step (body frame)
+                 "traction": np.full((cap, 2), np.nan)}
+        if self.moving or self._cap == 0:
+            fresh["bw"] = np.zeros((cap if self.moving else 1, B, 2))
+        for name, a in fresh.items():
+            if self._cap:
+                old = getattr(self, name)
+                a[:len(old)] = old
+            setattr(self, name, a)
+        self._cap = cap
+
     def step(self, k: int, t: float, state, bw, psi_plan=NO_PLAN) -> None:
         """Step k's state (Robot.sample) at time t; bw (B, 2) the beacons' positions."""
+        self._ensure(k + 1)
         self._rows.append((t,) + state[:11] + psi_plan)
         if len(self._rows) == ROWS_BLOCK:
             self.flush()
@@ -194,6 +217,7 @@ class Recorder:
         if self._rows:
             a = np.array(self._rows)
             k0, k1 = self._rows_from, self._rows_from + len(self._rows)
+            self._ensure(k1)
             self.traj[k0:k1], self.wheels[k0:k1] = a[:, :10], a[:, 10:12]
             self.psi[k0:k1], self.plan[k0:k1] = a[:, 12], a[:, 13:18]
             self._rows_from = k1
@@ -201,13 +225,16 @@ class Recorder:
 
     def lamps(self, k: int, shown: np.ndarray) -> None:
         """The lamps showed `shown` (B,) until step k (exclusive)."""
+        self._ensure(k)
         self.lit[self._lit_from:k] = shown
         self._lit_from = k
 
     def close(self, rec: EpisodeRecord, k_last: int, shown: np.ndarray) -> None:
-        """Trim everything to steps 0..k_last into the record."""
+        """Trim everything to steps 0..k_last into the record (views of the grown
+        arrays: copying would add a third of their size at the end of a long run)."""
         self.flush()
         n = k_last + 1
+        self._ensure(n)
         self.lit[self._lit_from:n] = shown
         rec.traj, rec.lit, rec.psi = self.traj[:n], self.lit[:n], self.psi[:n]
         rec.wheels, rec.plan, rec.traction = self.wheels[:n], self.plan[:n], self.traction[:n]
