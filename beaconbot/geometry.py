@@ -11,18 +11,19 @@ Frames and sign conventions (docs/estimation.md):
 - The robot's hull seen from above is a rectangle in the body frame: `Footprint`
   (computed from the MJCF by `beaconbot.sim.world`).
 - Tours through points in the body frame (the heap's visiting order and its lower
-  bound): `tour_cost`, `plan_order`.
+  bound): `tour_cost`, `plan_order`, in `beaconbot.tours` (re-exported here).
 
 Nothing here imports MuJoCo; units are metres, seconds and radians.
 """
 
 from __future__ import annotations
 
-import itertools
 import math
 from dataclasses import dataclass
 
 import numpy as np
+
+from beaconbot.tours import _all_tour_costs, plan_order, tour_cost  # noqa: F401
 
 
 def wrap_angle(a):
@@ -143,82 +144,6 @@ class Footprint:
         if dx == 0.0:
             return dy
         return float(np.hypot(dx, dy))
-
-
-# ------------------------------------------------------------------------- heap order
-def tour_cost(points: np.ndarray, order, *, turn_radius: float = 0.0) -> float:
-    """Cost (m) of visiting points (body frame, robot at the origin heading +x) in order:
-    path length plus turn_radius times the heading changes (a cheap stand-in for the
-    time lost turning at the turn-rate limit)."""
-    pos = np.zeros(2)
-    heading = 0.0
-    cost = 0.0
-    for k in order:
-        d = points[k] - pos
-        dist = math.hypot(d[0], d[1])
-        h = math.atan2(d[1], d[0])
-        turn = abs((h - heading + math.pi) % (2 * math.pi) - math.pi)
-        cost += dist + turn_radius * turn
-        pos, heading = points[k], h
-    return cost
-
-
-def _all_tour_costs(points: np.ndarray, perms: np.ndarray, turn_radius: float) -> np.ndarray:
-    """`tour_cost` of every row of perms (P, n) at once (numpy)."""
-    pts = np.vstack([np.zeros((1, 2)), points])[np.hstack([np.zeros((len(perms), 1), int),
-                                                            perms + 1])]      # (P, n+1, 2)
-    d = np.diff(pts, axis=1)                                               # (P, n, 2)
-    dist = np.hypot(d[..., 0], d[..., 1])
-    h = np.arctan2(d[..., 1], d[..., 0])
-    dh = np.diff(np.hstack([np.zeros((len(perms), 1)), h]), axis=1)
-    turn = np.abs((dh + np.pi) % (2 * np.pi) - np.pi)
-    return (dist + turn_radius * turn).sum(axis=1)
-
-
-_PERMS: dict[int, np.ndarray] = {}
-
-
-def plan_order(points: np.ndarray, *, turn_radius: float = 0.0, exact_up_to: int = 8) -> list[int]:
-    """Visiting order minimising `tour_cost`: exhaustive for up to `exact_up_to` points
-    (8! = 40320 tours, evaluated at once with numpy in ~30 ms), otherwise nearest-neighbour improved
-    by 2-opt and or-opt moves until no move helps. Not nearest-first: the whole tour
-    counts."""
-    n = len(points)
-    if n <= 1:
-        return list(range(n))
-    if n <= exact_up_to:
-        if n not in _PERMS:
-            _PERMS[n] = np.array(list(itertools.permutations(range(n))), int)
-        perms = _PERMS[n]
-        return perms[int(np.argmin(_all_tour_costs(np.asarray(points, float), perms,
-                                                   turn_radius)))].tolist()
-    left = set(range(n))
-    pos, order = np.zeros(2), []
-    while left:
-        k = min(left, key=lambda j: float(np.hypot(*(points[j] - pos))))
-        order.append(k)
-        left.remove(k)
-        pos = points[k]
-    best = tour_cost(points, order, turn_radius=turn_radius)
-    improved = True
-    while improved:
-        improved = False
-        for i in range(n - 1):
-            for j in range(i + 1, n):
-                cand = order[:i] + order[i:j + 1][::-1] + order[j + 1:]
-                c = tour_cost(points, cand, turn_radius=turn_radius)
-                if c < best - 1e-12:
-                    order, best, improved = cand, c, True
-        for i in range(n):
-            for j in range(n):
-                if i == j:
-                    continue
-                cand = order[:i] + order[i + 1:]
-                cand.insert(j, order[i])
-                c = tour_cost(points, cand, turn_radius=turn_radius)
-                if c < best - 1e-12:
-                    order, best, improved = cand, c, True
-    return order
 
 
 def touch_reach(hull: Footprint) -> float:

@@ -8,11 +8,11 @@ from pathlib import Path
 
 PKG = Path(__file__).resolve().parents[1] / "beaconbot"
 
-BOTTOM = {"errors", "params", "config", "geometry", "crlb"}
+BOTTOM = {"errors", "params", "config", "geometry", "tours", "crlb"}
 #: layer -> the layers it may import (besides itself)
 ALLOWED = {
-    "errors": set(), "params": {"errors"}, "crlb": set(),
-    "config": {"errors"}, "geometry": {"config", "errors"},
+    "errors": set(), "params": {"errors"}, "crlb": set(), "tours": set(),
+    "config": {"errors"}, "geometry": {"config", "errors", "tours"},
     "reference": {"params", "errors"},
     "sensors": BOTTOM,
     "sim": BOTTOM | {"sensors"},

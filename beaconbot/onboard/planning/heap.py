@@ -1,10 +1,12 @@
 """The heap planner (task `heap`): touch every lit beacon once, in any order.
 
 The order over the beacons the robot knows of is re-planned every REPLAN_S
-(`geometry.plan_order`: exhaustive up to 8 beacons, else a 2-opt / or-opt heuristic, on
-path length plus HEAP_TURN_COST per radian of heading change), with hysteresis: the
-current target is kept unless the new plan is clearly better (range estimates wander;
-a target flip-flop costs more than a slightly worse order). A beacon believed touched
+(`tours.plan_order`: exhaustive up to 8 beacons, else a 2-opt / or-opt local search
+from the previous order, on path length plus HEAP_TURN_COST per radian of heading
+change), with hysteresis: the current target is kept unless the new plan is clearly
+better (range estimates wander; a target flip-flop costs more than a slightly worse
+order). Up to EXACT_UP_TO known beacons the choice is made every step; above, at the
+re-plans only (each step would otherwise cost two tours' worth of arithmetic). A beacon believed touched
 but seen lit again was not touched after all."""
 
 from __future__ import annotations
@@ -12,7 +14,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from beaconbot.geometry import plan_order, tour_cost
+from beaconbot.tours import EXACT_UP_TO, plan_order, tour_cost
 from beaconbot.onboard.belief import Estimates
 from beaconbot.onboard.planning.base import Planner
 
@@ -28,6 +30,7 @@ class HeapPlanner(Planner):
     ACTIVE_AVOIDS_OTHERS = False
     _order: list = field(default_factory=list)
     _replan_at: float = -1.0
+    _pick: int = -1
 
     def targets(self) -> list[int]:
         return [i for i in range(len(self.scenario.beacons)) if i not in self.touched]
@@ -52,19 +55,28 @@ class HeapPlanner(Planner):
 
     def _choose(self, t: float, known: list[int], pts) -> int:
         """The next target among the known untouched beacons (positions pts)."""
-        if t >= self._replan_at or self.target not in known:
-            self._order = [known[k] for k in plan_order(pts, turn_radius=HEAP_TURN_COST)]
+        where = {j: k for k, j in enumerate(known)}
+        replan = t >= self._replan_at or self.target not in where
+        if replan:
+            # from the last order: a re-plan of a big heap improves it, not starts anew
+            start = [where[j] for j in self._order if j in where]
+            self._order = [known[k] for k in plan_order(pts, turn_radius=HEAP_TURN_COST,
+                                                         start=start)]
             self._replan_at = t + self.REPLAN_S
-        order = [known.index(j) for j in self._order if j in known]
-        order += [k for k in range(len(known)) if known[k] not in self._order]
+        if len(known) > EXACT_UP_TO and not replan and self._pick in where:
+            return self._pick     # a big heap's choice is revisited at its re-plans only
+        planned = set(self._order)
+        order = [where[j] for j in self._order if j in where]
+        order += [k for k in range(len(known)) if known[k] not in planned]
         i = known[order[0]]
         # hysteresis: keep the current target unless the new plan is clearly better
         cur = self.target
-        if cur in known and cur != i:
-            rest = [known.index(cur)] + [k for k in order if known[k] != cur]
+        if cur in where and cur != i:
+            rest = [where[cur]] + [k for k in order if known[k] != cur]
             if tour_cost(pts, rest, turn_radius=HEAP_TURN_COST) < 1.15 * tour_cost(
                     pts, order, turn_radius=HEAP_TURN_COST):
                 i = cur
+        self._pick = i
         return i
 
     def active_targets(self, t: float, known):
