@@ -98,3 +98,57 @@ def test_exit_status_says_whether_the_task_was_achieved(tmp_path, capsys):
     err = capsys.readouterr().err
     assert short == 1 and "not achieved" in err and "time limit" in err
     assert main(["run", str(_short(tmp_path)), "--out", str(tmp_path / "c"), "--seed", "-3"]) == 2
+
+
+def _one_line(capsys) -> str:
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("beaconbot: error: "), err
+    return err[0]
+
+
+def test_a_run_beyond_the_machine_is_refused(tmp_path, capsys, monkeypatch):
+    """Memory is estimated before the run: 1e7 s (a billion control steps) fits no
+    machine; a day at 100 Hz does not fit in 1 GiB free. Nothing is written."""
+    out = tmp_path / "out"
+    assert main(["run", str(_short(tmp_path, 1e7)), "--out", str(out)]) == 2
+    line = _one_line(capsys)
+    assert ": duration: the run would keep about" in line and "GiB" in line
+    import beaconbot.config.cost as cost
+    monkeypatch.setattr(cost, "free_memory", lambda: 2**30)
+    assert main(["run", str(_short(tmp_path, 86400.0)), "--out", str(out)]) == 2
+    assert "more than this machine can spare (1.0 GiB free)" in _one_line(capsys)
+    assert not out.exists()
+
+
+def test_an_estimate_needs_its_beacons_located(tmp_path, capsys):
+    """Task estimate succeeds only on located beacons: a beacon never in view, or one
+    100 m away (range unobservable in 2 s), is not achieved."""
+    spin = (ROOT / "scenarios" / "fig6-spin.toml").read_text()
+    behind = tmp_path / "behind.toml"
+    behind.write_text(spin.replace("omega_amplitude = 1.0", "omega_amplitude = 0.0")
+                      .replace("pos = [1.25, 0.37]", "pos = [-1.3, 0.0]"))
+    far = tmp_path / "far.toml"
+    far.write_text(spin.replace("pos = [1.25, 0.37]", "pos = [100.0, 5.0]")
+                   .replace("duration = 6.0", "duration = 2.0"))
+    assert main(["-q", "run", str(behind), "--out", str(tmp_path / "a")]) == 1
+    assert "beacon 0 never estimated" in capsys.readouterr().err
+    assert main(["-q", "run", str(far), "--out", str(tmp_path / "b")]) == 1
+    assert "of its 100 m range" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("argv, flag", [
+    (["layouts", "--tasks", "gates", "--n", "1", "--camera", '{"noise": 1}'], "--camera: camera.noise: unknown key"),
+    (["layouts", "--tasks", "gates", "--n", "1", "--camera", "[1]"], "--camera: must be a JSON object"),
+    (["layouts", "--tasks", "gates", "--n", "1", "--camera", "{"], "--camera: not JSON"),
+    (["layouts", "--tasks", "gates", "--seeds", "-3"], "--seeds: must be >= 0"),
+    (["layouts", "--tasks", "gates", "--jobs", "0"], "--jobs: must be >= 1"),
+    (["montecarlo", "scenarios/fig6-spin.toml", "--duration", "-1", "--engine", "batch"], "--duration"),
+    (["montecarlo", "scenarios/fig6-spin.toml", "--runs", "10000000000"], "--runs: at most"),
+    (["montecarlo", "scenarios/fig6-spin.toml", "--seed", "-3"], "--seed: must be >= 0"),
+    (["run", "scenarios/beacon.toml", "--seed", "-3"], "--seed: must be >= 0"),
+])
+def test_bad_flags_are_one_line_naming_the_flag(tmp_path, capsys, argv, flag, monkeypatch):
+    monkeypatch.chdir(ROOT)
+    assert main(argv + ["--out", str(tmp_path / "out")]) == 2
+    assert flag in _one_line(capsys)
+    assert not (tmp_path / "out").exists()

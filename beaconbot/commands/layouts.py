@@ -10,12 +10,14 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import sys
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
 
 from beaconbot.errors import BeaconbotError
+from beaconbot.io.files import OutputFolder
 from beaconbot.studies.layouts import TASKS
 
 COLUMNS = ("task", "seed", "success", "time", "lower_bound_time", "time_over_lower_bound",
@@ -54,21 +56,56 @@ def run(args) -> int:
     for t in tasks:
         if t not in TASKS:
             raise BeaconbotError(f"--tasks: unknown task {t!r}; choose from {', '.join(TASKS)}")
+    seeds, camera = _seeds_and_camera(args, tasks)
+    folder = OutputFolder(args.out, ("layouts.csv", "layouts.md")).check()
+    with folder:
+        rows = _run_all(args, [(t, s) for t in tasks for s in seeds], camera)
+        _write(args, tasks, rows)
+    return 0
+
+
+def _seeds_and_camera(args, tasks: list[str]) -> tuple[list[int], dict | None]:
+    """The seeds and the [camera] overrides, checked in this process before any work:
+    a bad value is one line naming the flag (not a worker's traceback)."""
+    from beaconbot.config.checker import ScenarioError
+    from beaconbot.studies.layouts import random_layout
+
     if args.n < 1:
         raise BeaconbotError(f"--n: must be >= 1, got {args.n}")
+    if args.jobs < 1:
+        raise BeaconbotError(f"--jobs: must be >= 1, got {args.jobs}")
     try:
         seeds = [int(s) for s in args.seeds.split(",")] if args.seeds else list(range(args.n))
-        camera = json.loads(args.camera) if args.camera else None
     except ValueError as err:
-        raise BeaconbotError(f"--seeds/--camera: {err}") from None
-    jobs = [(t, s) for t in tasks for s in seeds]
-    rows = []
-    quiet = args.quiet
+        raise BeaconbotError(f"--seeds: {err}") from None
+    bad = [s for s in seeds if not 0 <= s < 2**63]
+    if bad:
+        raise BeaconbotError(f"--seeds: must be >= 0, got {bad[0]}")
+    camera = None
+    if args.camera:
+        try:
+            camera = json.loads(args.camera)
+        except ValueError as err:
+            raise BeaconbotError(f"--camera: not JSON: {err}") from None
+        if not isinstance(camera, dict):
+            raise BeaconbotError("--camera: must be a JSON object of [camera] keys, e.g. "
+                                 '\'{"noise_deg": 1.0}\'')
+    for t in tasks:              # every task's layout with these overrides must load
+        try:
+            random_layout(t, seeds[0], camera=camera)
+        except ScenarioError as err:
+            raise BeaconbotError(f"--camera: {err.key}: {err.reason}") from None
+    return seeds, camera
+
+
+def _run_all(args, jobs: list[tuple[str, int]], camera) -> list[dict]:
+    """Every (task, seed) episode on a process pool, in job order; a bar on a terminal."""
     bar = None
-    if not quiet:
+    if not args.quiet and sys.stderr.isatty():
         from tqdm import tqdm
         bar = tqdm(total=len(jobs), unit="episode")
-    with ProcessPoolExecutor(max_workers=max(1, args.jobs)) as pool:
+    rows = []
+    with ProcessPoolExecutor(max_workers=args.jobs) as pool:
         futs = [pool.submit(run_one, t, s, camera) for t, s in jobs]
         for f in futs:
             rows.append(f.result())
@@ -76,18 +113,23 @@ def run(args) -> int:
                 bar.update(1)
     if bar is not None:
         bar.close()
-    args.out.mkdir(parents=True, exist_ok=True)
+    return rows
+
+
+def _write(args, tasks: list[str], rows: list[dict]) -> None:
+    """layouts.csv and layouts.md (and the table on stdout)."""
+    seeds = args.seeds
+    quiet = args.quiet
     from beaconbot.io.outputs import atomic_write_text
     lines = [",".join(COLUMNS)] + [",".join("" if r[c] is None else str(r[c]) for c in COLUMNS)
                                    for r in rows]
     atomic_write_text(args.out / "layouts.csv", "\n".join(lines) + "\n")
     md = ["# Closed loop over seeded random layouts\n",
           f"`beaconbot layouts --tasks {','.join(tasks)} "
-          + (f"--seeds {args.seeds}" if args.seeds else f"--n {args.n}")
+          + (f"--seeds {seeds}" if seeds else f"--n {args.n}")
           + (f" --camera '{args.camera}'" if args.camera else "") + "`\n",
           "| task | layouts | succeeded | rate | median time / lower bound | failures (seed: reason) |",
           "|---|---|---|---|---|---|"]
-    worst = 1.0
     for t in tasks:
         rs = [r for r in rows if r["task"] == t]
         ok = [r for r in rs if r["success"]]
@@ -96,7 +138,6 @@ def run(args) -> int:
                           + (f", {r['collisions']} collision(s)" if r["collisions"] else "")
                           for r in rs if not r["success"]) or "none"
         rate = len(ok) / len(rs)
-        worst = min(worst, rate)
         md.append(f"| {t} | {len(rs)} | {len(ok)} | {rate:.0%} | "
                   f"{np.median(ratio) if ratio else float('nan'):.2f} | {fails} |")
         if not quiet:
@@ -104,4 +145,3 @@ def run(args) -> int:
     atomic_write_text(args.out / "layouts.md", "\n".join(md) + "\n")
     if not quiet:
         print(f"report: {args.out / 'layouts.md'}, {args.out / 'layouts.csv'}")
-    return 0

@@ -15,11 +15,19 @@ times, failures). Each episode equals `beaconbot run` of its layout and seed."""
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import math
 import sys
 
+from beaconbot.config.cost import check_runs_affordable, estimate_cost, estimator_run_bytes
 from beaconbot.errors import BeaconbotError
+from beaconbot.io.files import OutputFolder
 
 ENGINES = ("estimator", "batch")
+#: the most runs one command makes (each is a seed; more is a sweep, not a Monte Carlo)
+MAX_RUNS = 1_000_000
+#: what montecarlo writes into --out (and removes from an earlier run)
+MONTECARLO_OUTPUTS = ("montecarlo.csv", "summary.json", "montecarlo.png", "episodes.csv")
 LAYOUTS = ("random", "scenario")
 
 
@@ -65,16 +73,24 @@ def run(args) -> int:
         for opt in ("layout", "duration", "threads"):
             if getattr(args, opt, None) is not None:
                 raise BeaconbotError(f"--{opt}: only with --engine batch")
+    duration = getattr(args, "duration", None)
+    if duration is not None and not (math.isfinite(duration) and duration > 0):
+        raise BeaconbotError(f"--duration: must be a finite number > 0, got {duration}")
+    if args.runs > MAX_RUNS:
+        raise BeaconbotError(f"--runs: at most {MAX_RUNS:,}, got {args.runs:,}")
     sc = load_scenario(args.scenario)
+    folder = OutputFolder(args.out, MONTECARLO_OUTPUTS).check()
     if engine == "batch":
-        return _run_batch(args, sc)
+        return _run_batch(args, sc, folder)
     from beaconbot.studies.montecarlo import run_montecarlo, write_outputs
 
     if sc.task != "estimate":
         raise BeaconbotError(f"{args.scenario}: task: montecarlo needs task = \"estimate\", got "
                              f"{sc.task!r} (closed-loop tasks: --engine batch)")
-    res = run_montecarlo(sc, args.runs, seed=args.seed)
-    summary = write_outputs(res, args.out, plots=not args.no_plots)
+    check_runs_affordable(sc, args.runs, per_run=estimator_run_bytes(sc))
+    with folder:
+        res = run_montecarlo(sc, args.runs, seed=args.seed)
+        summary = write_outputs(res, args.out, plots=not args.no_plots)
     best = summary["best_filter"]
     h = summary["filters"][best]
     print(f"{args.runs} runs in {res.elapsed_s:.2f} s; best filter {best}: final RMSE "
@@ -90,7 +106,7 @@ def run(args) -> int:
     return 0
 
 
-def _run_batch(args, sc) -> int:
+def _run_batch(args, sc, folder) -> int:
     from beaconbot.studies.montecarlo_loop import (
         run_loop_montecarlo,
         write_loop_outputs,
@@ -100,10 +116,14 @@ def _run_batch(args, sc) -> int:
         raise BeaconbotError(f"--threads: must be >= 0, got {args.threads}")
     quiet = getattr(args, "quiet", False)
     log = None if quiet else (lambda s: print(s, file=sys.stderr, flush=True))
-    out = run_loop_montecarlo(sc, args.runs, seed=args.seed,
-                              random_layout=(args.layout or "random") == "random",
-                              duration=args.duration, nthread=args.threads or 0, log=log)
-    s = write_loop_outputs(sc, out, args.out)
+    one = sc if args.duration is None else dataclasses.replace(
+        sc, duration=min(sc.duration, args.duration))
+    check_runs_affordable(one, args.runs, per_run=estimate_cost(one).memory_total)
+    with folder:
+        out = run_loop_montecarlo(sc, args.runs, seed=args.seed,
+                                  random_layout=(args.layout or "random") == "random",
+                                  duration=args.duration, nthread=args.threads or 0, log=log)
+        s = write_loop_outputs(sc, out, args.out)
     if not quiet:
         t = s["time_s_completed"]
         lo, hi = s["success_rate_95"]

@@ -54,6 +54,7 @@ def run(args) -> int:
 
 
 def _run(args, caught: list[str]) -> int:
+    from beaconbot.config.cost import check_affordable
     from beaconbot.config.load import load_scenario
     from beaconbot.episode.loop import Episode, recorded_filters
     from beaconbot.io.files import OutputFolder
@@ -63,13 +64,15 @@ def _run(args, caught: list[str]) -> int:
         raise BeaconbotError(f"--seed: must be >= 0, got {args.seed}")
     sc = load_scenario(args.scenario)
     folder = OutputFolder(args.out, EPISODE_OUTPUTS).check()
+    cost = check_affordable(sc, args.out, filters=len(recorded_filters(sc)))
     # the whole set-up (model, timing, parts) before anything is written: bad input in it
     # is one line and exit 2 with the folder untouched
     episode = Episode(sc, seed=args.seed, scene=args.model, filters=recorded_filters(sc))
     if caught:
         return _interrupted(caught, None, args)
     with folder:
-        feedback, bar = _feedback(args, sc, caught)
+        _warn_ignored(sc, episode)       # after the last refusal: a refusal stays one line
+        feedback, bar = _feedback(args, sc, caught, cost)
         rec = episode.run(**feedback)
         if bar is not None:
             bar.close()
@@ -94,24 +97,63 @@ def _run(args, caught: list[str]) -> int:
     return 0
 
 
-def _feedback(args, sc, caught: list[str]):
-    """(progress (a bar on a terminal) and stop_flag (the signals) for run_episode, the
-    bar or None)."""
+def _warn_ignored(sc, episode) -> None:
+    """A warning line for each key the file gives that this run does not use."""
+    from beaconbot.cli import printable
+    notes = list(sc.ignored)
+    d = episode.task.camera_d
+    if sc.camera.offset_d != 0.0 and abs(sc.camera.offset_d - d) > 1e-9:
+        notes.append(("camera.offset_d", f"ignored in MuJoCo runs: the camera sits where "
+                      f"the model puts it, {d:g} m behind the axle (the kinematic "
+                      "estimator of `beaconbot montecarlo` uses the key)"))
+    for key, why in notes:
+        print(f"beaconbot: warning: {printable(f'{sc.path}: {key}: {why}')}", file=sys.stderr)
+
+
+def _feedback(args, sc, caught: list[str], cost):
+    """(progress and stop_flag (the signals) for Episode.run, the bar or None): a bar on
+    a terminal; elsewhere a line every PROGRESS_S of wall time, so that a long run
+    never looks hung."""
     progress = bar = None
     if not args.quiet and sys.stderr.isatty():
         from tqdm import tqdm
         bar = tqdm(total=round(sc.duration), unit="sim s", leave=False)
         progress = lambda t: bar.update(1)  # noqa: E731
+    elif not args.quiet:
+        progress = _progress_lines(sc)
     announced: list[bool] = []
 
     def stop_flag() -> bool:
         if not announced:      # once, after the first step: the set-up went through
             announced.append(True)
             if not args.quiet:
-                print(f"beaconbot: running {sc.name} ({sc.duration:g} s simulated; Ctrl-C "
-                      "stops it and keeps what was simulated)", file=sys.stderr, flush=True)
+                from beaconbot.config.cost import describe
+                print(f"beaconbot: running {sc.name} ({sc.duration:g} s simulated: "
+                      f"{describe(cost)}; Ctrl-C stops it and keeps what was simulated)",
+                      file=sys.stderr, flush=True)
         return bool(caught)
     return dict(progress=progress, stop_flag=stop_flag), bar
+
+
+#: s of wall time between progress lines when stderr is not a terminal
+PROGRESS_S = 30.0
+
+
+def _progress_lines(sc):
+    """A progress callback printing `t of T s simulated, N s wall, about M s left`."""
+    import time
+    start = time.monotonic()
+    last = [start]
+
+    def progress(t: float) -> None:
+        now = time.monotonic()
+        if now - last[0] < PROGRESS_S:
+            return
+        last[0] = now
+        left = (now - start) * (sc.duration - t) / max(t, 1e-9)
+        print(f"beaconbot: {sc.name}: t = {t:.0f} of {sc.duration:g} s simulated, "
+              f"{now - start:.0f} s wall, about {left:.0f} s left", file=sys.stderr, flush=True)
+    return progress
 
 
 def _interrupted(caught: list[str], summary, args) -> int:

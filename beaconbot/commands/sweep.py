@@ -28,13 +28,20 @@ def add_parser(sub) -> argparse.ArgumentParser:
 
 
 def run(args) -> int:
-    from beaconbot.studies.sweep import load_spec, run_sweep, write_sweep
+    from beaconbot.io.files import OutputFolder
+    from beaconbot.studies.sweep import load_spec
 
     if args.workers is not None and args.workers < 1:
         raise BeaconbotError(f"--workers: must be >= 1, got {args.workers}")
-    if args.out.exists() and not args.out.is_dir():
-        raise BeaconbotError(f"--out {args.out}: exists and is not a folder")
+    folder = OutputFolder(args.out, ("sweep.csv", "sweep.json")).check()
     spec = load_spec(args.spec)
+    with folder:
+        return _run(args, spec)
+
+
+def _run(args, spec) -> int:
+    from beaconbot.studies.sweep import run_sweep, write_sweep
+
     bar = None
     progress = None
     if not args.quiet and sys.stderr.isatty():

@@ -1,8 +1,12 @@
-"""`beaconbot validate [--out DIR]`: MuJoCo against the reference models.
+"""`beaconbot validate [--out DIR | --update-report]`: MuJoCo against the reference models.
 
-Runs the cases of `validation/cases.toml` (see `beaconbot.validate`), writes report.md,
-results.json and plots to DIR (default validation/report) and exits 0 when every case
-meets its tolerance, 1 when one misses. Bad input raises BeaconbotError (exit 2 in cli).
+Runs the cases of `validation/cases.toml` (see `beaconbot.studies.validate`), writes
+report.md, results.json, validation.rrd and plots to DIR (default out/validation;
+`--update-report` writes the committed report in validation/report instead) and exits 0
+when every case meets its tolerance, 1 when one misses, 2 on bad input (nothing run).
+DIR is checked before the suite runs and claimed as `beaconbot run` claims its folder:
+the earlier run's report, results, recording and plots are removed (a convergence study's
+results are kept: without --convergence the report reuses them).
 """
 
 from __future__ import annotations
@@ -19,7 +23,9 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         "paper's and the kinematic reference models; write a report; exit non-zero when a "
         "case misses its tolerance.")
     p.add_argument("--out", type=Path, default=None,
-                   help="output directory (default: validation/report)")
+                   help="output directory (default: out/validation)")
+    p.add_argument("--update-report", action="store_true",
+                   help="write the committed report, validation/report/")
     p.add_argument("--cases", type=Path, default=None,
                    help="cases file (default: validation/cases.toml)")
     p.add_argument("--model", type=Path, default=None,
@@ -35,8 +41,28 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 def run(args) -> int:
     from beaconbot.studies import validate
 
+    from beaconbot.errors import BeaconbotError
+    from beaconbot.io.files import OutputFolder
+
     quiet = getattr(args, "quiet", False)
-    out = validate.DEFAULT_OUT if args.out is None else args.out
+    if getattr(args, "update_report", False):
+        if args.out is not None:
+            raise BeaconbotError("--update-report: writes validation/report; not with --out")
+        out = validate.COMMITTED_REPORT
+    else:
+        out = Path("out/validation") if args.out is None else args.out
+    folder = OutputFolder(out, VALIDATE_OUTPUTS).check()
+    if args.cases is not None:
+        validate.load_cases(args.cases)         # a bad cases file: exit 2 before writing
+    with folder:
+        return _run(args, validate, out, quiet)
+
+
+#: what a validation run writes (and removes from an earlier one)
+VALIDATE_OUTPUTS = ("report.md", "results.json", "validation.rrd", "case_*.png", "slip_*.png")
+
+
+def _run(args, validate, out: Path, quiet: bool) -> int:
     res = validate.run_suite(cases=args.cases, model_path=args.model, out_dir=out,
                              only=args.case, convergence=args.convergence,
                              plots=not args.no_plots,

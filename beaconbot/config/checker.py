@@ -9,7 +9,6 @@ values through a `_Checker`; `beaconbot.config.load` reads the file and attaches
 from __future__ import annotations
 
 import math
-import re
 from pathlib import Path
 from typing import Any
 
@@ -63,7 +62,10 @@ class _Checker:
         """A finite number as float, within the bounds given (lo/hi closed unless *_open)."""
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             self.fail(key, f"must be a number, got {_tname(value)}")
-        x = float(value)
+        try:
+            x = float(value)
+        except OverflowError:       # an integer of hundreds of digits
+            self.fail(key, f"must be finite, got an integer of {len(str(abs(value)))} digits")
         if not math.isfinite(x):
             self.fail(key, f"must be finite, got {value!r}")
         if positive and not x > 0:
@@ -76,12 +78,16 @@ class _Checker:
             self.fail(key, f"must be {'<' if hi_open else '<='} {hi}, got {value!r}")
         return x
 
-    def integer(self, value: Any, key: str, *, lo: int | None = None) -> int:
-        """An integer (not a boolean), >= lo if given."""
+    def integer(self, value: Any, key: str, *, lo: int | None = None,
+                hi: int = 2**63 - 1) -> int:
+        """An integer (not a boolean), >= lo if given, <= hi (default: what a 64-bit
+        integer holds)."""
         if isinstance(value, bool) or not isinstance(value, int):
             self.fail(key, f"must be an integer, got {_tname(value)}")
         if lo is not None and value < lo:
-            self.fail(key, f"must be >= {lo}, got {value!r}")
+            self.fail(key, f"must be >= {lo}, got {_short(value)}")
+        if value > hi:
+            self.fail(key, f"must be <= {hi}, got {_short(value)}")
         return int(value)
 
     def boolean(self, value: Any, key: str) -> bool:
@@ -118,10 +124,40 @@ def _short(v: Any) -> str:
 
 
 
-_HEADER = re.compile(r"^\s*(\[\[?)\s*([A-Za-z0-9_.\-\s\"']+?)\s*\]\]?\s*(#.*)?$")
+_NAME_CHARS = frozenset("ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789_.-\"' \t")
+_KEY_CHARS = frozenset("ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789_-")
 
 
-_ASSIGN = re.compile(r"^\s*([A-Za-z0-9_\-]+)\s*=")
+def _header(raw: str) -> tuple[str, str] | None:
+    """("[" or "[[", the table's name) of a table header line, or None. A plain scan:
+    the regular expression it replaces backtracked cubically on a line of spaces."""
+    s = raw.strip()
+    if not s.startswith("["):
+        return None
+    kind = "[[" if s.startswith("[[") else "["
+    end = s.find("]", len(kind))
+    if end < 0:
+        return None
+    name, rest = s[len(kind):end], s[end + 1:]
+    if kind == "[[":
+        if not rest.startswith("]"):
+            return None
+        rest = rest[1:]
+    rest = rest.strip()
+    if (rest and not rest.startswith("#")) or not name.strip() or set(name) - _NAME_CHARS:
+        return None
+    return kind, name.strip()
+
+
+def _assigned(raw: str) -> str | None:
+    """The bare key a `key = value` line assigns, or None."""
+    s = raw.lstrip()
+    k = 0
+    while k < len(s) and s[k] in _KEY_CHARS:
+        k += 1
+    if k == 0 or not s[k:].lstrip(" \t").startswith("="):
+        return None
+    return s[:k]
 
 
 def _locate(text: str, key: str) -> int | None:
@@ -131,10 +167,10 @@ def _locate(text: str, key: str) -> int | None:
     where: dict[str, int] = {}
     table, counts = "", {}
     for n, raw in enumerate(text.splitlines(), 1):
-        h = _HEADER.match(raw)
+        h = _header(raw)
         if h:
-            name = h.group(2).strip().replace('"', "").replace("'", "")
-            if h.group(1) == "[[":
+            name = h[1].replace('"', "").replace("'", "")
+            if h[0] == "[[":
                 counts[name] = counts.get(name, -1) + 1
                 table = f"{name}[{counts[name]}]"
                 where.setdefault(name, n)
@@ -142,9 +178,9 @@ def _locate(text: str, key: str) -> int | None:
                 table = name
             where.setdefault(table, n)
             continue
-        a = _ASSIGN.match(raw)
+        a = _assigned(raw)
         if a:
-            full = f"{table}.{a.group(1)}" if table else a.group(1)
+            full = f"{table}.{a}" if table else a
             where.setdefault(full, n)
     k = key
     while k:

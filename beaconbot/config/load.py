@@ -32,6 +32,8 @@ from here as before.
 
 from __future__ import annotations
 
+import os
+import stat
 import tomllib
 from pathlib import Path
 
@@ -57,28 +59,72 @@ from beaconbot.config.tables import (  # noqa: F401  (CONTROL_KEYS re-exported)
 )
 
 
+#: bytes: the largest scenario file read (the biggest shipped one is under 3 KB; a
+#: 1000-beacon arena is about 40 KB)
+MAX_FILE_BYTES = 4 * 2**20
+#: nesting of arrays and tables the TOML parser is given (a scenario needs 4)
+MAX_NESTING = 32
+
+
 def load_scenario(path: str | Path) -> Scenario:
-    """Read and validate one scenario file; raise ScenarioError on any problem."""
+    """Read and validate one scenario file; raise ScenarioError on any problem.
+
+    Only a regular file of at most MAX_FILE_BYTES is read (a FIFO, a device such as
+    /dev/zero or a huge file is refused before reading), through a size-limited read."""
+    return parse_scenario(read_text_file(path), str(path))
+
+
+def read_text_file(path: str | Path, limit: int = MAX_FILE_BYTES) -> str:
+    """The UTF-8 text of a regular file of at most `limit` bytes (scenario and sweep
+    files); anything else is a ScenarioError(path, "file", why), raised before reading."""
     path = Path(path)
     try:
-        text = path.read_bytes().decode("utf-8")
+        with open(path, "rb", opener=_open_nonblocking) as f:
+            st = os.fstat(f.fileno())
+            if stat.S_ISDIR(st.st_mode):
+                raise IsADirectoryError
+            if not stat.S_ISREG(st.st_mode):
+                raise ScenarioError(path, "file", "is not a regular file (a pipe, a device "
+                                    "or a socket)")
+            if st.st_size > limit:
+                raise ScenarioError(path, "file", f"is {st.st_size:,} bytes; at most "
+                                    f"{limit:,} are read")
+            data = f.read(limit + 1)
+        if len(data) > limit:
+            raise ScenarioError(path, "file", f"is larger than {limit:,} bytes")
+        return data.decode("utf-8")
     except FileNotFoundError:
         raise ScenarioError(path, "file", "no such file") from None
     except IsADirectoryError:
-        raise ScenarioError(path, "file", "is a directory, not a scenario file") from None
+        raise ScenarioError(path, "file", "is a directory, not a file") from None
     except UnicodeDecodeError as e:
         raise ScenarioError(path, "file", f"not UTF-8 text ({e.reason} at byte {e.start})") from None
     except OSError as e:
         raise ScenarioError(path, "file", f"cannot read: {e.strerror}") from None
-    return parse_scenario(text, str(path))
+
+
+def parse_toml(text: str, file: str) -> dict:
+    """tomllib.loads with the nesting bounded first (ScenarioError on a syntax error)."""
+    deep = _nesting_beyond(text, MAX_NESTING)
+    if deep is not None:
+        raise ScenarioError(file, "syntax", f"arrays or tables nested more than {MAX_NESTING} "
+                            "deep", deep)
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as e:
+        raise ScenarioError(file, "syntax", str(e)) from None
+    except RecursionError:      # a nesting the count missed: still one line
+        raise ScenarioError(file, "syntax", "nested too deeply") from None
+
+
+def _open_nonblocking(path, flags):
+    """open(2) that does not wait for a FIFO's writer (the file type is checked next)."""
+    return os.open(path, flags | getattr(os, "O_NONBLOCK", 0))
 
 
 def parse_scenario(text: str, file: str = "<string>") -> Scenario:
     """Validate scenario TOML text (see load_scenario)."""
-    try:
-        doc = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as e:
-        raise ScenarioError(file, "syntax", str(e)) from None
+    doc = parse_toml(text, file)
     try:
         return scenario_from_dict(doc, file)
     except ScenarioError as e:
@@ -88,9 +134,44 @@ def parse_scenario(text: str, file: str = "<string>") -> Scenario:
         raise
 
 
-def scenario_from_dict(doc: dict, file: str = "<dict>") -> Scenario:
-    """Validate an already-parsed TOML document."""
-    c = _Checker(file)
+def _nesting_beyond(text: str, limit: int) -> int | None:
+    """The line where brackets or braces outside strings and comments nest deeper than
+    `limit`, or None: a linear scan, so a hostile file cannot make the parser recurse."""
+    if text.count("[") + text.count("{") <= limit:
+        return None
+    depth, line, quote, i, n = 0, 1, "", 0, len(text)
+    while i < n:
+        ch = text[i]
+        if ch == "\n":
+            line += 1
+        if quote:
+            if ch == "\\" and quote[0] == '"':
+                i += 1
+                line += text.startswith("\n", i)
+            elif text.startswith(quote, i):
+                i += len(quote) - 1
+                quote = ""
+        elif ch == "#":
+            j = text.find("\n", i)
+            i = n if j < 0 else j - 1
+        elif ch in "\"'":
+            quote = ch * 3 if text.startswith(ch * 3, i) else ch
+            i += len(quote) - 1
+        elif ch in "[{":
+            depth += 1
+            if depth > limit:
+                return line
+        elif ch in "]}":
+            depth = max(0, depth - 1)
+        i += 1
+    return None
+
+
+def scenario_from_dict(doc: dict, file: str = "<dict>", *, checker=None) -> Scenario:
+    """Validate an already-parsed TOML document. checker: the `_Checker` to check it with
+    (default a plain one; `beaconbot.config.reference` passes one that records every
+    check, which is how the scenario reference is written from the loader itself)."""
+    c = checker or _Checker(file)
     c.table(doc, "(top level)")
     c.keys(doc, "", ("name", "task", "duration", "seed", "laps", "robot", "camera",
                      "beacons", "stages", "motion", "estimate", "control", "faults"))
@@ -121,10 +202,12 @@ def scenario_from_dict(doc: dict, file: str = "<dict>") -> Scenario:
     _check_moving(c, beacons, task, entry)
     if not camera.identities and not entry.anonymous:
         c.fail("camera.identities", ANONYMOUS_ONLY())
+    ignored = ((("stages", f"task {task} does not use stages; they are ignored"),)
+               if stages and entry.stages == "ignored" else ())
     return Scenario(name=name, task=task, duration=duration, seed=seed, laps=laps,
                     robot=robot, camera=camera, beacons=beacons, stages=stages,
                     motion=motion, estimate=estimate, control=control, faults=faults,
-                    path=file)
+                    path=file, ignored=ignored)
 
 
 def ANONYMOUS_ONLY() -> str:   # noqa: N802 (a message)

@@ -163,6 +163,8 @@ class Scenario:
     control: dict = field(default_factory=dict)   # [control] overrides of control.ControlConfig
     faults: FaultsConfig = field(default_factory=FaultsConfig)
     path: str = "<memory>"
+    #: (dotted key, why) of what the file gives but the task does not use (warned about)
+    ignored: tuple[tuple[str, str], ...] = ()
 
 
 #: [control] active: information-seeking motion in the closed loop (beaconbot.active_control)

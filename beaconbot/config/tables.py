@@ -53,7 +53,7 @@ def _laps(c: _Checker, doc: dict, task: str, entry) -> int | None:
     if "laps" in doc:
         if not entry.laps:
             c.fail("laps", f"only for task {' or '.join(_tasks_with('laps'))}, not {task}")
-        return c.integer(doc["laps"], "laps", lo=1)
+        return c.integer(doc["laps"], "laps", lo=1, hi=1000)
     if entry.laps:
         c.fail("laps", f"missing (task {task} needs a lap count >= 1)")
     return None
@@ -86,10 +86,26 @@ def _check_moving(c: _Checker, beacons: tuple[Beacon, ...], task: str, entry) ->
 
 
 def _robot(c: _Checker, t: Any) -> RobotConfig:
-    """[robot]: the start pose (x, y, heading) in m, m, rad."""
+    """[robot]: the start pose, `start = [x, y, heading]` in m, m, rad or `start_deg =
+    [x, y, heading]` in m, m, deg (angles are radians unless the key ends in _deg): within
+    1000 m of the origin (as beacons), the heading within +-2 pi (a larger one is most
+    likely degrees, and the message says so) or +-360 deg."""
     t = c.table(t, "robot")
-    c.keys(t, "robot", ("start",))
-    start = c.vector(t.get("start", [0.0, 0.0, 0.0]), "robot.start", 3)
+    c.keys(t, "robot", ("start", "start_deg"))
+    if "start" in t and "start_deg" in t:
+        c.fail("robot.start_deg", "give start (heading in rad) or start_deg, not both")
+    key = "robot.start_deg" if "start_deg" in t else "robot.start"
+    start = c.vector(t.get(key.split(".")[1], [0.0, 0.0, 0.0]), key, 3)
+    if max(abs(start[0]), abs(start[1])) > 1000.0:
+        c.fail(key, "the position must lie within 1000 m of the origin")
+    if key == "robot.start_deg":
+        if abs(start[2]) > 360.0:
+            c.fail("robot.start_deg[2]", f"the heading is in degrees, within +-360; got {start[2]:g}")
+        start = (start[0], start[1], math.radians(start[2]))
+    elif abs(start[2]) > 2 * math.pi:
+        c.fail("robot.start[2]", f"the heading is in radians, within +-2 pi; got {start[2]:g}"
+               + (f" (in degrees? then write start_deg = [{start[0]:g}, {start[1]:g}, "
+                  f"{start[2]:g}])" if abs(start[2]) <= 360 else ""))
     return RobotConfig(start=start)  # type: ignore[arg-type]
 
 
@@ -112,13 +128,11 @@ def _camera(c: _Checker, t: Any) -> CameraConfig:
         kw["mode"] = c.string(t["mode"], "camera.mode", CAMERA_MODES)
     if "identities" in t:
         kw["identities"] = c.boolean(t["identities"], "camera.identities")
-    for k in ("detection_probability", "dropout_probability", "outlier_probability"):
+    # a camera that detects nothing (0) or loses every frame (1) sees nothing
+    for k, opens in (("detection_probability", dict(lo_open=True)),
+                     ("dropout_probability", dict(hi_open=True)), ("outlier_probability", {})):
         if k in t:
-            kw[k] = c.number(t[k], f"camera.{k}", lo=0.0, hi=1.0)
-    if "detection_probability" in kw and kw["detection_probability"] == 0.0:
-        c.fail("camera.detection_probability", "must be > 0 (the camera would see nothing)")
-    if "dropout_probability" in kw and kw["dropout_probability"] == 1.0:
-        c.fail("camera.dropout_probability", "must be < 1 (every frame would be lost)")
+            kw[k] = c.number(t[k], f"camera.{k}", lo=0.0, hi=1.0, **opens)
     if "clutter_rate" in t:
         kw["clutter_rate"] = c.number(t["clutter_rate"], "camera.clutter_rate", nonneg=True, hi=100.0)
     if "offset_d" in t:
@@ -201,7 +215,8 @@ def _motion(c: _Checker, t: Any) -> MotionConfig:
 
 
 def _estimate(c: _Checker, t: Any) -> EstimateConfig:
-    """[estimate]: the filters (each once) and their prior, gate and substep."""
+    """[estimate]: the filters (each once) and their prior (range sigma up to 100 m, the
+    nominal range up to 1000 m: the field is 20 m), gate and substep."""
     t = c.table(t, "estimate")
     c.keys(t, "estimate", ("filters", "prior_sigma_range", "prior_sigma_bearing_deg",
                            "prior_range", "gate_nis", "substep_s"))
@@ -215,14 +230,15 @@ def _estimate(c: _Checker, t: Any) -> EstimateConfig:
         c.fail("estimate.filters", "lists a filter twice")
     gate = t.get("gate_nis", None)
     if gate is not None:
-        gate = c.number(gate, "estimate.gate_nis", positive=True)
+        gate = c.number(gate, "estimate.gate_nis", positive=True, hi=1e6)
     return EstimateConfig(
         filters=names,
         prior_sigma_range=c.number(t.get("prior_sigma_range", d.prior_sigma_range),
-                                   "estimate.prior_sigma_range", positive=True),
+                                   "estimate.prior_sigma_range", positive=True, hi=100.0),
         prior_sigma_bearing_deg=c.number(t.get("prior_sigma_bearing_deg", d.prior_sigma_bearing_deg),
                                          "estimate.prior_sigma_bearing_deg", positive=True, hi=90.0),
-        prior_range=c.number(t.get("prior_range", d.prior_range), "estimate.prior_range", positive=True),
+        prior_range=c.number(t.get("prior_range", d.prior_range), "estimate.prior_range",
+                             positive=True, hi=1000.0),
         gate_nis=gate,
         substep_s=c.number(t.get("substep_s", d.substep_s), "estimate.substep_s",
                            positive=True, hi=1.0),

@@ -26,7 +26,9 @@ import math
 
 import numpy as np
 
+from beaconbot.config.cost import check_affordable
 from beaconbot.config.schema import ControlConfig, Scenario
+from beaconbot.errors import BeaconbotError
 from beaconbot.episode.record import EpisodeRecord, Recorder
 from beaconbot.faults.base import FaultSet, ReportContext
 from beaconbot.geometry import touch_reach, world_to_body
@@ -46,6 +48,10 @@ class EpisodeTask(control.Task):
     def __init__(self, scenario: Scenario, physics, *, seed: int | None = None,
                  control: ControlConfig | None = None):
         super().__init__()
+        check_affordable(scenario)      # a record beyond this machine: refused, not begun
+        if seed is not None and (isinstance(seed, bool) or not isinstance(seed, (int, np.integer))
+                                 or not 0 <= seed < 2**63):
+            raise BeaconbotError(f"seed: must be an integer from 0 to 2**63 - 1, got {seed!r}")
         self.sc = scenario
         self.seed = scenario.seed if seed is None else int(seed)
         self.cfg = control or ControlConfig(**scenario.control)

@@ -15,6 +15,8 @@
 from __future__ import annotations
 
 import contextlib
+import json
+import math
 import errno
 import fcntl
 import os
@@ -56,14 +58,35 @@ def atomic_write_text(path: Path, text: str) -> None:
         f.write(text)
 
 
-def unique_temp(path: Path) -> Path:
-    """A unique temporary name beside `path`, for writers that take a file name (the
-    rerun recording, the MP4 encoder); the caller renames it into place."""
+def unique_temp(path: Path, suffix: str = "") -> Path:
+    """A unique temporary name beside `path` (`.NAME.XXXXXXXX.tmp` + suffix: an encoder
+    that picks its format by extension gets suffix ".mp4"), for writers that take a file
+    name (the rerun recording, the MP4 encoder); the caller renames it into place."""
     fd, tmp = tempfile.mkstemp(dir=Path(path).parent, prefix=f".{Path(path).name}.",
-                               suffix=".tmp")
+                               suffix=".tmp" + suffix)
     os.close(fd)
     os.chmod(tmp, 0o666 & ~_UMASK)
     return Path(tmp)
+
+
+def finite_json(obj):
+    """obj with every non-finite float (NaN, +-inf) replaced by None, recursively through
+    dicts, lists and tuples; numpy scalars become Python numbers."""
+    if isinstance(obj, dict):
+        return {k: finite_json(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [finite_json(v) for v in obj]
+    if hasattr(obj, "item") and getattr(obj, "shape", None) == ():     # numpy scalar
+        obj = obj.item()
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    return obj
+
+
+def strict_json(obj, **kw) -> str:
+    """json.dumps of `finite_json(obj)` that refuses NaN (the JSON standard has none:
+    a missing value is null), with a final newline."""
+    return json.dumps(finite_json(obj), allow_nan=False, **kw) + "\n"
 
 
 def _why_unusable(out: Path) -> str | None:
@@ -89,6 +112,8 @@ class OutputFolder:
     writes (earlier copies are removed when the folder is claimed)."""
 
     def __init__(self, path, own: tuple[str, ...] = ()):
+        """path: the folder; own: the file names (or glob patterns such as "case_*.png")
+        this kind of run writes there."""
         self.path, self.own = Path(path), tuple(own)
         self._lock = None
 
@@ -125,10 +150,11 @@ class OutputFolder:
     def _clear(self) -> None:
         """Remove what an earlier run of this kind left (and stale temporary files)."""
         for name in self.own:
-            with contextlib.suppress(FileNotFoundError):
-                (self.path / name).unlink()
-        for name in self.own:
-            for tmp in self.path.glob(f".{name}.*.tmp"):
+            for old in self.path.glob(name):
+                if old.is_file() or old.is_symlink():
+                    with contextlib.suppress(FileNotFoundError):
+                        old.unlink()
+            for tmp in self.path.glob(f".{name}.*.tmp*"):
                 with contextlib.suppress(OSError):
                     tmp.unlink()
 

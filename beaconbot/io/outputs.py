@@ -7,11 +7,10 @@ a crash or a kill never leaves a half-written summary or CSV. Numbers are writte
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 from beaconbot.episode.record import TRAJECTORY_COLUMNS, EpisodeRecord
-from beaconbot.io.files import atomic_write_text
+from beaconbot.io.files import atomic_write_text, strict_json
 from beaconbot.io.estimate_csv import (
     EstimateRecord,
     MeasurementRecord,
@@ -47,5 +46,5 @@ def write_episode(rec: EpisodeRecord, out: Path, *, extra_summary: dict | None =
     summary = rec.summary()
     if extra_summary:
         summary.update(extra_summary)
-    atomic_write_text(out / "summary.json", json.dumps(summary, indent=2, sort_keys=False) + "\n")
+    atomic_write_text(out / "summary.json", strict_json(summary, indent=2))
     return summary

@@ -15,6 +15,8 @@ from pathlib import Path
 import numpy as np
 import rerun as rr
 
+from beaconbot.io.files import unique_temp
+
 TIMELINE = "sim_time"
 
 
@@ -25,11 +27,11 @@ def recording_file(path, application_id: str, recording_id, blueprint):
     Simulated time is the only timeline (rerun's wall-clock and tick timelines are off,
     so the same run gives the same content). The file is written under a temporary name
     and renamed into place once the stream is flushed and closed; on an error the
-    stream is closed and nothing is renamed.
+    stream is closed, nothing is renamed and the temporary file is removed.
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
+    tmp = unique_temp(path)
     rs = rr.RecordingStream(application_id, recording_id=recording_id)
     rs.set_log_time_enabled(False)       # simulated time is the only timeline
     rs.set_log_tick_enabled(False)
@@ -37,8 +39,11 @@ def recording_file(path, application_id: str, recording_id, blueprint):
         rs.save(tmp, default_blueprint=blueprint)
         yield rs
         rs.flush()
-    finally:
+    except BaseException:
         rs.disconnect()
+        tmp.unlink(missing_ok=True)      # a failed recording leaves no temporary file
+        raise
+    rs.disconnect()
     os.replace(tmp, path)
 
 

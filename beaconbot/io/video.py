@@ -29,6 +29,7 @@ import mujoco
 import numpy as np
 
 from beaconbot.sim.render import SHADOW_SIZE, RenderError, offscreen_context  # noqa: F401 (RenderError: part of this API)
+from beaconbot.io.files import unique_temp
 from beaconbot.sim.robot import Robot
 
 
@@ -173,7 +174,7 @@ def render_video(rec, world, path, *, fps: int = 30, size: tuple[int, int] = (64
     path.parent.mkdir(parents=True, exist_ok=True)
     replay = _Replay(rec, world, size, view, pip, shadows)
     _times, rows = frame_rows(rec.traj[:, 0], fps)
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}.mp4")
+    tmp = unique_temp(path, ".mp4")
     writer = None
     try:
         writer = imageio.get_writer(tmp, fps=fps, codec="libx264", pixelformat="yuv420p",

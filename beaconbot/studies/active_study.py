@@ -25,7 +25,6 @@ Run: python -m beaconbot.active_study --out docs [--runs 200]
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import time
 from dataclasses import replace
@@ -33,6 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
+from beaconbot.io.files import atomic_write_text, strict_json
 from beaconbot.config.load import load_scenario
 from beaconbot.config.paths import ROOT as PROJECT_ROOT
 from beaconbot.geometry import CameraGeometry
@@ -242,7 +242,7 @@ def main(argv=None) -> None:
                rule="per run: first time after which |error| < 5% of the true camera range",
                results=table, elapsed_s=timing)
     doc["horizon_sweep"] = horizon_sweep(args.runs, duration=args.duration)
-    (out / "active-sensing.json").write_text(json.dumps(doc, indent=2) + "\n")
+    atomic_write_text(out / "active-sensing.json", strict_json(doc, indent=2))
     for label, a in table.items():
         print(f"{label:34s} median {a['median_s']}  IQR {a['q25_s']}-{a['q75_s']}  "
               f"conv {a['converged_fraction']:.2f}  rmse-rule {a['rmse_rule_s']}  "

@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 import math
 import os
 import sys
@@ -23,6 +22,8 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
+
+from beaconbot.io.files import atomic_write_text, strict_json
 
 
 def run_one(task: str, seed: int, mode: str, weight: float | None = None) -> dict:
@@ -122,7 +123,7 @@ def main(argv=None) -> int:
     doc = {"command": "python -m beaconbot.active_tasks " + " ".join(argv),
            "layouts": a.n, "summary": summ, "runs": rows,
            "wall_s": round(time.perf_counter() - w0, 1)}
-    (a.out / "active-tasks.json").write_text(json.dumps(doc, indent=1) + "\n")
+    atomic_write_text(a.out / "active-tasks.json", strict_json(doc, indent=1))
     print(table(summ))
     print(f"\n{len(rows)} episodes in {doc['wall_s']} s; {a.out / 'active-tasks.json'}")
     return 0

@@ -50,6 +50,7 @@ import time
 from dataclasses import dataclass, replace
 from pathlib import Path
 
+from beaconbot.io.files import atomic_write_text
 from beaconbot.config.paths import SCENARIOS_DIR as SCENARIOS  # noqa: E402
 from beaconbot.studies.bench_figures import figures, table  # noqa: F401  (table re-exported)
 
@@ -379,9 +380,8 @@ def run_bench(out_dir: str | Path | None = None, *, quick: bool = False,
     if out_dir is not None:
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
-        tmp = out / "bench.json.tmp"
-        tmp.write_text(json.dumps(doc, indent=2, default=_json_default) + "\n")
-        tmp.replace(out / "bench.json")
+        atomic_write_text(out / "bench.json",
+                          json.dumps(doc, indent=2, default=_json_default) + "\n")
     return doc
 
 

@@ -11,12 +11,12 @@ substep and updating at every frame -- the same loop a closed-loop runner perfor
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 
 import numpy as np
 
+from beaconbot.io.files import atomic_open, atomic_write_text, strict_json
 from beaconbot.config.arena import BEACON_RADIUS, ROBOT_START_RADIUS
 from beaconbot.config.schema import Scenario
 from beaconbot.geometry import CameraGeometry
@@ -58,9 +58,7 @@ def run_estimate_scenario(sc: Scenario, out_dir: str | Path, seed: int | None = 
     _write_trajectory(Path(out_dir), motion)
     summary = _summary(sc, seed, motion, truth, filt, records, cam)
     out = Path(out_dir)
-    tmp = out / "summary.json.tmp"
-    tmp.write_text(json.dumps(summary, indent=2) + "\n")
-    tmp.replace(out / "summary.json")
+    atomic_write_text(out / "summary.json", strict_json(summary, indent=2))
     return summary
 
 
@@ -176,13 +174,11 @@ def _write_trajectory(out: Path, motion) -> None:
     """trajectory.csv of the kinematic motion: the last substep's v, omega held at the
     end; the motor columns NaN (there are no motors)."""
     cols = ("t", "x", "y", "heading", "v", "omega", "u_left", "u_right", "i_left", "i_right")
-    tmp = out / "trajectory.csv.tmp"
     v = np.append(motion.v, motion.v[-1] if len(motion.v) else 0.0)
     w = np.append(motion.omega, motion.omega[-1] if len(motion.omega) else 0.0)
-    with tmp.open("w") as fh:
+    with atomic_open(out / "trajectory.csv") as fh:
         fh.write(",".join(cols) + "\n")
         for i, t in enumerate(motion.t):
             x, y, h = motion.pose[i]
             fh.write(",".join([repr(float(t)), repr(float(x)), repr(float(y)), repr(float(h)),
                                repr(float(v[i])), repr(float(w[i])), "nan", "nan", "nan", "nan"]) + "\n")
-    tmp.replace(out / "trajectory.csv")

@@ -18,7 +18,6 @@ J_0 = P_0^-1 the right start of the Bayesian bound and NEES = 2 the right target
 
 from __future__ import annotations
 
-import json
 import math
 import time
 from dataclasses import dataclass, field
@@ -27,6 +26,7 @@ from pathlib import Path
 import numpy as np
 from scipy.stats import chi2
 
+from beaconbot.io.files import atomic_open, atomic_write_text, strict_json
 from beaconbot.config.schema import Scenario
 from beaconbot.crlb import crlb_rmse, posterior_crlb
 from beaconbot.errors import BeaconbotError
@@ -322,12 +322,10 @@ def write_outputs(res: MonteCarloResult, out_dir: str | Path, *, plots: bool = T
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     rows = statistics(res)
-    tmp = out / "montecarlo.csv.tmp"
-    with tmp.open("w") as fh:
+    with atomic_open(out / "montecarlo.csv") as fh:
         fh.write(",".join(CSV_COLUMNS) + "\n")
         for r in rows:
             fh.write(",".join(_fmt(r[c]) for c in CSV_COLUMNS) + "\n")
-    tmp.replace(out / "montecarlo.csv")
     head = headline(res, rows)
     best = min((n for n in res.means), key=lambda n: head[n]["final_rmse_over_crlb"])
     sc = res.scenario
@@ -343,9 +341,7 @@ def write_outputs(res: MonteCarloResult, out_dir: str | Path, *, plots: bool = T
         convergence_rule="first time after which the RMSE stays below 5% of the true range",
         best_filter=best, filters=head, elapsed_s=res.elapsed_s,
     )
-    tmp = out / "summary.json.tmp"
-    tmp.write_text(json.dumps(summary, indent=2) + "\n")
-    tmp.replace(out / "summary.json")
+    atomic_write_text(out / "summary.json", strict_json(summary, indent=2))
     if plots:
         plot(res, rows, out / "montecarlo.png")
     return summary

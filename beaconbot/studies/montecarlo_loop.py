@@ -23,13 +23,13 @@ at most CHUNK, so memory stays bounded.
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
 import time
 from pathlib import Path
 
 import numpy as np
 
+from beaconbot.io.files import strict_json
 from beaconbot.config.schema import ControlConfig, Scenario
 from beaconbot.episode.batch import BatchEpisode
 from beaconbot.errors import BeaconbotError
@@ -202,6 +202,6 @@ def write_loop_outputs(sc: Scenario, out: dict, out_dir: str | Path) -> dict:
         "reproduce": "beaconbot run of the episode's scenario (its task's random_episode "
                      "for its seed) with --seed SEED gives the same episode",
     }
-    atomic_write_text(d / "summary.json", json.dumps(summary, indent=2) + "\n")
+    atomic_write_text(d / "summary.json", strict_json(summary, indent=2))
     return summary
 

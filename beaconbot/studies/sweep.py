@@ -38,7 +38,6 @@ from __future__ import annotations
 import csv
 import io
 import itertools
-import json
 import math
 import os
 import time
@@ -49,10 +48,15 @@ from pathlib import Path
 
 import numpy as np
 
+from beaconbot.io.files import atomic_write_text, strict_json
 from beaconbot.errors import BeaconbotError
 
 SUMMARY_COLUMNS = ("success", "time", "collisions", "min_clearance", "stop_reason",
                    "simulated_time", "measurements")
+
+
+#: the most runs a SPEC may expand to (checked before the grid is expanded)
+MAX_POINTS = 100_000
 
 
 class SweepError(BeaconbotError):
@@ -83,13 +87,9 @@ def _err(path, key, why) -> SweepError:
 
 def load_spec(path: str | Path) -> Spec:
     """Parse and check a SPEC file; expand it into its runs (points)."""
+    from beaconbot.config.load import load_scenario, parse_toml, read_text_file
     p = Path(path)
-    if not p.is_file():
-        raise SweepError(f"{p}: no such file")
-    try:
-        doc = tomllib.loads(p.read_text())
-    except tomllib.TOMLDecodeError as e:
-        raise SweepError(f"{p}: not valid TOML: {e}") from None
+    doc = parse_toml(read_text_file(p), str(p))
     known = {"base", "seeds", "replicates", "grid", "random"}
     for k in doc:
         if k not in known:
@@ -99,19 +99,19 @@ def load_spec(path: str | Path) -> Spec:
     base = (p.parent / doc["base"]).resolve()
     if not base.is_file():
         raise _err(p, "base", f"no such file {base}")
-    base_doc = tomllib.loads(base.read_text())
-    from beaconbot.config.load import scenario_from_dict
-    sc0 = scenario_from_dict(base_doc, str(base))
+    sc0 = load_scenario(base)               # the base must be a valid scenario itself
+    base_doc = tomllib.loads(read_text_file(base))
     if "seeds" in doc and "replicates" in doc:
         raise _err(p, "seeds", "give seeds or replicates, not both")
     if "seeds" in doc:
         seeds = doc["seeds"]
-        if not (isinstance(seeds, list) and seeds and all(type(s) is int and s >= 0 for s in seeds)):
+        if not (isinstance(seeds, list) and seeds
+                and all(type(s) is int and 0 <= s < 2**63 for s in seeds)):
             raise _err(p, "seeds", "a non-empty list of integers >= 0")
     else:
         r = doc.get("replicates", 1)
-        if type(r) is not int or r < 1:
-            raise _err(p, "replicates", "an integer >= 1")
+        if type(r) is not int or not 1 <= r <= MAX_POINTS:
+            raise _err(p, "replicates", f"an integer from 1 to {MAX_POINTS:,}")
         seeds = [sc0.seed + i for i in range(r)]
     if ("grid" in doc) == ("random" in doc):
         raise _err(p, "grid", "give exactly one of [grid] and [random]")
@@ -123,14 +123,20 @@ def load_spec(path: str | Path) -> Spec:
             if not isinstance(v, list) or not v:
                 raise _err(p, f"grid.{k}", "a non-empty list of values")
         names = tuple(grid)
+        if math.prod(len(v) for v in grid.values()) * len(seeds) > MAX_POINTS:
+            raise _err(p, "grid", f"more than {MAX_POINTS:,} runs (every combination times "
+                       "every seed)")
         combos = list(itertools.product(*(grid[k] for k in names)))
     else:
+        if not isinstance(doc["random"], dict):
+            raise _err(p, "random", "a table: n, seed and parameter = {distribution}")
         rnd = dict(doc["random"])
         n = rnd.pop("n", None)
         seed = rnd.pop("seed", 0)
-        if type(n) is not int or n < 1:
-            raise _err(p, "random.n", "the number of points, an integer >= 1")
-        if type(seed) is not int or seed < 0:
+        if type(n) is not int or not 1 <= n * len(seeds) <= MAX_POINTS:
+            raise _err(p, "random.n", f"the number of points, an integer >= 1 (at most "
+                       f"{MAX_POINTS:,} runs with the seeds)")
+        if type(seed) is not int or not 0 <= seed < 2**63:
             raise _err(p, "random.seed", "an integer >= 0")
         if not rnd:
             raise _err(p, "random", "no parameters to draw")
@@ -288,5 +294,5 @@ def write_sweep(spec: Spec, results: list[dict], out_dir: str | Path, *, wall_s:
                 run_wall_s=[r["wall_s"] for r in results],
                 simulated_s=sum(r["sim_s"] for r in results),
                 successes=sum(bool(r["row"].get("success")) for r in results))
-    (out / "sweep.json").write_text(json.dumps(meta, indent=2) + "\n")
+    atomic_write_text(out / "sweep.json", strict_json(meta, indent=2))
     return out / "sweep.csv"

@@ -74,7 +74,9 @@ from beaconbot.studies.validate_metrics import (  # noqa: F401  (re-exported)
 )
 
 ROOT = PROJECT_ROOT
-DEFAULT_OUT = ROOT / "validation" / "report"
+#: the committed report (`beaconbot validate --update-report`)
+COMMITTED_REPORT = ROOT / "validation" / "report"
+DEFAULT_OUT = COMMITTED_REPORT         # run_suite's default, for code that calls it
 MODELS = ("extended", "paper", "kinematic")
 
 
