@@ -32,6 +32,7 @@ def build_parser() -> argparse.ArgumentParser:
         epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("-q", "--quiet", action="store_true",
                         help="no progress bars or tables; errors still go to stderr")
+    parser.add_argument("--version", action="version", version=f"beaconbot {_version()}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     for name in COMMANDS:
         module = importlib.import_module(f"beaconbot.commands.{name}")
@@ -43,6 +44,15 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+
+
+def _version() -> str:
+    """The installed package's version (pyproject.toml), or "unknown" from a bare tree."""
+    from importlib.metadata import PackageNotFoundError, version
+    try:
+        return version("beaconbot")
+    except PackageNotFoundError:
+        return "unknown"
 
 
 def printable(text: str) -> str:

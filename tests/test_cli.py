@@ -2,6 +2,9 @@
 
 import subprocess
 import sys
+from importlib.metadata import version
+
+import pytest
 
 from beaconbot.cli import main
 
@@ -33,3 +36,10 @@ def test_help_lists_examples():
     r = subprocess.run([sys.executable, "-m", "beaconbot.cli", "--help"], capture_output=True,
                        text=True)
     assert r.returncode == 0 and "examples:" in r.stdout
+
+
+def test_version_names_the_installed_package(capsys):
+    with pytest.raises(SystemExit) as exit_:
+        main(["--version"])
+    assert exit_.value.code == 0
+    assert capsys.readouterr().out.strip() == f"beaconbot {version('beaconbot')}"

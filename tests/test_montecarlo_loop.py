@@ -29,12 +29,13 @@ def _rows(path):
 def test_batch_engine_writes_episodes_and_summary(tmp_path, monkeypatch):
     monkeypatch.setattr(montecarlo_loop, "CHUNK", 2)          # two batches: 2 + 1 episodes
     out = tmp_path / "mc"
-    assert main(["-q", "montecarlo", str(BEACON), "--engine", "batch", "--runs", "3",
-                 "--duration", "5", "--seed", "7", "--out", str(out)]) == 0
+    rc = main(["-q", "montecarlo", str(BEACON), "--engine", "batch", "--runs", "3",
+               "--duration", "5", "--seed", "7", "--out", str(out)])
     rows = _rows(out)
     assert list(rows[0]) == list(episode_columns(3))
     assert [int(r["seed"]) for r in rows] == [7, 8, 9]
     s = json.loads((out / "summary.json").read_text())
+    assert rc == (0 if s["success"] == s["runs"] else 1)      # as `run`: 1 if one fell short
     assert s["engine"] == "batch" and s["runs"] == 3 and s["duration_s"] == 5.0
     assert s["seeds"] == {"first": 7, "last": 9, "rule": "episode i uses seed first + i"}
     assert 0.0 <= s["success_rate"] <= 1.0 and s["physics_steps"] > 0
@@ -56,7 +57,7 @@ def test_batch_engine_writes_episodes_and_summary(tmp_path, monkeypatch):
 def test_scenario_layout_and_estimator_default_unchanged(tmp_path):
     out = tmp_path / "fixed"
     assert main(["-q", "montecarlo", str(BEACON), "--engine", "batch", "--layout", "scenario",
-                 "--runs", "2", "--duration", "1", "--out", str(out)]) == 0
+                 "--runs", "2", "--duration", "1", "--out", str(out)]) == 1   # 1 s: not done
     rows = _rows(out)
     sc = load_scenario(BEACON)
     for r in rows:
@@ -73,9 +74,10 @@ def test_scenario_layout_and_estimator_default_unchanged(tmp_path):
 def test_every_task_runs_on_the_batch_engine(tmp_path, task):
     f = {"estimate": FIG6}.get(task, ROOT / "scenarios" / f"{task}.toml")
     out = tmp_path / task
-    assert main(["-q", "montecarlo", str(f), "--engine", "batch", "--runs", "3",
-                 "--duration", "3", "--out", str(out)]) == 0
+    rc = main(["-q", "montecarlo", str(f), "--engine", "batch", "--runs", "3",
+               "--duration", "3", "--out", str(out)])
     rows = _rows(out)
+    assert rc == (0 if all(r["success"] == "true" for r in rows) else 1)
     assert [int(r["seed"]) for r in rows] == [load_scenario(f).seed + i for i in range(3)]
     s = json.loads((out / "summary.json").read_text())
     assert s["task"] == task and s["runs"] == 3 and s["batch_engine"] == ["lanes"]

@@ -3,7 +3,8 @@
 For each task (gates, snake, heap) runs N random layouts (`beaconbot.layouts`, seed = the
 layout's name) and writes `layouts.csv` (one row per episode) and `layouts.md` (rates,
 median time over the lower bound, and every failure with its seed, so it can be re-run
-with `beaconbot layouts --tasks TASK --seeds SEED`)."""
+with `beaconbot layouts --tasks TASK --seeds SEED`). Exit status 0 when every episode
+achieved its task, 1 when one did not (the failures are listed), 2 on bad input."""
 
 from __future__ import annotations
 
@@ -61,6 +62,11 @@ def run(args) -> int:
     with folder:
         rows = _run_all(args, [(t, s) for t in tasks for s in seeds], camera)
         _write(args, tasks, rows)
+    failed = sum(not r["success"] for r in rows)
+    if failed:        # exit 1, as for `run`: episodes ran but some did not achieve the task
+        print(f"beaconbot layouts: {failed} of {len(rows)} episodes did not achieve their "
+              f"task (seeds in {args.out / 'layouts.md'})", file=sys.stderr)
+        return 1
     return 0
 
 

@@ -10,7 +10,8 @@ mujoco.batch.Batch, each with its own seed and -- unless `--layout scenario` -- 
 random layout (its task's: beacon and estimate move the scenario's beacons and start;
 gates, snake, heap, map and figure_eight draw a competition layout); writes episodes.csv
 (one row per episode: seed, layout, outcome, time, ...) and summary.json (success rate,
-times, failures). Each episode equals `beaconbot run` of its layout and seed."""
+times, failures). Each episode equals `beaconbot run` of its layout and seed; the exit
+status is 1 when one of them did not achieve its task (0 when all did, 2 on bad input)."""
 
 from __future__ import annotations
 
@@ -131,6 +132,10 @@ def _run_batch(args, sc, folder) -> int:
               f"({s['physics_steps_per_s']:.0f} physics steps/s): success {s['success']}/"
               f"{s['runs']} = {100 * s['success_rate']:.1f}% (95%: {100 * lo:.1f}-{100 * hi:.1f}%)"
               + (f", median time {t['median']:.2f} s" if t else "") + f"; wrote {args.out}")
+    if s["success"] < s["runs"]:     # exit 1, as for `run`: some episodes fell short
+        print(f"beaconbot montecarlo: {s['runs'] - s['success']} of {s['runs']} episodes did "
+              f"not achieve their task (see {args.out}/episodes.csv)", file=sys.stderr)
+        return 1
     return 0
 
 

@@ -1,7 +1,8 @@
 """`beaconbot sweep SPEC [--out DIR] [--workers N] [--ray ADDRESS]`: closed-loop episodes
 over a grid or random sample of scenario parameters (see beaconbot/studies/sweep.py for the SPEC
 format), on a local process pool or a Ray cluster; one table, DIR/sweep.csv, with the
-inputs of every run, and DIR/sweep.json with the wall times."""
+inputs of every run, and DIR/sweep.json with the wall times. Exit status 0 when every run
+achieved its task, 1 when one did not, 2 on bad input."""
 
 from __future__ import annotations
 
@@ -57,8 +58,12 @@ def _run(args, spec) -> int:
     wall = time.perf_counter() - t0
     path = write_sweep(spec, results, args.out, wall_s=wall,
                        backend="ray" if args.ray else f"processes({args.workers or 'cpus'})")
+    ok = sum(bool(r["row"].get("success")) for r in results)
     if not args.quiet:
-        ok = sum(bool(r["row"].get("success")) for r in results)
         print(f"{len(results)} runs ({ok} succeeded) of {len(spec.names)} parameters in "
               f"{wall:.1f} s; wrote {path}")
+    if ok < len(results):       # exit 1, as for `run`: some runs did not achieve the task
+        print(f"beaconbot sweep: {len(results) - ok} of {len(results)} runs did not achieve "
+              f"their task (see {path})", file=sys.stderr)
+        return 1
     return 0
