@@ -66,3 +66,32 @@ def test_bad_section_is_one_line_status_2(tmp_path, capsys):
     assert main(["bench", "--out", str(tmp_path), "--only", "nope"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "nope" in err[0]
+
+
+def test_scale_figures_show_growth_against_arena_growth():
+    rows = [dict(beacons=n, sim_per_wall=s, physics_limit_sim_per_wall=100.0, step_ms=ms,
+                 sim_s=10.0) for n, s, ms in [(5, 40.0, 0.5), (50, 30.0, 0.7), (500, 12.0, 2.3)]]
+    rows[2].update(growth_vs_previous=2.3 / 0.7 / 10, cost_ratio_vs_previous=2.3 / 0.7,
+                   size_ratio_vs_previous=10.0)
+    sec = {"beacons": dict(rows=rows),
+           "startup": dict(first_step_s=1.5, interpreter_s=0.05, scenario="x.toml",
+                           heavy_imported=["scipy"])}
+    figs = {f["name"]: f for f in bench.figures(sec)}
+    assert figs["heap_500_beacons_cost_growth"]["ratio"] == pytest.approx(2.3 / 7)
+    assert figs["heap_500_beacons_cost_growth"]["meets_target"] is True
+    assert figs["heap_500_beacons_realtime"]["meets_target"] is True
+    assert figs["heap_5_beacons_vs_bare_physics"]["ratio"] == pytest.approx(0.4)
+    assert figs["startup_to_first_step"]["ratio"] == pytest.approx(30.0)
+
+
+def test_scale_sections_measure_what_they_name(tmp_path):
+    from beaconbot.studies import bench_scale
+    out = bench_scale.beacons(sizes=(5, 20, 40), sim_s=0.2, min_steps=200)
+    assert [r["beacons"] for r in out["rows"]] == [5, 20, 40]
+    for r in out["rows"]:
+        assert r["control_steps"] > 0 and r["sim_per_wall"] > 0
+        assert r["physics_limit_sim_per_wall"] > 0
+    assert out["rows"][2]["growth_vs_previous"] is not None
+    arena = bench_scale.heap_arena(300, tmp_path / "h.toml")
+    from beaconbot.config.load import load_scenario
+    assert len(load_scenario(arena).beacons) == 300

@@ -14,7 +14,7 @@ TEXT_GLOBS = ("README.md", "docs/**/*.md", "scenarios/**/*.toml", "models/**/*.x
               "models/**/*.md", "validation/**/*.toml", "validation/**/*.md",
               "beaconbot/**/*.py", "examples/**/*.py", "examples/**/*.toml")
 #: what is not the project's: issue numbers, the working notes, links outside it
-FOREIGN = re.compile(r"\bissues? #?\d+|stack-facts|redesign-notes|style-anchors|"
+FOREIGN = re.compile(r"\bissues? #?\d+|\bthe issue\b|stack-facts|redesign-notes|style-anchors|"
                      r"shared/(paper|design|notes)|https?://", re.IGNORECASE)
 #: repository paths named in prose
 PATH = re.compile(r"(?<![\w/.])((?:beaconbot|docs|scenarios|tests|models|validation|examples)"

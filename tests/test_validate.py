@@ -113,10 +113,12 @@ def test_a_voltage_step_is_flagged_outside_the_no_slip_model():
     assert r.metrics["traction"]["mujoco_time_sliding"] > 0
     assert r.metrics["slip"]["longitudinal_max"] > 0.1
     assert r.passed                                   # expected to slip, and it does
+    assert r.verdict == "reported"                    # its errors are shown, not checked
     # the same profile claimed to be within the no-slip model fails on the flag
     r2 = validate.run_case(step.__class__(**{**step.__dict__, "expect": "no-slip"}),
                            model, p, s, sample_dt=0.002)
     assert not r2.passed and any("traction budget exceeded" in m for m in r2.misses)
+    assert r2.verdict == "FAIL"
 
 
 def test_extended_model_matches_mujoco_on_the_small_robot():
@@ -169,3 +171,16 @@ def test_command_bad_input_is_a_project_error(tmp_path):
                       "--out", str(tmp_path)])
     with pytest.raises(validate.CaseError, match="unknown case"):
         _run_command(["--cases", str(ok), "--case", "nope", "--out", str(tmp_path)])
+
+
+def test_plots_are_legible(tmp_path):
+    """The case plots are at least 1200 px wide (the report shows them at full width)."""
+    from PIL import Image
+    ok = tmp_path / "ok.toml"
+    ok.write_text(SHORT.format(pos=0.005))
+    out = tmp_path / "ok"
+    assert _run_command(["--cases", str(ok), "--out", str(out)]) == 0
+    width, height = Image.open(out / "case_short_turn.png").size
+    assert width >= 1200 and height >= 400
+    data = json.loads((out / "results.json").read_text())
+    assert data["cases"][0]["verdict"] == "pass"

@@ -1,6 +1,6 @@
 """`beaconbot bench [--out DIR] [--quick]`: the performance benchmark. Every figure is a
 ratio of a reference measured in the same run (bare physics, real time, bare Batch
-stepping, the issue's targets); writes DIR/bench.json and prints a table."""
+stepping, the performance targets); writes DIR/bench.json and prints a table."""
 
 from __future__ import annotations
 

@@ -72,7 +72,7 @@ class EpisodeTask(control.Task):
             from beaconbot.sim.pixels import (
                 PixelCamera,  # needs an OpenGL context (EGL)
             )
-            self.detector = PixelCamera(physics.world, physics.robot, fov_deg=cam.fov_deg,
+            self.detector = PixelCamera(physics.world, physics.seen_robot, fov_deg=cam.fov_deg,
                                         identities=cam.identities)
         self.sensor = BearingSensor(cam, np.random.default_rng(self.seed), occluder=physics,
                                     detector=self.detector)
@@ -113,6 +113,7 @@ class EpisodeTask(control.Task):
         (the faults' blackouts applied); the bearings are recorded here with their truth."""
         t_now, sensor = self.t_now, self.sensor
         if sensor.due(t_now):
+            physics.sync_sight()
             lit_ids = np.flatnonzero(self.shown)
             f0, d0 = sensor.frames, sensor.dropped_frames
             meas = sensor.step(t_now, world_to_body(self.bw[lit_ids], self.pose),

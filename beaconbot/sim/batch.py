@@ -150,6 +150,9 @@ class LanePhysics:
     def set_lit(self, lit) -> None:
         """Nothing: a batch lane is never rendered."""
 
+    def sync_sight(self) -> None:
+        """Nothing: the batch steps the whole arena and casts its rays there."""
+
     def move_beacons(self, xy: np.ndarray) -> None:
         self.bp.mocap[self.e, self.world.beacon_mocap, :2] = xy
 

@@ -1,7 +1,9 @@
 """The episode's physics: a `dm_control.mujoco.Physics` over the arena of one scenario.
 
 `Physics.for_scenario(scenario)` compiles the scene with the scenario's beacons
-(`sim.world.build_world`) and wraps its model and data for dm_control, so the same
+(`sim.world.build_world`) and wraps the model that is stepped -- the scene without the
+beacons, `World.dynamics`; the camera looks into the whole arena through `sim.sight` --
+and its data for dm_control, so the same
 object serves `beaconbot.episode.Episode` and the dm_env environment of
 `beaconbot.make_env`. Its named accessors are what the world side needs each step:
 `sample` (the robot's state, plain floats), `instability`, `set_voltage`, `visible`
@@ -41,6 +43,7 @@ from beaconbot.config.schema import ControlConfig, Scenario
 from beaconbot.sim.extract import extract_params
 from beaconbot.sim.model import WHEEL_BODIES, wheel_geom
 from beaconbot.sim.robot import Robot
+from beaconbot.sim.sight import Sight
 from beaconbot.sim.world import World, build_world
 
 #: geom groups a sight ray sees: the beacons are in group 1 (sim.world), the floor in 0
@@ -56,7 +59,7 @@ class RayOccluder:
         self._geomid = np.zeros(1, np.int32)
 
     def visible(self, ids) -> np.ndarray:
-        m, d = self.w.model, self.r.data
+        m, d = self.w.model, self.r.data      # the whole arena's (sim.sight), synced
         cam = d.cam_xpos[self.r.ids.camera]
         out = []
         for i in ids:
@@ -76,7 +79,7 @@ class Physics(_DMPhysics):
         """The arena of `scenario` (its beacons added to `scene`, default models/scene.xml;
         the skybox is compiled only for a pixels-mode camera), robot at its start pose."""
         world = build_world(scenario, scene, render=scenario.camera.mode == "pixels")
-        physics = cls(MjData(MjModel(world.model)))
+        physics = cls(MjData(MjModel(world.dynamics or world.model)))
         physics._attach(world, scenario.robot.start)
         physics.reset()
         return physics
@@ -84,15 +87,18 @@ class Physics(_DMPhysics):
     def _attach(self, world: World, start) -> None:
         self.world = world
         self.start = tuple(start)
-        self.robot = Robot(world.model, self.data.ptr)
-        self.params = extract_params(world.model, source=world.source)
-        self._m, self._d = world.model, self.data.ptr
-        self.model_raw = world.model
-        self._occluder = RayOccluder(world, self.robot)
+        model = self.model_raw = world.dynamics or world.model     # what is stepped
+        self.robot = Robot(model, self.data.ptr)
+        self.params = extract_params(model, source=world.source)
+        self._m, self._d = model, self.data.ptr
+        self.sight = Sight(world, self._d)
+        #: the robot as the camera sees it: its poses in the whole arena's data
+        self.seen_robot = Robot(world.model, self.sight.data)
+        self._occluder = RayOccluder(world, self.seen_robot)
         self._held = False
-        self._damping0 = world.model.dof_damping.copy()
-        self._friction0 = world.model.geom_friction.copy()
-        self._tyres = [wheel_geom(world.model, b, n, world.source)
+        self._damping0 = model.dof_damping.copy()
+        self._friction0 = model.geom_friction.copy()
+        self._tyres = [wheel_geom(model, b, n, world.source)
                        for n, b in zip(WHEEL_BODIES, self.robot.ids.wheel_bodies)]
 
     # ---- dm_control's Physics interface
@@ -113,6 +119,7 @@ class Physics(_DMPhysics):
         if self._held:
             self._held = False
             return
+        self.sight.stepped()
         mujoco.mj_step(self._m, self._d, nstep)
 
     def hold(self) -> None:
@@ -147,6 +154,7 @@ class Physics(_DMPhysics):
     def visible(self, ids) -> np.ndarray:
         """Line of sight to each beacon's lamp in `ids` (`RayOccluder.visible`): the
         camera's `Occluder` hook (sensors.camera)."""
+        self.sight.sync()
         return self._occluder.visible(ids)
 
     def set_lit(self, lit: np.ndarray) -> None:
@@ -154,8 +162,13 @@ class Physics(_DMPhysics):
         self.world.set_lit(lit)
 
     def move_beacons(self, xy: np.ndarray) -> None:
-        """Moving beacons: their world positions (B, 2) m (mocap bodies)."""
-        self._d.mocap_pos[self.world.beacon_mocap, :2] = xy
+        """Moving beacons: their world positions (B, 2) m (mocap bodies of the arena the
+        camera sees; the physics has no beacons)."""
+        self.sight.move_beacons(self.world.beacon_mocap, xy)
+
+    def sync_sight(self) -> None:
+        """The camera is about to look: the arena it sees takes the robot's poses."""
+        self.sight.sync()
 
     # ---- what faults change
     def tyre_xy(self, wheel: int) -> tuple[float, float]:

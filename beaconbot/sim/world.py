@@ -31,12 +31,18 @@ POST_RGBA = np.array([0.8, 0.8, 0.8, 1.0])
 
 @dataclass
 class World:
-    model: mujoco.MjModel
+    model: mujoco.MjModel         # the arena: scene, robot and beacons (sight, rendering)
     beacon_mocap: np.ndarray      # (B,) mocap index of each beacon
     lamp_geoms: np.ndarray        # (B,) geom id of each beacon's lamp
     post_geoms: np.ndarray        # (B,) geom id of each beacon's post
     hull: "Footprint"
     source: str
+    #: the same scene without the beacons: what is stepped. The beacons have no collision
+    #: and no joints, so the robot's motion is bit-identical in both models, while every
+    #: mj_step of `model` pays for their kinematics (a 1000-beacon arena: 10x slower).
+    #: Bodies, geoms, cameras and lights of the robot and the scene have the same ids in
+    #: both (the beacons come last); `sim.sight.Sight` carries a state from one to the other.
+    dynamics: mujoco.MjModel | None = None
 
     def set_lit(self, lit: np.ndarray) -> None:
         """Colour the lamps: lit (B,) bool."""
@@ -67,6 +73,13 @@ def _footprint(model: mujoco.MjModel, data: mujoco.MjData, chassis: int) -> Foot
     return Footprint(float(lo[0]), float(hi[0]), float(max(hi[1], -lo[1])))
 
 
+def _compile(spec: mujoco.MjSpec, path: Path) -> mujoco.MjModel:
+    try:
+        return spec.compile()
+    except Exception as err:  # MuJoCo's compiler errors are plain exceptions
+        raise ModelError(path, f"does not compile: {str(err).splitlines()[0]}") from None
+
+
 def build_world(scenario: Scenario, scene: str | Path | None = None, *,
                 render: bool = True) -> World:
     """Compile the scene with the scenario's beacons added. The robot is NOT placed here;
@@ -88,6 +101,8 @@ def build_world(scenario: Scenario, scene: str | Path | None = None, *,
         for tex in [t for t in spec.textures if t.type == mujoco.mjtTexture.mjTEXTURE_SKYBOX
                     and t.name not in used]:
             spec.delete(tex)
+    dynamics = _compile(spec, path)
+    check_model(dynamics, source=path)
     for i, b in enumerate(scenario.beacons):
         body = spec.worldbody.add_body(name=f"beacon_{i}", pos=[b.pos[0], b.pos[1], 0.0],
                                        mocap=True)
@@ -101,10 +116,7 @@ def build_world(scenario: Scenario, scene: str | Path | None = None, *,
         body.add_geom(name=f"beacon_{i}_lamp", type=mujoco.mjtGeom.mjGEOM_SPHERE,
                       size=[LAMP_RADIUS, 0, 0], pos=[0, 0, LAMP_HEIGHT],
                       rgba=DARK_RGBA, contype=0, conaffinity=0, group=1)
-    try:
-        model = spec.compile()
-    except Exception as err:
-        raise ModelError(path, f"does not compile: {str(err).splitlines()[0]}") from None
+    model = _compile(spec, path)
     ids = check_model(model, source=path)
     data = mujoco.MjData(model)
     mujoco.mj_forward(model, data)
@@ -113,4 +125,5 @@ def build_world(scenario: Scenario, scene: str | Path | None = None, *,
     lamps = np.array([model.geom(f"beacon_{i}_lamp").id for i in range(n)], int)
     posts = np.array([model.geom(f"beacon_{i}_post").id for i in range(n)], int)
     return World(model=model, beacon_mocap=mocap, lamp_geoms=lamps, post_geoms=posts,
-                 hull=_footprint(model, data, ids.chassis), source=str(path))
+                 hull=_footprint(model, data, ids.chassis), source=str(path),
+                 dynamics=dynamics if n else model)

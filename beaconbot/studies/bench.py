@@ -4,7 +4,8 @@ measured in the same run.
 Sections (each runs in its own fresh interpreter, `multiprocessing` "spawn", so that its
 peak resident memory is its own and one section's caches do not speed up the next):
 
-- physics:   bare `mj_step` of the scenario's world (the shipped scene plus the beacons),
+- physics:   bare `mj_step` of the scenario's stepped model (`World.dynamics`: the
+             shipped scene; the beacons are in the camera's arena only, `sim.sight`),
              in chunks of the control period, with constant voltages: steps/s. The limit.
 - geometric: the closed loop (`episode.loop.run_episode`) on a scenario with the geometric
              camera: simulated s per wall s, and that as a fraction of the bare-physics
@@ -26,6 +27,10 @@ peak resident memory is its own and one section's caches do not speed up the nex
              and against bare single mj_step.
 - batch_estimate: the same for N open-loop `estimate` episodes (the spin, wheel-speed PI
              and every filter) on the per-lane engine (each lane's own scalar parts).
+- beacons:   `studies.bench_scale`: heap arenas of 5 to 1000 beacons, the per-step cost
+             and its growth with the arena, against bare mj_step of the same model.
+- startup:   `studies.bench_scale`: `beaconbot run` from the command to its first
+             simulated step, against a bare interpreter start; heavy imports by then.
 
 Peak memory: `resource.getrusage(RUSAGE_SELF).ru_maxrss` of each section's process
 (whole-process peak RSS, interpreter and libraries included), with the reference the
@@ -76,6 +81,9 @@ class BenchConfig:
     batch_estimate_duration: float | None = 2.0     # s of each estimate episode (fig6-spin: 6 s)
     batch_estimate_one_by_one: int = 256
     batch_loop_rounds: int = 3      # batch + bare pairs (the one-by-one run once)
+    beacon_sizes: tuple = (5, 50, 200, 1000)    # beacons in the heap arenas of "beacons"
+    beacon_sim_s: float = 10.0      # s simulated per arena
+    startup_rounds: int = 3
 
     @classmethod
     def quick(cls) -> "BenchConfig":
@@ -83,7 +91,8 @@ class BenchConfig:
         return cls(physics_steps=10_000, geometric_duration=5.0, pixels_duration=2.0,
                    mc_runs=500, mc_reference_episodes=1, batch_n=16, batch_one_by_one=4,
                    batch_duration=1.0, batch_rounds=1, batch_estimate_duration=1.0,
-                   batch_estimate_one_by_one=4, batch_loop_rounds=1)
+                   batch_estimate_one_by_one=4, batch_loop_rounds=1,
+                   beacon_sizes=(5, 50), beacon_sim_s=1.0, startup_rounds=1)
 
 
 # --------------------------------------------------------------------------- helpers
@@ -172,7 +181,7 @@ def _section_physics(cfg: BenchConfig) -> dict:
 
     sc = load_scenario(GEOMETRIC_SCENARIO)
     world = build_world(sc)
-    return bare_physics(world.model, cfg.physics_steps)
+    return bare_physics(world.dynamics, cfg.physics_steps)     # the model that is stepped
 
 
 def _closed_loop(sc, cfg_steps: int, *, profile: bool = False) -> dict:
@@ -181,7 +190,7 @@ def _closed_loop(sc, cfg_steps: int, *, profile: bool = False) -> dict:
     from beaconbot.episode.loop import run_episode
     from beaconbot.sim.world import build_world
 
-    model = build_world(sc).model
+    model = build_world(sc).dynamics          # the model that is stepped
     ticks = []          # (sim s, wall s) about once per simulated second: the loop alone
     t0 = time.perf_counter()
     rec = run_episode(sc, progress=lambda t: ticks.append((t, time.perf_counter())))
@@ -292,10 +301,25 @@ def _section_batch_estimate(cfg: BenchConfig) -> dict:
                      rounds=cfg.batch_rounds, engine="lanes")
 
 
+def _section_beacons(cfg: BenchConfig) -> dict:
+    """Section "beacons": the per-step cost of heap arenas of 5 to 1000 beacons."""
+    from beaconbot.studies.bench_scale import beacons
+
+    return beacons(cfg.beacon_sizes, cfg.beacon_sim_s, cfg.physics_steps // 5)
+
+
+def _section_startup(cfg: BenchConfig) -> dict:
+    """Section "startup": beaconbot run from the command to its first simulated step."""
+    from beaconbot.studies.bench_scale import startup
+
+    return startup(GEOMETRIC_SCENARIO, cfg.startup_rounds)
+
+
 SECTIONS = {"physics": _section_physics,
             "geometric": _section_geometric, "pixels": _section_pixels,
             "montecarlo": _section_montecarlo, "batch": _section_batch,
-            "batch_estimate": _section_batch_estimate}
+            "batch_estimate": _section_batch_estimate,
+            "beacons": _section_beacons, "startup": _section_startup}
 
 
 def _rss_mib() -> float:

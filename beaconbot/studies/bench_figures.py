@@ -1,7 +1,7 @@
 """bench.json's figures and the printed table of `beaconbot bench`.
 
 Every figure is a ratio of a value to a reference measured in the same run (`_fig`:
-name, value, unit, reference, ratio and, where the issue sets one, the target and
+name, value, unit, reference, ratio and, where a target is set, the target and
 whether it is met). `figures(sections)` turns the sections' raw numbers (what
 `beaconbot.studies.bench.run_section` returns) into the figures, section by section in
 a fixed order; `table(doc)` prints them. Measuring is `beaconbot.studies.bench`'s.
@@ -35,6 +35,8 @@ def figures(sec: dict) -> list[dict]:
     out += _montecarlo_figures(sec.get("montecarlo", {}))
     out += _batch_figures(sec.get("batch", {}))
     out += _batch_estimate_figures(sec.get("batch_estimate", {}))
+    out += _beacons_figures(sec.get("beacons", {}))
+    out += _startup_figures(sec.get("startup", {}))
     out += _memory_figures(sec)
     return out
 
@@ -150,6 +152,42 @@ def _batch_estimate_figures(be: dict) -> list[dict]:
                         note=f"{be['agree_with_run_episode']} of {be['compared']} agree; "
                              f"largest difference: {be['max_abs_difference']:.2g}"))
     return out
+
+
+def _beacons_figures(b: dict) -> list[dict]:
+    """Heap arenas of growing size: each against bare physics and real time; the growth
+    of the per-step cost against the growth of the arena; the largest against 10x real
+    time."""
+    out = []
+    rows = b.get("rows", [])
+    for r in rows:
+        n = r["beacons"]
+        out.append(_fig(f"heap_{n}_beacons_vs_bare_physics", r["sim_per_wall"], "sim s / wall s",
+                        "bare mj_step replaying its voltages, same process",
+                        r["physics_limit_sim_per_wall"], "sim s / wall s",
+                        note=f"{r['step_ms']:.3f} ms per control step, {r['sim_s']:.0f} sim s"))
+        if r.get("growth_vs_previous") is not None:
+            out.append(_fig(f"heap_{n}_beacons_cost_growth", r["cost_ratio_vs_previous"],
+                            "x per step", "arena growth", r["size_ratio_vs_previous"], "x",
+                            ratio=r["growth_vs_previous"], target=("<=", 1.0),
+                            note="ratio: per-step cost growth / arena growth; <= 1 is no "
+                                 "faster than linear"))
+    if rows:
+        big = rows[-1]
+        out.append(_fig(f"heap_{big['beacons']}_beacons_realtime", big["sim_per_wall"],
+                        "sim s / wall s", "real time", 1.0, "sim s / wall s",
+                        target=(">=", 10.0)))
+    return out
+
+
+def _startup_figures(s: dict) -> list[dict]:
+    """beaconbot run to its first simulated step against a bare interpreter start."""
+    if "first_step_s" not in s:
+        return []
+    return [_fig("startup_to_first_step", s["first_step_s"], "s", "python -c pass",
+                 s["interpreter_s"], "s",
+                 note=f"beaconbot run {s['scenario']}; heavy modules imported by then: "
+                      f"{', '.join(s['heavy_imported']) or 'none'}")]
 
 
 def _memory_figures(sec: dict) -> list[dict]:

@@ -92,6 +92,14 @@ class CaseResult:
     series: dict            # time series for the plots (not written to JSON)
     runtime_s: float
 
+    @property
+    def verdict(self) -> str:
+        """"pass", "FAIL", or "reported" for a case outside the no-slip model by design
+        (`expect = "slip"`): its errors are shown, not checked; only the slip is."""
+        if not self.passed:
+            return "FAIL"
+        return "reported" if self.case.expect == "slip" else "pass"
+
 
 def run_case(case: Case, model: mujoco.MjModel, p: RobotParams, support: sim.Support, *,
              sample_dt: float = 1e-3, refs: dict | None = None) -> CaseResult:
@@ -275,7 +283,7 @@ def run_suite(*, cases: str | Path | None = None, model_path: str | Path | None 
     results = []
     for case in suite.cases:
         r = run_case(case, model, p, support, sample_dt=suite.sample_dt)
-        say(f"{case.name:10s} {'pass' if r.passed else 'FAIL'}  {r.runtime_s:5.1f} s"
+        say(f"{case.name:10s} {r.verdict:8s}  {r.runtime_s:5.1f} s"
             + ("" if r.passed else "  " + "; ".join(r.misses)))
         results.append(r)
     conv = None
@@ -311,7 +319,8 @@ def results_json(res: SuiteResult) -> dict:
                     params=c.params, duration=c.duration, expect=c.expect,
                     tolerance=dataclasses.asdict(c.tolerance),
                     tolerance_kinematic=dataclasses.asdict(c.tolerance_kinematic),
-                    passed=r.passed, misses=r.misses, runtime_s=r.runtime_s, **r.metrics)
+                    passed=r.passed, verdict=r.verdict, misses=r.misses,
+                    runtime_s=r.runtime_s, **r.metrics)
     return dict(passed=res.passed, runtime_s=res.runtime_s, settings=res.settings,
                 params=dataclasses.asdict(res.params), support=dataclasses.asdict(res.support),
                 cases=[case_json(r) for r in res.results],

@@ -58,6 +58,9 @@ def write(res: "V.SuiteResult", out: Path, *, plots: bool = True,
 
 
 # --------------------------------------------------------------------------- plots
+#: the plots' resolution and text sizes (pt): 15 x 4.6 in at 110 dpi is 1650 x 506 px,
+#: legible at full width in a browser
+DPI, TITLE, LEGEND, TICKS = 110, 12, 9, 10
 _STYLES = dict(mujoco=("k", "-"), extended=("tab:blue", "--"), paper=("tab:red", ":"),
                kinematic=("tab:green", "-."))     # colour and line style of each model
 
@@ -86,7 +89,7 @@ def _case_plot(plt, r, out: Path) -> str:
     (with the tolerances of a no-slip case). Returns the file name."""
     s = r.series
     tr, t = s["mj"], s["t"]
-    fig, ax = plt.subplots(1, 3, figsize=(10.5, 3.0), dpi=72)
+    fig, ax = plt.subplots(1, 3, figsize=(15, 4.6), dpi=DPI)
     curves = dict(mujoco=tr.pose, extended=s["ref"]["extended"].s[:3],
                   paper=s["ref"]["paper"].s[:3], kinematic=s["kin"])
     for name, pose in curves.items():
@@ -94,8 +97,8 @@ def _case_plot(plt, r, out: Path) -> str:
         ax[0].plot(pose[0], pose[1], color=c, ls=ls, lw=1.2, label=name)
     ax[0].set_aspect("equal", adjustable="datalim")
     ax[0].set_xlabel("x (m)"); ax[0].set_ylabel("y (m)")
-    ax[0].set_title(f"{r.case.name}: path of O'", fontsize=9)
-    ax[0].legend(fontsize=6, loc="best")
+    ax[0].set_title(f"{r.case.name}: path of O'", fontsize=TITLE)
+    ax[0].legend(fontsize=LEGEND, loc="best")
     for name in ("extended", "paper", "kinematic"):
         c, ls = _STYLES[name]
         pose = curves[name]
@@ -109,12 +112,12 @@ def _case_plot(plt, r, out: Path) -> str:
                       label="tolerance")
     if tol.heading_deg and r.case.expect == "no-slip":
         ax[2].axhline(tol.heading_deg, color="0.5", lw=0.8, label="tolerance")
-    ax[1].set_title("position error vs MuJoCo (m)", fontsize=9)
-    ax[2].set_title("heading error vs MuJoCo (deg)", fontsize=9)
+    ax[1].set_title("position error vs MuJoCo (m)", fontsize=TITLE)
+    ax[2].set_title("heading error vs MuJoCo (deg)", fontsize=TITLE)
     for a in ax[1:]:
-        a.set_xlabel("t (s)"); a.legend(fontsize=6, loc="lower right")
+        a.set_xlabel("t (s)"); a.legend(fontsize=LEGEND, loc="lower right")
     for a in ax:
-        a.tick_params(labelsize=7)
+        a.tick_params(labelsize=TICKS)
     fig.tight_layout()
     name = f"case_{r.case.name}.png"
     fig.savefig(out / name)
@@ -127,7 +130,7 @@ def _slip_plot(plt, r, out: Path) -> str:
     wheel slip, over the first 2 s. Returns the file name."""
     s = r.series
     t = s["t"]
-    fig, ax = plt.subplots(1, 2, figsize=(8, 2.8), dpi=72)
+    fig, ax = plt.subplots(1, 2, figsize=(12, 4.2), dpi=DPI)
     ax[0].plot(t, s["traction"].use[0], label="required / available, left")
     ax[0].plot(t, s["traction"].use[1], ls="--", label="right")
     ax[0].axhline(1, color="0.5", lw=0.8)
@@ -135,13 +138,13 @@ def _slip_plot(plt, r, out: Path) -> str:
     ax[0].set_ylim(1e-2, 2 * max(float(np.max(s["traction"].use)), 1.0))
     tx = min(float(t[-1]), 2.0)
     ax[0].set_xlim(0, tx); ax[1].set_xlim(0, tx)
-    ax[0].set_title("traction budget along the no-slip reference", fontsize=9)
+    ax[0].set_title("traction budget along the no-slip reference", fontsize=TITLE)
     ax[1].plot(t, s["long_slip"][0], label="left")
     ax[1].plot(t, s["long_slip"][1], ls="--", label="right")
     ax[1].set_xlabel("t (s)"); ax[1].set_title("MuJoCo wheel slip rho w - v_ground (m/s)",
-                                              fontsize=9)
+                                              fontsize=TITLE)
     for a in ax:
-        a.legend(fontsize=6); a.tick_params(labelsize=7)
+        a.legend(fontsize=LEGEND); a.tick_params(labelsize=TICKS)
     fig.tight_layout()
     fig.savefig(out / f"slip_{r.case.name}.png")
     plt.close(fig)
@@ -152,7 +155,7 @@ def _convergence_plot(plt, conv: dict, out: Path) -> None:
     """convergence.png: worst position and heading errors against the timestep, one
     line per contact time constant, the shipped timestep marked."""
     rows = conv["rows"]
-    fig, ax = plt.subplots(1, 2, figsize=(9, 3.2), dpi=72)
+    fig, ax = plt.subplots(1, 2, figsize=(12, 4.4), dpi=DPI)
     for tc in conv["timeconsts"]:
         sel = [r for r in rows if r["timeconst"] == tc]
         if not sel:
@@ -163,10 +166,10 @@ def _convergence_plot(plt, conv: dict, out: Path) -> None:
         ax[0].loglog(np.array(dts) * 1e3, np.array(worst_p) * 100, "o-", label=f"solref {tc*1e3:g} ms")
         ax[1].loglog(np.array(dts) * 1e3, worst_h, "o-", label=f"solref {tc*1e3:g} ms")
     sh = conv["shipped"]
-    ax[0].set_title("worst position error (% of path)", fontsize=9)
-    ax[1].set_title("worst heading error (deg)", fontsize=9)
+    ax[0].set_title("worst position error (% of path)", fontsize=TITLE)
+    ax[1].set_title("worst heading error (deg)", fontsize=TITLE)
     for a in ax:
-        a.set_xlabel("timestep (ms)"); a.legend(fontsize=6); a.tick_params(labelsize=7)
+        a.set_xlabel("timestep (ms)"); a.legend(fontsize=LEGEND); a.tick_params(labelsize=TICKS)
         a.axvline(sh["timestep"] * 1e3, color="0.6", lw=0.8)
     fig.tight_layout()
     fig.savefig(out / "convergence.png")
@@ -346,7 +349,7 @@ def _md_cases(res) -> list[str]:
             f"{_pct(pa['omega_frac'], 1)} | {m['paper_over_extended']['position']:.0f}× | "
             f"{_pct(k['position_frac'])} | {k['heading_max_deg']:.3f} | "
             f"{1e3 * m['slip']['lateral_max']:.2f} | {_pct(m['energy']['residual_frac'], 2)} | "
-            f"{'pass' if r.passed else '**FAIL**'} |")
+            f"{'**FAIL**' if not r.passed else r.verdict} |")
     fails = [r for r in res.results if not r.passed]
     if fails:
         L += ["", "Misses:"]

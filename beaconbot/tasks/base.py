@@ -27,6 +27,9 @@ from beaconbot.config.arena import BEACON_RADIUS, CONTACT_DISTANCE
 from beaconbot.config.schema import Beacon, RobotConfig, Scenario, Stage
 from beaconbot.geometry import Footprint
 
+#: arenas with more beacons than this judge clearances with numpy (`_clearances_near`)
+VECTOR_BEYOND = 16
+
 #: dm_env reward of each event kind (beaconbot.make_env)
 REWARDS = {"touch": 1.0, "gate": 1.0, "lap": 1.0, "collision": -1.0}
 
@@ -117,23 +120,47 @@ class Referee:
         (sequences of three numbers)."""
         if self.finished_at is not None or self.n == 0:
             return
-        pts = beacons_world.tolist()
-        if self._all_far(pts, pose):
-            self._check_gate(t, beacons_world, pose, prev_pose, pts)
-            return
-        clear = self._clearances(pts, pose)
-        if not self._any_contact and min(clear) > CONTACT_DISTANCE:
-            # no contact before or now (in_contact and legit stay all False): only the
-            # clearance to the beacons not meant to be touched can change
-            low = [cl for cl, g, lg, tc in zip(clear, self.meant_to_touch().tolist(),
-                                               self.legit.tolist(), self.touched.tolist())
-                   if not (g or lg or tc)]
-            if low:
-                self.min_clearance = min(self.min_clearance, min(low))
-            self._check_gate(t, beacons_world, pose, prev_pose, pts)
-            return
-        self._contacts(t, np.array(clear))
-        self._check_gate(t, beacons_world, pose, prev_pose, pts)
+        clear = self._clearances_near(beacons_world, pose)
+        if clear is not None:
+            if not self._any_contact and clear.min() > CONTACT_DISTANCE:
+                # no contact before or now (in_contact and legit stay all False): only the
+                # clearance to the beacons not meant to be touched can change
+                low = clear[~(self.meant_to_touch() | self.legit | self.touched)]
+                if low.size:
+                    self.min_clearance = min(self.min_clearance, float(low.min()))
+            else:
+                self._contacts(t, clear)
+        self._check_gate(t, beacons_world, pose, prev_pose)
+
+    def _clearances_near(self, beacons_world: np.ndarray, pose) -> np.ndarray | None:
+        """Each post's clearance (m) from the hull where it can matter, None when no
+        beacon can (none can be within contact of the hull or lower min_clearance: the
+        lower bound, distance to O' less the hull's reach from O' less the post radius,
+        is above 2 * CONTACT_DISTANCE, and above min_clearance too for a post that is
+        neither a goal nor touched).
+
+        Up to VECTOR_BEYOND beacons in plain floats; beyond, the bounds in one numpy pass
+        and the exact clearance only where the bound is not above that floor -- elsewhere
+        the bound stands in, which decides contact, release and min_clearance exactly as
+        the exact value would (both lie above the floor). So the cost per step is one
+        pass over the arena plus the few posts near the hull."""
+        if self.n <= VECTOR_BEYOND:
+            pts = beacons_world.tolist()
+            if self._all_far(pts, pose):
+                return None
+            return np.array(self._clearances(pts, pose))
+        x, y = float(pose[0]), float(pose[1])
+        bound = (np.hypot(beacons_world[:, 0] - x, beacons_world[:, 1] - y)
+                 - self._hull_reach - BEACON_RADIUS)
+        # a post can lower min_clearance only if it is neither a goal nor touched (then it
+        # is one of the "others" of `_contacts`, or of the no-contact branch of `update`)
+        floor = np.where(self.meant_to_touch() | self.touched, 2 * CONTACT_DISTANCE,
+                         max(self.min_clearance, 2 * CONTACT_DISTANCE))
+        near = np.flatnonzero(bound <= floor + 1e-9)    # margin: numpy's hypot vs math's
+        if not self._any_contact and near.size == 0:
+            return None
+        bound[near] = self._clearances(beacons_world[near].tolist(), pose)
+        return bound
 
     def _clearances(self, pts, pose) -> list[float]:
         """Exact clearances (m) of the posts from the hull, plain floats (the footprint in
@@ -181,13 +208,13 @@ class Referee:
                 return False
         return True
 
-    def _check_gate(self, t, beacons_world, pose, prev_pose, pts) -> None:
+    def _check_gate(self, t, beacons_world, pose, prev_pose) -> None:
         if not (self.has_gates and self.stage < len(self.sc.stages)):
             return
         st = self.sc.stages[self.stage].beacons
         if len(st) != 2:
             return
-        (ax, ay), (bx, by) = pts[st[0]], pts[st[1]]
+        (ax, ay), (bx, by) = beacons_world[st[0]].tolist(), beacons_world[st[1]].tolist()
         px, py, qx, qy = float(pose[0]), float(pose[1]), float(prev_pose[0]), float(prev_pose[1])
         # only near the gate can the step cross it
         half = 0.5 * math.hypot(bx - ax, by - ay)

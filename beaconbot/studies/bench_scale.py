@@ -1,0 +1,130 @@
+"""Bench sections "beacons" and "startup": how the cost grows with the arena, and how long
+a command takes to its first simulated step.
+
+beacons: heap arenas of 5 to 1000 beacons (the geometric camera, the shipped autopilot,
+no outputs), each stepped through `episode.loop.Episode` for the same simulated time
+after its set-up; per size the wall time per control step, simulated s per wall s, and
+bare `mj_step` of the same stepped model replaying the same voltages in the same process
+(the physics limit). Growth between successive sizes is reported as (per-step cost
+ratio) / (size ratio): at most 1 is no faster than linear. The arenas are drawn once per size from a fixed seed (posts at least 0.35 m
+apart on a square of side max(4, 0.6 sqrt(N)) m, none within 0.6 m of the start), so
+every run of the bench measures the same work.
+
+startup: `beaconbot run` of a shipped scenario as a user starts it (a fresh interpreter,
+the console entry point), from the process start to its first `Episode.step`, against
+a bare interpreter start measured in the same run; which of the heavy optional libraries
+(rerun, matplotlib, imageio, scipy) were imported by then.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+#: arena sizes of section "beacons"
+SIZES = (5, 50, 200, 1000)
+HEAVY = ("rerun", "matplotlib", "imageio", "scipy")
+
+
+def heap_arena(n: int, path: Path, *, seed: int = 0) -> Path:
+    """A heap scenario file of n beacons (see the module docstring); returns its path."""
+    rng = np.random.default_rng(seed + n)
+    side = max(4.0, 0.6 * np.sqrt(n))
+    pts = np.empty((n, 2))
+    k = 0
+    while k < n:
+        p = rng.uniform(-side / 2, side / 2, 2)
+        if np.hypot(*p) >= 0.6 and (k == 0 or np.hypot(*(pts[:k] - p).T).min() > 0.35):
+            pts[k] = p
+            k += 1
+    lines = [f'name = "heap-{n}"', 'task = "heap"', "duration = 600.0", "seed = 1",
+             "[robot]", "start = [0.0, 0.0, 0.0]", "[camera]", "rate_hz = 5.0",
+             "noise_deg = 0.5", "fov_deg = 90.0", 'mode = "geometric"']
+    for p in pts:
+        lines += ["[[beacons]]", f"pos = [{p[0]:.3f}, {p[1]:.3f}]"]
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def _one_size(n: int, sim_s: float, folder: Path, min_steps: int) -> dict:
+    from beaconbot.config.load import load_scenario
+    from beaconbot.episode.loop import Episode
+    from beaconbot.studies.bench import replay_physics
+
+    sc = load_scenario(heap_arena(n, folder / f"heap-{n}.toml"))
+    t0 = time.perf_counter()
+    ep = Episode(sc)
+    setup = time.perf_counter() - t0
+    steps = int(round(sim_s / ep.task.dt))
+    t0 = time.perf_counter()
+    done = 0
+    while done < steps and ep.step():
+        done += 1
+    wall = time.perf_counter() - t0
+    rec = ep.finish()
+    sim = done * ep.task.dt
+    ref = replay_physics(ep.physics.model_raw, sc.robot.start, rec.traj[1:, 6:8],
+                         ep.task.nsub, min_steps)
+    limit = ref["steps_per_s"] * ref["timestep_s"]
+    return dict(beacons=n, setup_wall_s=setup, sim_s=sim, wall_s=wall, control_steps=done,
+                step_ms=1e3 * wall / max(done, 1), sim_per_wall=sim / wall,
+                physics_limit_sim_per_wall=limit, fraction_of_physics=(sim / wall) / limit,
+                stop_reason=ep.reason)
+
+
+def beacons(sizes=SIZES, sim_s: float = 10.0, min_steps: int = 20_000) -> dict:
+    """Section "beacons" (module docstring)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        rows = [_one_size(n, sim_s, Path(tmp), min_steps) for n in sizes]
+    for a, b in zip(rows, rows[1:]):
+        b["cost_ratio_vs_previous"] = b["step_ms"] / a["step_ms"]
+        b["size_ratio_vs_previous"] = b["beacons"] / a["beacons"]
+        b["growth_vs_previous"] = b["cost_ratio_vs_previous"] / b["size_ratio_vs_previous"]
+    return dict(sizes=list(sizes), sim_s=sim_s, rows=rows)
+
+
+_PROBE = r"""
+import json, sys, time
+import beaconbot.episode.loop as loop
+_step = loop.Episode.step
+def _first(self):
+    loop.Episode.step = _step
+    heavy = [m for m in %r if m in sys.modules]
+    print("BENCH-FIRST-STEP " + json.dumps(dict(t=time.time(), heavy=heavy)), flush=True)
+    return _step(self)
+loop.Episode.step = _first
+from beaconbot.cli import main
+sys.exit(main(sys.argv[1:]))
+"""
+
+
+def startup(scenario: Path, rounds: int = 3) -> dict:
+    """Section "startup" (module docstring): best of `rounds`."""
+    code = _PROBE % (HEAVY,)
+    firsts, bare, heavy = [], [], []
+    with tempfile.TemporaryDirectory() as tmp:
+        for r in range(rounds):
+            t0 = time.time()
+            p = subprocess.run([sys.executable, "-c", code, "-q", "run", str(scenario),
+                                "--out", f"{tmp}/run{r}"], capture_output=True, text=True)
+            line = next((x for x in p.stdout.splitlines() if x.startswith("BENCH-FIRST-STEP ")),
+                        None)
+            if line is None:
+                raise RuntimeError(f"startup probe: no first step (exit {p.returncode}): "
+                                   f"{p.stderr.strip()[-300:]}")
+            info = json.loads(line.split(" ", 1)[1])
+            firsts.append(info["t"] - t0)
+            heavy = info["heavy"]
+            t0 = time.perf_counter()
+            subprocess.run([sys.executable, "-c", "pass"], check=True)
+            bare.append(time.perf_counter() - t0)
+    first, ref = min(firsts), min(bare)
+    return dict(scenario=Path(scenario).name, first_step_s=first, interpreter_s=ref,
+                ratio_vs_interpreter=first / ref, heavy_imported=heavy, rounds=rounds,
+                all_first_step_s=firsts)

@@ -1,0 +1,122 @@
+"""Large arenas: the parts whose cost would grow with the beacons give the same answers
+as their plain versions.
+
+- The physics steps the scene without the beacons (`World.dynamics`): the robot's motion
+  is bit-identical to stepping the whole arena, and the camera's arena (`sim.sight`)
+  holds exactly the poses the stepped one had (rays see the same).
+- The referee judges an arena of more than `VECTOR_BEYOND` beacons with one numpy pass
+  plus exact clearances near the hull: events, touches and the closest approach equal
+  the plain-float judge's on every step of random drives through random arenas.
+"""
+
+from __future__ import annotations
+
+import math
+from unittest.mock import patch
+
+import mujoco
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import beaconbot.tasks.base as base
+from beaconbot.config.load import parse_scenario
+from beaconbot.sim.physics import Physics
+from beaconbot.sim.robot import Robot
+from beaconbot.sim.world import build_world
+from beaconbot.tasks import rules_for
+
+
+def _arena(task: str, pts, extra: str = "") -> str:
+    lines = ['name = "scale"', f'task = "{task}"', "duration = 10.0", "[robot]",
+             "start = [0.0, 0.0, 0.0]", "[camera]", 'mode = "geometric"', extra]
+    for x, y in pts:
+        lines += ["[[beacons]]", f"pos = [{x:.4f}, {y:.4f}]"]
+    return "\n".join(lines) + "\n"
+
+
+def _spread(n: int, seed: int, side: float):
+    rng = np.random.default_rng(seed)
+    out = []
+    while len(out) < n:
+        p = rng.uniform(-side / 2, side / 2, 2)
+        if np.hypot(*p) > 0.5 and all(np.hypot(*(p - q)) > 0.3 for q in out):
+            out.append(p)
+    return out
+
+
+def test_physics_without_beacons_is_bit_identical_and_sight_sees_the_same():
+    sc = parse_scenario(_arena("heap", _spread(40, 1, 5.0)))
+    world = build_world(sc, render=False)
+    assert world.dynamics.nbody < world.model.nbody
+    full = Robot(world.model)                  # the whole arena stepped, as before
+    full.set_pose(0.1, -0.2, 0.4)
+    ph = Physics.for_scenario(sc)
+    ph.robot.set_pose(0.1, -0.2, 0.4)
+    rng = np.random.default_rng(3)
+    ids = list(range(len(sc.beacons)))
+    base_occluder = None
+    for k in range(60):
+        u = rng.uniform(-12, 12, 2)
+        for r in (full, ph.robot):
+            r.set_voltage(*u)
+        mujoco.mj_step(world.model, full.data, 10)
+        ph.step(10)
+        assert np.array_equal(full.data.qpos, ph.data.qpos)
+        ph.sync_sight()
+        d = ph.sight.data
+        assert np.array_equal(d.geom_xpos, full.data.geom_xpos)
+        assert np.array_equal(d.cam_xpos, full.data.cam_xpos)
+        if k % 10 == 0:        # rays cast in the camera's arena equal rays in the stepped one
+            from beaconbot.sim.physics import RayOccluder
+            base_occluder = base_occluder or RayOccluder(world, full)
+            occ = ph.visible(ids)
+            assert np.array_equal(occ, base_occluder.visible(ids))
+
+
+def _drive(seed: int, n: int):
+    rng = np.random.default_rng(seed)
+    pose = np.array([0.0, 0.0, rng.uniform(-math.pi, math.pi)])
+    poses = [pose.copy()]
+    for _ in range(150):
+        pose[2] += rng.normal(0, 0.15)
+        pose[:2] += 0.04 * np.array([math.cos(pose[2]), math.sin(pose[2])])
+        poses.append(pose.copy())
+    return poses
+
+
+@settings(max_examples=25, deadline=None)
+@given(task=st.sampled_from(["heap", "gates", "snake", "beacon"]), n=st.integers(17, 60),
+       seed=st.integers(0, 10_000))
+def test_vectorised_referee_equals_the_plain_one(task, n, seed):
+    pts = _spread(n, seed, max(2.2, 0.42 * math.sqrt(n)))   # dense: the drive brushes posts
+    text = _arena(task, pts, _stages(task, n, seed))
+    sc = parse_scenario(text)
+    hull = build_world(sc, render=False).hull
+    rules = rules_for(sc)
+    fast = rules.referee(hull)
+    with patch.object(base, "VECTOR_BEYOND", 10**9):
+        plain = rules.referee(hull)
+        bw = np.array(pts, float)
+        poses = _drive(seed, n)
+        for k in range(1, len(poses)):
+            t = 0.02 * k
+            plain.update(t, bw, poses[k].tolist(), poses[k - 1].tolist())
+            with patch.object(base, "VECTOR_BEYOND", 16):
+                fast.update(t, bw, poses[k].tolist(), poses[k - 1].tolist())
+            assert fast.min_clearance == plain.min_clearance
+            assert np.array_equal(fast.touched, plain.touched)
+            assert np.array_equal(fast.in_contact, plain.in_contact)
+    assert [(e.t, e.kind, e.beacons) for e in fast.events] == \
+        [(e.t, e.kind, e.beacons) for e in plain.events]
+
+
+def _stages(task: str, n: int, seed: int) -> str:
+    """A few stages of the task's shape (a gate is a pair, other stages one beacon)."""
+    if task == "heap":
+        return ""
+    rng = np.random.default_rng(seed)
+    k = 1 if task == "beacon" else 2
+    picks = rng.choice(n, size=min(n, 3 * k), replace=False).tolist()
+    return "".join(f"[[stages]]\nbeacons = {picks[i:i + k]}\n"
+                   for i in range(0, len(picks) - k + 1, k))
