@@ -11,19 +11,25 @@ import numpy as np
 import pytest
 
 from beaconbot.config.load import load_scenario
-from beaconbot.io import recording
-from beaconbot.episode.loop import run_episode
+from beaconbot.episode.loop import recorded_filters, run_episode
+from beaconbot.io import drawing, recording
 from beaconbot.sim.world import build_world
 
 ROOT = Path(__file__).resolve().parent.parent
 
 
+def _episode(name, duration=None, **camera):
+    sc = load_scenario(ROOT / "scenarios" / f"{name}.toml")
+    if duration is not None:
+        sc = dataclasses.replace(sc, duration=duration)
+    if camera:
+        sc = dataclasses.replace(sc, camera=dataclasses.replace(sc.camera, **camera))
+    return run_episode(sc, filters=recorded_filters(sc)), build_world(sc)
+
+
 @pytest.fixture(scope="module")
 def episode():
-    sc = load_scenario(ROOT / "scenarios" / "fig10-gate.toml")
-    sc = dataclasses.replace(sc, duration=5.0)
-    rec = run_episode(sc, filters=("paper", "ekf", "ukf"))
-    return rec, build_world(sc)
+    return _episode("fig10-gate", 5.0)
 
 
 @pytest.fixture(scope="module")
@@ -32,6 +38,14 @@ def rrd(episode, tmp_path_factory):
     path = tmp_path_factory.mktemp("rrd") / "episode.rrd"
     assert recording.write_recording(rec, world, path) == path
     return path
+
+
+@pytest.fixture(scope="module")
+def gates(tmp_path_factory):
+    """The shipped gates episode, its recording and its chunks."""
+    rec, world = _episode("gates")
+    path = recording.write_recording(rec, world, tmp_path_factory.mktemp("g") / "episode.rrd")
+    return rec, path, _chunks(path)
 
 
 def _chunks(path):
@@ -43,27 +57,37 @@ def _chunks(path):
 
 
 def _column(chunks, name):
-    """All rows of one component column (flattened lists) and their sim_time (s)."""
+    """All rows of one component column (lists of instances) and their sim_time (s),
+    sorted by time (stable)."""
     t, v = [], []
     for c in chunks:
         rb = c.to_record_batch()
-        if name not in rb.schema.names:
+        if name not in rb.schema.names or "sim_time" not in rb.schema.names:
             continue
-        vals = rb.column(name).to_pylist()
-        if "sim_time" in rb.schema.names:
-            ts = rb.column("sim_time").cast("int64").to_pylist()
-            t += [x / 1e9 for x in ts]
-        v += vals
-    return np.array(t), v
+        t += [x / 1e9 for x in rb.column("sim_time").cast("int64").to_pylist()]
+        v += rb.column(name).to_pylist()
+    order = np.argsort(t, kind="stable")
+    return np.array(t)[order], [v[i] for i in order]
+
+
+def _static(chunks, name):
+    for c in chunks:
+        rb = c.to_record_batch()
+        if name in rb.schema.names and "sim_time" not in rb.schema.names:
+            return rb.column(name).to_pylist()[0]
+    return None
 
 
 def test_expected_entities_and_timeline(episode, rrd):
     rec, _ = episode
     ents = recording.read_entities(rrd)
-    static = ["/world/arena", "/world/trajectory", "/world/robot/hull", "/world/robot/camera"]
-    timed = ["/world/robot", "/world/beacons", "/world/robot/camera/rays",
+    static = ["/world/arena", "/world/robot/hull", "/world/robot/camera",
+              "/world/robot/camera/view"]
+    timed = ["/world/robot", "/world/beacons", "/world/robot/camera/rays", "/world/trajectory",
+             "/world/robot/plan", "/world/robot/target", "/events",
              "/signals/psi", "/signals/v", "/signals/omega", "/signals/voltage/left",
-             "/signals/voltage/right", "/signals/current/left", "/signals/current/right"]
+             "/signals/voltage/right", "/signals/current/left", "/signals/current/right",
+             "/signals/wheel/left", "/signals/wheel/right", "/signals/traction/left"]
     for e in static:
         assert e in ents, f"missing static entity {e}"
     for e in timed:
@@ -71,12 +95,12 @@ def test_expected_entities_and_timeline(episode, rrd):
         assert ents[e] == {"sim_time"}, f"{e} timelines {ents[e]}"
     filters = {e[2] for e in rec.estimates}
     assert {"paper", "ekf", "ukf"} <= filters
-    beacons = {int(e[1]) for e in rec.estimates}
     for f in filters:
-        for b in beacons:
+        for b in {int(e[1]) for e in rec.estimates}:
+            for suffix in ("", "/cov", "/unbounded"):
+                assert f"/world/estimates/{f}/beacon_{b}{suffix}" in ents
             assert f"/errors/{f}/beacon_{b}" in ents
-            assert f"/world/estimates/{f}/beacon_{b}" in ents
-            assert f"/world/estimates/{f}/beacon_{b}/cov" in ents
+    assert "/errors/crlb/beacon_0" in ents
 
 
 def test_file_has_a_blueprint(rrd):
@@ -91,38 +115,98 @@ def test_time_series_match_the_record(episode, rrd):
     chunks = _chunks(rrd)
     t, v = _column(chunks["/signals/v"], "Scalars:scalars")
     assert len(t) == len(rec.traj)
-    order = np.argsort(t, kind="stable")
-    np.testing.assert_allclose(t[order], rec.traj[:, 0], atol=1e-9)
-    np.testing.assert_allclose(np.array([x[0] for x in v])[order], rec.traj[:, 4])
+    np.testing.assert_allclose(t, rec.traj[:, 0], atol=1e-9)
+    np.testing.assert_allclose([x[0] for x in v], rec.traj[:, 4])
     # estimation error of the ukf for beacon 0 = distance estimate - truth
     rows = [e for e in rec.estimates if e[2] == "ukf" and e[1] == 0]
     t, err = _column(chunks["/errors/ukf/beacon_0"], "Scalars:scalars")
-    np.testing.assert_allclose(sorted(t), [r[0] for r in rows], atol=1e-9)
+    np.testing.assert_allclose(t, [r[0] for r in rows], atol=1e-9)
     want = [math.hypot(r[3] - r[8], r[4] - r[9]) for r in rows]
-    np.testing.assert_allclose(np.array([x[0] for x in err])[np.argsort(t, kind="stable")], want)
-
-
-def test_beacon_colours_follow_the_lit_mask(episode, rrd):
-    rec, _ = episode
-    chunks = _chunks(rrd)
-    t, colors = _column(chunks["/world/beacons"], "Points3D:colors")
-    assert len(t) >= 1
-    lit_rgba = int.from_bytes(bytes(recording.LIT_COLOR + (255,)), "big")
-    for ti, cs in zip(t, colors):
-        k = int(np.argmin(abs(rec.traj[:, 0] - ti)))
-        assert [c == lit_rgba for c in cs] == list(rec.lit[k])
+    np.testing.assert_allclose([x[0] for x in err], want)
 
 
 def test_robot_pose_is_logged_at_every_measurement_time(episode, rrd):
     rec, _ = episode
-    chunks = _chunks(rrd)
-    t, trans = _column(chunks["/world/robot"], "Transform3D:translation")
+    t, trans = _column(_chunks(rrd)["/world/robot"], "Transform3D:translation")
     assert len(t) < len(rec.traj)          # subsampled
     have = set(np.round(t, 6))
     for m in rec.measurements:
         assert round(m[0], 6) in have
     k = recording.row_at(rec.traj[:, 0], t[-1])
     np.testing.assert_allclose(trans[-1][0][:2], rec.traj[k, 1:3], atol=1e-5)  # float32
+
+
+def test_a_gates_recording_tells_the_episode(gates):
+    """The event log on sim_time (levels), the path growing with time, labelled beacons."""
+    rec, _path, chunks = gates
+    t, text = _column(chunks["/events"], "TextLog:text")
+    _, level = _column(chunks["/events"], "TextLog:level")
+    text = [x[0] for x in text]
+    for ev in rec.referee.events:
+        i = int(np.argmin(abs(t - ev.t)))
+        assert abs(t[i] - ev.t) < 1e-6 and any(ev.kind.split("_")[0] in s for s in
+                                               np.array(text)[abs(t - ev.t) < 1e-6])
+    assert sum("touch" in s for s in text) == 2 and sum("gate passed" in s for s in text) == 2
+    assert any(s.startswith("lamps lit: 1 and 2") for s in text)      # the second stage
+    assert text[-1].startswith("result: task achieved") and level[-1][0] == "INFO"
+    # the path: strips that end at their time; together, up to T, they are the path to T
+    ts, strips = _column(chunks["/world/trajectory"], "LineStrips3D:strips")
+    assert len(ts) > 100 and ts[0] > 0.0
+    for T in (2.0, 9.0, rec.traj[-1, 0]):
+        shown = np.concatenate([np.array(s[0])[:, :2] for s, ti in zip(strips, ts) if ti <= T])
+        k = recording.row_at(rec.traj[:, 0], T)
+        future = rec.traj[k + 10:, 1:3]
+        # reaches where the robot is at T, never where it will be
+        assert np.min(np.hypot(*(shown - rec.traj[k, 1:3]).T)) < 0.05
+        if len(future):
+            d = np.hypot(*(future[:, None, :] - shown[None, :, :]).transpose(2, 0, 1)).min(1)
+            assert (d > 1e-3).any()
+    # the blueprint keeps the path's history in the map view: a visible range on it
+    assert ts[-1] == pytest.approx(rec.traj[-1, 0], abs=1e-6)
+    # labelled beacons: index and lamp state, touched ones say so
+    tb, labels = _column(chunks["/world/beacons"], "Points3D:labels")
+    assert labels[0][0] == "0 lit" and labels[0][1] == "1 dark"
+    assert labels[-1][0] == "0 touched" and len(labels[-1]) == len(rec.scenario.beacons)
+    _, colors = _column(chunks["/world/beacons"], "Points3D:colors")
+    lit_rgba = int.from_bytes(bytes(recording.LIT_COLOR + (255,)), "big")
+    for ti, cs in zip(tb, colors):
+        k = recording.row_at(rec.traj[:, 0], ti)
+        assert [c == lit_rgba for c in cs] == list(rec.lit[k])
+
+
+def test_blown_up_covariances_are_clipped_to_the_arena(tmp_path):
+    """A covariance of 8e17 m^2 (seen on a beacon driven straight at) draws inside the
+    arena, flagged unbounded; a tight one is drawn whole and not flagged."""
+    rec, world = _episode("fig10-gate", 1.0)
+    rows = list(rec.estimates)
+    t0 = rows[0][0]
+    huge = [(t0, 0, "huge", 1.0, 0.2, 8e17, 1e16, 5e17, 1.0, 0.2),
+            (t0 + 0.2, 0, "huge", 1.0, 0.2, 1e-4, 0.0, 1e-4, 1.0, 0.2)]
+    rec = dataclasses.replace(rec, estimates=rows + huge)
+    path = recording.write_recording(rec, world, tmp_path / "huge.rrd")
+    chunks = _chunks(path)
+    t, strips = _column(chunks["/world/estimates/huge/beacon_0/cov"], "LineStrips3D:strips")
+    box = drawing.arena_box([b.pos for b in rec.scenario.beacons], rec.scenario.robot.start)
+    (x0, y0), (x1, y1) = box
+    big = np.array(strips[0][0])
+    assert big[:, 0].min() >= x0 - 1e-6 and big[:, 0].max() <= x1 + 1e-6
+    assert big[:, 1].min() >= y0 - 1e-6 and big[:, 1].max() <= y1 + 1e-6
+    assert np.ptp(np.array(strips[1][0])[:, 0]) < 0.2                 # the tight one, whole
+    tu, marks = _column(chunks["/world/estimates/huge/beacon_0/unbounded"], "Points3D:positions")
+    assert [len(m) for m in marks] == [1, 0]                          # flagged, then cleared
+    assert _static(chunks["/world/estimates/huge/beacon_0/unbounded"],
+                   "Points3D:labels") == ["unbounded"]
+
+
+def test_clip_to_box_keeps_what_is_inside():
+    polys = drawing.ellipse_polygons([[0.0, 0.0], [0.0, 0.0]],
+                                     [np.eye(2) * 1e-3, np.eye(2) * 1e18])
+    out, beyond = drawing.clip_to_box(polys, ((-1, -1), (1, 1)))
+    assert beyond.tolist() == [False, True]
+    np.testing.assert_array_equal(out[0], polys[0])
+    assert np.abs(out[1]).max() == pytest.approx(1.0)
+    bad = drawing.ellipse_polygons([[0.0, 0.0]], [[[np.inf, 0.0], [0.0, 1.0]]])
+    assert drawing.clip_to_box(bad, ((-1, -1), (1, 1)))[1].all()
 
 
 def test_ellipse_polygon_lies_on_the_95_percent_contour():
@@ -139,15 +223,20 @@ def test_body_to_world_rotates_points_and_covariances():
                                    [[4.0, 0.0], [0.0, 1.0]])
     np.testing.assert_allclose(p, [1.0, 3.0], atol=1e-12)
     np.testing.assert_allclose(c, [[1.0, 0.0], [0.0, 4.0]], atol=1e-12)
+    pm, cm = drawing.body_to_world_many([(1.0, 2.0, math.pi / 2)] * 2, [(1.0, 0.0)] * 2,
+                                        [[[4.0, 0.0], [0.0, 1.0]]] * 2)
+    np.testing.assert_allclose(pm[1], p, atol=1e-12)
+    np.testing.assert_allclose(cm[1], c, atol=1e-12)
 
 
-def test_map_sample_rows_keep_measurements_and_lit_changes():
-    t = np.arange(0, 1001) * 0.01
-    lit = np.zeros((len(t), 2), bool)
-    lit[333:, 1] = True
-    rows = recording.map_sample_rows(t, 20.0, extra_times=[0.37, 5.21], lit=lit)
-    assert {0, 5, 37, 333, 521, 1000} <= set(rows.tolist())
-    assert len(rows) < 220
+def test_the_crlb_uses_the_noise_the_filters_assume(tmp_path):
+    """A noise-free camera: the bound uses CameraConfig.filter_sigma (finite, > 0)."""
+    rec, world = _episode("fig6-spin", 3.0, noise_deg=0.0)
+    path = recording.write_recording(rec, world, tmp_path / "clean.rrd")
+    t, val = _column(_chunks(path)["/errors/crlb/beacon_0"], "Scalars:scalars")
+    v = np.array([x[0] for x in val])
+    assert len(v) > 5 and np.isfinite(v).all() and (v[1:] > 0).all()
+    assert v[-1] < v[0]
 
 
 def test_view_command_checks_the_file(rrd, tmp_path, capsys):
@@ -163,23 +252,30 @@ def test_view_command_checks_the_file(rrd, tmp_path, capsys):
     assert out[-1] == str(rrd) and "rerun" in out[0]
 
 
-def test_wheel_speeds_are_logged(rrd):
-    ents = recording.read_entities(rrd)
-    assert "/signals/wheel/left" in ents and "/signals/wheel/right" in ents
+def test_anonymous_runs_get_the_tracker_tab(tmp_path):
+    rec, world = _episode("snake-anonymous", 4.0)
+    path = recording.write_recording(rec, world, tmp_path / "anon.rrd")
+    chunks = _chunks(path)
+    tb, n_b = _column(chunks["/tracker/detections/beacon"], "Scalars:scalars")
+    tc, n_c = _column(chunks["/tracker/detections/clutter"], "Scalars:scalars")
+    clutter = sum(1 for m in rec.measurements if not np.isfinite(m[3]))
+    assert sum(x[0] for x in n_c) == clutter > 0
+    assert sum(x[0] for x in n_b) == len(rec.measurements) - clutter
+    from rerun.chunk import RrdReader
+    assert len(RrdReader(path).blueprints()) == 1
 
 
 def test_pixels_mode_logs_the_onboard_image(tmp_path):
     from beaconbot.sim.render import gl_available
     if not gl_available():
         pytest.skip("no OpenGL context (EGL) on this machine")
-    sc = load_scenario(ROOT / "scenarios" / "fig10-gate.toml")
-    sc = dataclasses.replace(sc, duration=1.5,
-                             camera=dataclasses.replace(sc.camera, mode="pixels"))
-    rec = run_episode(sc, filters=())
+    rec, _ = _episode("fig10-gate", 1.5, mode="pixels")
     assert len(rec.images) >= 7                   # 5 Hz over 1.5 s
     assert rec.images[0][1].shape == (120, 160, 3)
     path = recording.write_recording(rec, None, tmp_path / "px.rrd")
-    assert "/camera" in recording.read_entities(path)
+    chunks = _chunks(path)
+    t, _ = _column(chunks["/world/robot/camera/view"], "EncodedImage:blob")
+    assert len(t) == len(rec.images)
 
 
 def test_planned_path_is_drawn_in_the_robot_frame(episode, rrd):
@@ -193,6 +289,14 @@ def test_planned_path_is_drawn_in_the_robot_frame(episode, rrd):
     np.testing.assert_allclose(pts[-1], arcs[0][3:5], atol=1e-9)
     r = np.hypot(pts[:, 0] - arcs[0][1], pts[:, 1] - arcs[0][2])
     np.testing.assert_allclose(r, r[0], rtol=1e-9)
+    t, targets = _column(_chunks(rrd)["/world/robot/target"], "Points3D:positions")
+    k = [recording.row_at(rec.traj[:, 0], ti) for ti in t]
+    for kk, tg in zip(k, targets):
+        if np.isfinite(rec.plan[kk, 0]):
+            want = rec.plan[kk, 1:3] if rec.plan[kk, 0] == 1 else rec.plan[kk, 3:5]
+            np.testing.assert_allclose(tg[0][:2], want, atol=1e-5)
+        else:
+            assert tg == []
 
 
 def test_traction_budget_is_sampled_and_logged(episode, rrd):

@@ -35,6 +35,14 @@ def add_parser(sub) -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, required=True, help="output folder")
     p.add_argument("--seed", type=int, default=None, help="override the scenario's seed")
     p.add_argument("--video", action="store_true", help="also render episode.mp4")
+    p.add_argument("--video-view", choices=("tracking", "overhead", "onboard"), default=None,
+                   help="the video's main view: a camera following the robot (tracking, the "
+                        "default), the whole arena from above (overhead), or the robot's own "
+                        "camera (onboard); implies --video")
+    p.add_argument("--live", nargs="?", const="spawn", choices=("spawn", "web"), default=None,
+                   help="stream to a rerun viewer while the episode runs, in real time: a "
+                        "viewer started here (--live), or the web viewer served for a machine "
+                        "without a display (--live web; its address is printed)")
     p.add_argument("--model", type=Path, default=None, help="MJCF scene (default models/scene.xml)")
     return p
 
@@ -57,7 +65,8 @@ def _run(args, caught: list[str]) -> int:
     from beaconbot.config.load import load_scenario
     from beaconbot.episode.loop import Episode, recorded_filters
     from beaconbot.io.files import OutputFolder
-    from beaconbot.io.outputs import EPISODE_OUTPUTS, write_episode
+    from beaconbot.io.outputs import EPISODE_OUTPUTS, EpisodeWriter
+    from beaconbot.io.rerun_stream import announce_stderr
 
     if args.seed is not None and args.seed < 0:
         raise BeaconbotError(f"--seed: must be >= 0, got {args.seed}")
@@ -70,12 +79,19 @@ def _run(args, caught: list[str]) -> int:
         return _interrupted(caught, None, args)
     with folder:
         feedback, bar = _feedback(args, sc, caught)
-        rec = episode.run(**feedback)
-        if bar is not None:
-            bar.close()
-        extra = {"interrupted_by": caught[0]} if rec.stop_reason == "interrupted" else None
-        summary = write_episode(rec, args.out, extra_summary=extra)
-        media = _write_media(rec, sc, args)
+        # the files are written while the episode runs (and streamed to --live's viewer);
+        # a video replays the whole record, so then every row is kept for it
+        video = bool(args.video or args.video_view)
+        with EpisodeWriter(args.out, episode, world=episode.physics.world, live=args.live,
+                           announce=announce_stderr, keep_rows=video) as writer:
+            flag = feedback["stop_flag"]
+            feedback["stop_flag"] = lambda: (writer.poll(), flag())[1]
+            rec = episode.run(**feedback)
+            if bar is not None:
+                bar.close()
+            extra = {"interrupted_by": caught[0]} if rec.stop_reason == "interrupted" else None
+            summary = writer.finish(rec, extra_summary=extra)
+        media = [("recording", args.out / "episode.rrd")] + _write_media(rec, sc, args, summary)
     if caught:
         return _interrupted(caught, summary, args)
     if not args.quiet:
@@ -127,27 +143,26 @@ def _interrupted(caught: list[str], summary, args) -> int:
     return 130
 
 
-def _write_media(rec, sc, args) -> list[tuple[str, Path]]:
-    """episode.rrd always; episode.mp4 with --video (a replay of the record's poses)."""
-    from beaconbot.io.recording import write_recording
+def _write_media(rec, sc, args, summary) -> list[tuple[str, Path]]:
+    """episode.mp4 with --video or --video-view (a replay of the record's poses)."""
+    if not (args.video or args.video_view):
+        return []
+    from beaconbot.io.video import render_video
     from beaconbot.sim.world import build_world
 
     world = build_world(sc, args.model)
-    out = [("recording", write_recording(rec, world, args.out / "episode.rrd"))]
-    if args.video:
-        from beaconbot.io.video import render_video
-        bar = None
-        progress = None
-        if not args.quiet and sys.stderr.isatty():
-            from tqdm import tqdm
-            bar = tqdm(unit="frame", leave=False, desc="video")
-            def progress(i, n):
-                bar.total = n
-                bar.update(1)
-        try:
-            out.append(("video", render_video(rec, world, args.out / "episode.mp4",
-                                              progress=progress)))
-        finally:
-            if bar is not None:
-                bar.close()
-    return out
+    bar = progress = None
+    if not args.quiet and sys.stderr.isatty():
+        from tqdm import tqdm
+        bar = tqdm(unit="frame", leave=False, desc="video")
+
+        def progress(i, n):
+            bar.total = n
+            bar.update(1)
+    try:
+        path = render_video(rec, world, args.out / "episode.mp4", progress=progress,
+                            view=args.video_view or "tracking", summary=summary)
+    finally:
+        if bar is not None:
+            bar.close()
+    return [("video", path)]

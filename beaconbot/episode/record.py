@@ -71,6 +71,16 @@ class RowTable:
             for j in range(min(self.chunk, n - k * self.chunk)):
                 yield self._row(c[j])
 
+    def array(self, i0: int = 0, i1: int | None = None) -> np.ndarray:
+        """Rows [i0, i1) as one (n, width) float array (a copy; the name column holds
+        each name's index in `names`): for writers that format whole blocks."""
+        i1 = self._n if i1 is None else min(i1, self._n)
+        if i1 <= i0:
+            return np.zeros((0, self.width))
+        k0, k1 = i0 // self.chunk, (i1 - 1) // self.chunk
+        a = np.concatenate(self._chunks[k0:k1 + 1])
+        return a[i0 - k0 * self.chunk:i1 - k0 * self.chunk].copy()
+
     def __getitem__(self, i: int) -> tuple:
         if i < 0:
             i += self._n
@@ -107,6 +117,7 @@ class EpisodeRecord:
     map_time: float | None = None                 # task map: when the robot called it mapped
     traction: np.ndarray | None = None            # (K, 2) tyre friction use (NaN: not sampled)
     rules: object = None                          # the task's rules (beaconbot.tasks)
+    first_row: int = 0                            # step of traj[0] (> 0: earlier rows streamed out)
 
     def map_quality(self) -> dict | None:
         """Task map: the map scored against the truth (tasks.map.MapRules.quality)."""
@@ -164,15 +175,22 @@ class Recorder:
     friction use (left, right).
 
     The arrays grow with the run (doubling from GROW_FROM rows), never sized from the
-    worst case up front: a long `duration` costs memory only for the steps it runs."""
+    worst case up front: a long `duration` costs memory only for the steps it runs. A
+    writer that streams the rows out while the episode runs (`beaconbot.io.outputs.
+    EpisodeWriter`) takes them with `window` and lets go of them with `drop_before`, so
+    that the arrays hold a few blocks, whatever the duration; the record then holds the
+    rows from `first_row` on."""
 
     #: rows the step arrays start with (or n_steps + 1, if fewer)
     GROW_FROM = 4096
+    _FILL = {"traj": 0.0, "lit": False, "psi": np.nan, "wheels": 0.0, "plan": np.nan,
+             "traction": np.nan, "bw": 0.0}
 
     def __init__(self, n_steps: int, bw0: np.ndarray, *, moving: bool, traction):
         self.n_beacons = len(bw0)
         self.moving, self._traction = moving, traction
         self._cap = 0
+        self.base = 0                # absolute step index of row 0 of the arrays
         self._ensure(min(n_steps + 1, self.GROW_FROM))
         self.bw[0] = bw0
         self.measurements = RowTable(4)
@@ -181,8 +199,13 @@ class Recorder:
         self._rows_from = 0
         self._lit_from = 0           # lit[lit_from:] is still to be filled with the lamps
 
+    def _names(self) -> list[str]:
+        return ["traj", "lit", "psi", "wheels", "plan", "traction"] + (["bw"] if self.moving
+                                                                        else [])
+
     def _ensure(self, n: int) -> None:
-        """Room for rows 0..n-1 in every step array (grown to at least double)."""
+        """Room for steps 0..n-1 (absolute) in every step array (grown to at least double)."""
+        n -= self.base
         if n <= self._cap:
             return
         cap = max(n, 2 * self._cap)
@@ -209,37 +232,70 @@ class Recorder:
         if len(self._rows) == ROWS_BLOCK:
             self.flush()
         if k % 5 == 0:
-            self.traction[k] = self._traction()
+            self.traction[k - self.base] = self._traction()
         if self.moving:
-            self.bw[k] = bw
+            self.bw[k - self.base] = bw
 
     def flush(self) -> None:
         if self._rows:
             a = np.array(self._rows)
             k0, k1 = self._rows_from, self._rows_from + len(self._rows)
             self._ensure(k1)
-            self.traj[k0:k1], self.wheels[k0:k1] = a[:, :10], a[:, 10:12]
-            self.psi[k0:k1], self.plan[k0:k1] = a[:, 12], a[:, 13:18]
+            r0, r1 = k0 - self.base, k1 - self.base
+            self.traj[r0:r1], self.wheels[r0:r1] = a[:, :10], a[:, 10:12]
+            self.psi[r0:r1], self.plan[r0:r1] = a[:, 12], a[:, 13:18]
             self._rows_from = k1
             self._rows.clear()
+
+    @property
+    def rows_done(self) -> int:
+        """Steps whose trajectory rows are in the arrays (flushed): 0..rows_done-1."""
+        return self._rows_from
 
     def lamps(self, k: int, shown: np.ndarray) -> None:
         """The lamps showed `shown` (B,) until step k (exclusive)."""
         self._ensure(k)
-        self.lit[self._lit_from:k] = shown
+        self.lit[self._lit_from - self.base:k - self.base] = shown
         self._lit_from = k
 
+    def window(self, k0: int, k1: int) -> dict:
+        """Views of steps [k0, k1) of every step array (flushed, lamps filled: k1 <=
+        rows_done and the lamps up to k1), keyed by array name; "bw" is (1, B, 2) when
+        the beacons do not move."""
+        if k0 < self.base or k1 > min(self._rows_from, self._lit_from):
+            raise ValueError(f"rows [{k0}, {k1}) are not all held (held from {self.base}, "
+                             f"written to {min(self._rows_from, self._lit_from)})")
+        out = {n: getattr(self, n)[k0 - self.base:k1 - self.base] for n in self._names()}
+        if not self.moving:
+            out["bw"] = self.bw
+        return out
+
+    def drop_before(self, k: int) -> None:
+        """Let go of steps before k (already written elsewhere): the arrays keep the rows
+        from k on, moved to their front."""
+        k = min(k, self._rows_from, self._lit_from)
+        d = k - self.base
+        if d <= 0:
+            return
+        for name in self._names():
+            a = getattr(self, name)
+            a[:len(a) - d] = a[d:]
+            a[len(a) - d:] = self._FILL[name]
+        self.base = k
+
     def close(self, rec: EpisodeRecord, k_last: int, shown: np.ndarray) -> None:
-        """Trim everything to steps 0..k_last into the record (views of the grown
-        arrays: copying would add a third of their size at the end of a long run)."""
+        """Trim everything to steps 0..k_last (or base..k_last, once rows were dropped)
+        into the record (views of the grown arrays: copying would add a third of their
+        size at the end of a long run)."""
         self.flush()
-        n = k_last + 1
-        self._ensure(n)
-        self.lit[self._lit_from:n] = shown
+        n = k_last + 1 - self.base
+        self._ensure(k_last + 1)
+        self.lit[self._lit_from - self.base:n] = shown
         rec.traj, rec.lit, rec.psi = self.traj[:n], self.lit[:n], self.psi[:n]
         rec.wheels, rec.plan, rec.traction = self.wheels[:n], self.plan[:n], self.traction[:n]
         rec.beacons_world = self.bw[:n] if self.moving else self.bw
         rec.measurements, rec.estimates = self.measurements, self.estimates
+        rec.first_row = self.base
 
 
 __all__ = ["EpisodeRecord", "Recorder", "RowTable", "TRAJECTORY_COLUMNS"]

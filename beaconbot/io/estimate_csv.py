@@ -66,6 +66,65 @@ def _fmt(v) -> str:
     return repr(float(v))
 
 
+#: the rows' formats: floats as repr (shortest round trip), the beacon as an integer, the
+#: filter as its name -- the same bytes `_fmt` writes, formatted a block at a time
+MEASUREMENT_FORMAT = "%r,%d,%r,%r\n"
+ESTIMATE_FORMAT = "%r,%d,%s,%r,%r,%r,%r,%r,%r,%r\n"
+#: rows formatted in one string
+BLOCK = 4096
+
+
+def format_block(fmt: str, rows: np.ndarray, names=None, str_col: int = 2) -> str:
+    """Rows (n, width) of floats formatted with `fmt` (one row's %-format) in one
+    operation; names: the strings column str_col holds the indices of."""
+    if len(rows) == 0:
+        return ""
+    if names is None:
+        return (fmt * len(rows)) % tuple(rows.ravel().tolist())
+    vals = rows.tolist()
+    for r in vals:
+        r[str_col] = names[int(r[str_col])]
+    return (fmt * len(rows)) % tuple(v for r in vals for v in r)
+
+
+def write_table(path: Path, columns, fmt: str, rows: np.ndarray, names=None, *,
+                sort: bool = True) -> Path:
+    """A CSV of `rows` (n, width), header `columns`, sorted by the first column (time)
+    stably (sort=False: as given), written a block at a time to a temporary file and
+    renamed into place."""
+    order = (np.argsort(rows[:, 0], kind="stable") if sort else np.arange(len(rows))) \
+        if len(rows) else np.zeros(0, int)
+    with atomic_open(path) as fh:
+        fh.write(",".join(columns) + "\n")
+        for i in range(0, len(order), BLOCK):
+            fh.write(format_block(fmt, rows[order[i:i + BLOCK]], names))
+    return path
+
+
+def write_tables(out_dir: str | Path, measurements: np.ndarray, estimates: np.ndarray,
+                 names, *, sort: bool = True) -> tuple[Path, Path]:
+    """measurements.csv and estimates.csv from the record's tables as arrays (m, 4) and
+    (e, 10) (the filter column an index into names), each sorted by time stably (the
+    order of the record's rows where times tie; sort=False: as given)."""
+    out = Path(out_dir)
+    return (write_table(out / "measurements.csv", MEASUREMENT_COLUMNS, MEASUREMENT_FORMAT,
+                        np.asarray(measurements, float).reshape(-1, 4), sort=sort),
+            write_table(out / "estimates.csv", ESTIMATE_COLUMNS, ESTIMATE_FORMAT,
+                        np.asarray(estimates, float).reshape(-1, 10), list(names), sort=sort))
+
+
+def record_tables(rec) -> tuple[np.ndarray, np.ndarray, list[str]]:
+    """(measurements (m, 4), estimates (e, 10) with the filter as an index into the names,
+    the filter names) of an episode record, whose tables are `RowTable`s or lists of rows."""
+    m, e = rec.measurements, rec.estimates
+    ma = m.array() if hasattr(m, "array") else np.array(list(m), float).reshape(-1, 4)
+    if hasattr(e, "array"):
+        return ma, e.array(), list(e.names)
+    names = list(dict.fromkeys(r[2] for r in e))
+    ea = np.array([[r[0], r[1], names.index(r[2]), *r[3:]] for r in e], float).reshape(-1, 10)
+    return ma, ea, names
+
+
 def write_estimate_outputs(out_dir: str | Path, records: Iterable) -> tuple[Path, Path]:
     """Write measurements.csv and estimates.csv into out_dir.
 
@@ -75,21 +134,15 @@ def write_estimate_outputs(out_dir: str | Path, records: Iterable) -> tuple[Path
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    meas, est = [], []
+    meas, est, names = [], [], {}
     for r in records:
         if isinstance(r, (MeasurementRecord, Measurement)):
             meas.append(tuple(getattr(r, c) for c in MEASUREMENT_COLUMNS))
         elif isinstance(r, EstimateRecord):
-            est.append(tuple(getattr(r, c) for c in ESTIMATE_COLUMNS))
+            row = [getattr(r, c) for c in ESTIMATE_COLUMNS]
+            row[2] = names.setdefault(row[2], len(names))
+            est.append(row)
         else:
             raise TypeError(f"not an estimate-episode record: {type(r).__name__}")
-    paths = []
-    for name, cols, rows in (("measurements.csv", MEASUREMENT_COLUMNS, meas),
-                             ("estimates.csv", ESTIMATE_COLUMNS, est)):
-        path = out / name
-        with atomic_open(path) as fh:
-            fh.write(",".join(cols) + "\n")
-            for row in rows:
-                fh.write(",".join(_fmt(v) for v in row) + "\n")
-        paths.append(path)
-    return paths[0], paths[1]
+    return write_tables(out, np.array(meas, float).reshape(-1, 4),
+                        np.array(est, float).reshape(-1, 10), list(names), sort=False)

@@ -1,45 +1,59 @@
-"""Writing an episode's files from its record (interfaces.md, "Files an episode writes").
+"""Writing an episode's files (interfaces.md, "Files an episode writes").
 
 Every file is written to a temporary name in the same folder and renamed into place, so
 a crash or a kill never leaves a half-written summary or CSV. Numbers are written with
-`repr(float)` (shortest round-trip form), so the same record gives the same bytes.
+`repr(float)` (shortest round-trip form), so the same record gives the same bytes; the
+rows are formatted a block at a time (one %-format of a few thousand rows), not one
+Python call per number.
+
+Two ways to the same bytes:
+- `write_episode(rec, out)`: the files of a finished record;
+- `EpisodeWriter(out, episode)`: what `beaconbot run` uses. It writes trajectory.csv and
+  the recording (`episode.rrd`, and optionally a live viewer beside it) while the episode
+  runs, a block of control steps at a time, and lets the episode's recorder drop the
+  rows it wrote, so a one-hour run holds a few thousand steps in memory, not 360,000;
+  the rerun SDK encodes and writes each block on its own threads while the simulation
+  goes on. The bearings' and estimates' tables (a row a camera frame, not a control
+  step) and summary.json are written at the end.
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
+import time
 from pathlib import Path
 
+import numpy as np
+
 from beaconbot.episode.record import TRAJECTORY_COLUMNS, EpisodeRecord
-from beaconbot.io.files import atomic_write_text
-from beaconbot.io.estimate_csv import (
+from beaconbot.io.estimate_csv import (  # noqa: F401  (EstimateRecord, MeasurementRecord: API)
+    BLOCK,
     EstimateRecord,
     MeasurementRecord,
-    write_estimate_outputs,
+    format_block,
+    record_tables,
+    write_tables,
 )
-
+from beaconbot.io.files import atomic_open, atomic_write_text
 
 #: every file `beaconbot run` may write into its --out folder (an earlier run's copies are
 #: removed before a new run starts: the folder holds one run's outputs)
 EPISODE_OUTPUTS = ("summary.json", "trajectory.csv", "measurements.csv", "estimates.csv",
                    "map.csv", "episode.rrd", "episode.mp4")
+TRAJECTORY_FORMAT = ",".join(["%r"] * len(TRAJECTORY_COLUMNS)) + "\n"
+TRAJECTORY_HEADER = ",".join(TRAJECTORY_COLUMNS) + "\n"
 
 
 def trajectory_csv(rec: EpisodeRecord) -> str:
-    lines = [",".join(TRAJECTORY_COLUMNS)]
-    for row in rec.traj:
-        lines.append(",".join(repr(float(v)) for v in row))
-    return "\n".join(lines) + "\n"
+    """trajectory.csv of a record, as text."""
+    return TRAJECTORY_HEADER + "".join(format_block(TRAJECTORY_FORMAT, rec.traj[i:i + BLOCK])
+                                       for i in range(0, len(rec.traj), BLOCK))
 
 
-def write_episode(rec: EpisodeRecord, out: Path, *, extra_summary: dict | None = None) -> dict:
-    """Write summary.json, trajectory.csv, measurements.csv, estimates.csv into out."""
-    out.mkdir(parents=True, exist_ok=True)
-    atomic_write_text(out / "trajectory.csv", trajectory_csv(rec))
-    records = [MeasurementRecord(*m) for m in rec.measurements]
-    records += [EstimateRecord(*e) for e in rec.estimates]
-    records.sort(key=lambda r: r.t)   # stable: measurements before estimates at equal t
-    write_estimate_outputs(out, records)
+def _write_rest(rec: EpisodeRecord, out: Path, extra_summary) -> dict:
+    """measurements.csv, estimates.csv, map.csv (task map) and summary.json."""
+    write_tables(out, *record_tables(rec))
     if rec.map_rows is not None:          # task map: the world-frame beacon map
         lines = ["beacon,x,y,p11,p12,p22"] + [",".join([str(r[0])] + [repr(v) for v in r[1:]])
                                             for r in rec.map_rows]
@@ -49,3 +63,146 @@ def write_episode(rec: EpisodeRecord, out: Path, *, extra_summary: dict | None =
         summary.update(extra_summary)
     atomic_write_text(out / "summary.json", json.dumps(summary, indent=2, sort_keys=False) + "\n")
     return summary
+
+
+def write_episode(rec: EpisodeRecord, out: Path, *, extra_summary: dict | None = None) -> dict:
+    """Write summary.json, trajectory.csv, measurements.csv, estimates.csv (and map.csv)
+    of a finished record into out; returns the summary."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    with atomic_open(out / "trajectory.csv") as fh:
+        fh.write(TRAJECTORY_HEADER)
+        for i in range(0, len(rec.traj), BLOCK):
+            fh.write(format_block(TRAJECTORY_FORMAT, rec.traj[i:i + BLOCK]))
+    return _write_rest(rec, out, extra_summary)
+
+
+class EpisodeWriter:
+    """The files of `beaconbot run`, written while `episode` (an `episode.loop.Episode`)
+    runs; see the module docstring. Use it as a context manager (leaving it on an error
+    removes the temporary files), call `poll()` after every control step and
+    `finish(rec)` with the finished record.
+
+    recording: write episode.rrd (world: the `sim.world.World`, for the hull and the
+    camera's height); live: None, "spawn" or "web" (a viewer beside the file, see
+    `io.rerun_stream.recording_file`); announce: callable(str) told the live address.
+    With a live viewer, blocks are sent every `LIVE_EVERY` simulated s and the episode is
+    paced to real time (`realtime=False`: as fast as it runs). keep_rows: leave every row
+    in the record (for a video, which replays them all) instead of dropping those written."""
+
+    #: control steps a block (the recorder keeps the block before the current one too)
+    BLOCK_STEPS = 4096
+    LIVE_EVERY = 0.1
+
+    def __init__(self, out, episode, *, recording: bool = True, world=None, live=None,
+                 announce=None, realtime: bool = True, keep_rows: bool = False):
+        self.out, self.episode, self.task = Path(out), episode, episode.task
+        self.live, self.realtime = live, realtime and live is not None
+        self._stack = contextlib.ExitStack()
+        self._traj = None
+        self._rrd = None
+        self.k_done = self.k_hist = 0        # rows written: [0, k_done); held from k_hist
+        self._m_done = self._e_done = 0      # table rows sent to the recording
+        self._every = (max(1, int(round(self.LIVE_EVERY / self.task.dt))) if live
+                       else self.BLOCK_STEPS)
+        self._wall0 = None
+        self.recording_s = 0.0               # wall s spent in the recording's sends
+        self._want_rrd = recording
+        self._world, self._announce = world, announce
+        self.keep_rows = keep_rows
+
+    def __enter__(self) -> "EpisodeWriter":
+        self.out.mkdir(parents=True, exist_ok=True)
+        self._traj = self._stack.enter_context(atomic_open(self.out / "trajectory.csv"))
+        self._traj.write(TRAJECTORY_HEADER)
+        if self._want_rrd or self.live:
+            self._open_recording()
+        return self
+
+    def _open_recording(self) -> None:
+        from beaconbot.io import drawing
+        from beaconbot.io.recording import open_writer, rid_of
+        from beaconbot.io.recording_blueprint import episode_blueprint
+        from beaconbot.io.rerun_stream import recording_file
+
+        sc, task = self.task.sc, self.task
+        box = drawing.arena_box([b.pos for b in sc.beacons] or np.zeros((0, 2)), sc.robot.start)
+        bp = episode_blueprint(box, anonymous=not sc.camera.identities)
+        rs = self._stack.enter_context(recording_file(
+            self.out / "episode.rrd", "beaconbot", rid_of(sc, task.seed), bp, live=self.live,
+            announce=self._announce))
+        rs.send_recording_name(f"{sc.name} seed {task.seed}")
+        self._rrd = open_writer(rs, task, self._world, sc, task.dt, task.camera_d)
+
+    def __exit__(self, *exc) -> None:
+        self._stack.__exit__(*exc)
+
+    def poll(self) -> None:
+        """After a control step: write a block once BLOCK_STEPS steps (live: LIVE_EVERY s)
+        have gathered; with a live viewer, keep to real time."""
+        k = self.task.k
+        if k - self.k_done >= self._every:
+            self._drain()
+        if self.realtime:
+            now = time.perf_counter()
+            if self._wall0 is None:
+                self._wall0 = now - k * self.task.dt
+            ahead = k * self.task.dt - (now - self._wall0)
+            if ahead > 0.002:
+                time.sleep(ahead)
+
+    def _drain(self) -> None:
+        """Rows [k_done, k1) of the recorder out to the files and the recording."""
+        task, R = self.task, self.task.rec
+        R.flush()
+        k1 = R.rows_done
+        R.lamps(k1, task.shown)
+        w = R.window(self.k_hist, k1)
+        self._write(w, self.k_hist, self.k_done, k1, events=task.referee.events,
+                    images=task.images)
+        if not self.keep_rows:
+            R.drop_before(self.k_done)
+        self.k_hist, self.k_done = self.k_done, k1
+
+    def _write(self, w: dict, k_w: int, k0: int, k1: int, *, events, images) -> None:
+        if k1 <= k0:
+            return
+        traj = w["traj"]
+        rows = traj[k0 - k_w:k1 - k_w]
+        for i in range(0, len(rows), BLOCK):
+            self._traj.write(format_block(TRAJECTORY_FORMAT, rows[i:i + BLOCK]))
+        if self._rrd is None:
+            return
+        from beaconbot.io.recording import Steps
+        t0 = time.perf_counter()
+        R = self.task.rec
+        meas = R.measurements.array(self._m_done)
+        est = R.estimates.array(self._e_done)
+        self._m_done += len(meas)
+        self._e_done += len(est)
+        steps = Steps(k_w, traj, w["lit"], w["psi"], w["plan"], w["wheels"], w["traction"],
+                      w["bw"])
+        self._rrd.block(steps, k0, k1, meas, est, R.estimates.names, events, images)
+        self.recording_s += time.perf_counter() - t0
+
+    def finish(self, rec: EpisodeRecord, *, extra_summary: dict | None = None) -> dict:
+        """The rest of the rows (from the finished record), the tables, summary.json and
+        the recording's end; returns the summary. Closes the files."""
+        from beaconbot.io.recording import Steps
+        n = rec.first_row + len(rec.traj)
+        w = {"traj": rec.traj, "lit": Steps.of(rec).lit, "psi": rec.psi, "plan": rec.plan,
+             "wheels": rec.wheels, "traction": rec.traction, "bw": rec.beacons_world}
+        self._write(w, rec.first_row, self.k_done, n, events=rec.referee.events
+                    if rec.referee is not None else [], images=getattr(rec, "images", []))
+        self.k_done = n
+        summary = _write_rest(rec, self.out, extra_summary)
+        if self._rrd is not None:
+            t0 = time.perf_counter()
+            self._rrd.finish(Steps.of(rec), summary, rec.faults)
+            self.recording_s += time.perf_counter() - t0
+        self._stack.close()
+        return summary
+
+
+__all__ = ["write_episode", "trajectory_csv", "EpisodeWriter", "EPISODE_OUTPUTS",
+           "atomic_write_text"]

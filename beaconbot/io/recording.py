@@ -1,414 +1,441 @@
-"""Rerun recordings of an episode (`episode.rrd`).
+"""Rerun recordings of an episode (`episode.rrd`), written block by block with rerun's
+columnar API.
 
-`write_recording(rec, world, path)` turns an `EpisodeRecord` into a recording file, written
-without a viewer, with a default blueprint (open it with `beaconbot view FILE.rrd`):
+`RecordingWriter(rs, scenario, ...)` sends an episode into a rerun stream: `block(...)`
+takes the rows of the record that are new (a block of control steps, the bearings and
+estimates that arrived, the judges' events so far) and `finish(rec, summary)` the end (the
+CRLB, the faults, the result). `beaconbot run` streams a run through it while it runs
+(`io.outputs.EpisodeWriter`; `--live` beside a viewer); `write_recording(rec, world,
+path)` writes a finished record the same way, and the two give the same content.
 
-- **map** (3D view looked at from straight above; z up, so the map is not mirrored as it
-  would be in rerun's image-style 2D view):
-  - `world/arena`           static: bounding rectangle of the episode and a 0.5 m grid
-  - `world/trajectory`      static: the true path of the axle midpoint O'
-  - `world/beacons`         beacon positions, red = lit, grey = dark, over time
-  - `world/robot`           Transform3D of the body frame O'X'Y' (pose from the physics)
-  - `world/robot/hull`      static: the hull footprint rectangle (`World.hull`), body frame
-  - `world/robot/camera`    static: the camera at x' = -d on the body's X' axis
-  - `world/robot/camera/rays`  one ray per bearing measurement (true range if the
-                               detection has an identity, else 3 m), camera frame = body
-                               axes at the camera
-  - `world/estimates/<filter>/beacon_<i>`  the filter's estimate converted to the world
-    frame, with its 95 % covariance ellipse (sqrt(chi2_2(0.95)) = 2.448 sigma) as a closed
-    polygon
-- **time series** (timeline `sim_time`, simulated seconds):
-  - `errors/<filter>/beacon_<i>`  |estimate - truth| (m); `errors/crlb/beacon_<i>` the
-    posterior Cramer-Rao bound sqrt(trace) (m) for a static beacon from the same prior
-  - `signals/psi` (rad), `signals/v` (m/s), `signals/omega` (rad/s),
-    `signals/voltage/{left,right}` (V), `signals/current/{left,right}` (A)
+What is drawn (the map's entities: `beaconbot.io.recording_map`; the layout:
+`beaconbot.io.recording_blueprint`), on the timeline `sim_time` (simulated s):
+- the map: arena, the path growing with time, the robot and its plan and target, the
+  beacons labelled (index, lit/dark/touched), each frame's bearings, event pins, the
+  estimates with their 95 % ellipses clipped to the arena ("unbounded" beyond);
+- `world/robot/camera/view`: the onboard camera (its pinhole; the image in pixels mode);
+- `events`: a text log of the episode -- lamps, touches, gates, laps, collisions
+  (warnings), faults, the result (`beaconbot.io.story`);
+- `errors/<filter>/beacon_<i>`: |estimate - truth| (m); `errors/crlb/beacon_<i>`: the
+  posterior CRLB sqrt(trace) (m) of a static beacon at the noise the filters assume
+  (`CameraConfig.filter_sigma`);
+- `signals/psi` (rad), `signals/v` (m/s), `signals/omega` (rad/s),
+  `signals/voltage|current|wheel|traction/{left,right}` (V, A, rad/s, friction use),
+  every control step;
+- anonymous detections: `tracker/detections/{beacon,clutter}` counts per frame.
 
-Units SI; angles in rad; world frame x, y on the floor, z up. The map is subsampled
-(`map_rate_hz`, plus every measurement time) to keep files small; time series keep every
-control step.
-
-rerun is imported by the recording modules of io/ only: this one (the episode),
-`validation_recording` (the validation suite's recording), `rerun_stream` (the timeline,
-the file written under a temporary name, time series) and `recording_files` (reading a
-recording back, checking a file, the viewer command). Their public names are all
-importable from here.
+rerun is imported when a recording is written, not when this module is imported. The
+names of `recording_files` (reading a recording back, checking a file, the viewer
+command) and of the validation recording are importable from here.
 """
 
 from __future__ import annotations
 
-import math
 import uuid
-from collections import defaultdict
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
-import rerun as rr
-import rerun.blueprint as rrb
 
-from beaconbot.crlb import crlb_rmse, posterior_crlb
+from beaconbot.io import drawing
+from beaconbot.io import recording_map as rmap
+from beaconbot.io.drawing import (  # noqa: F401  (re-exported: the drawing helpers)
+    CHI2_2_95,
+    body_to_world,
+    crlb_series,
+    ellipse_polygon,
+    estimation_errors,
+    hull_polygon,
+    plan_polyline,
+    row_at,
+)
 from beaconbot.io.recording_files import (  # noqa: F401  (re-exported)
     RecordingFileError,
     check_recording,
     read_entities,
     viewer_command,
 )
-from beaconbot.io.rerun_stream import TIMELINE, log_series, recording_file
+from beaconbot.io.recording_map import (  # noqa: F401  (re-exported)
+    BEACON_DRAW_RADIUS,
+    DARK_COLOR,
+    LIT_COLOR,
+    PLAN_COLOR,
+    RAY_COLOR,
+)
+from beaconbot.io.rerun_stream import TIMELINE, log_series, recording_file, rr, send, times
+from beaconbot.io.estimate_csv import record_tables
+from beaconbot.io.story import event_line, fault_lines, lamp_lines, result_line
 from beaconbot.io.validation_recording import (  # noqa: F401  (re-exported)
     MODEL_COLORS,
     write_validation_recording,
 )
 
-CHI2_2_95 = math.sqrt(5.991464547107979)     # 95 % ellipse of a 2-D Gaussian, in sigmas
-LIT_COLOR = (255, 20, 10)
-DARK_COLOR = (110, 110, 118)
 FILTER_COLORS = {"paper": (230, 160, 20), "ekf": (40, 120, 230), "ukf": (40, 180, 90),
                  "mpekf": (170, 60, 200)}
 EXTRA_COLORS = [(200, 80, 80), (80, 200, 200), (150, 150, 40)]
-RAY_COLOR = (255, 200, 40)
-TRUTH_COLOR = (30, 30, 30)
 CRLB_COLOR = (120, 120, 120)
-BEACON_DRAW_RADIUS = 0.05     # m, the beacon's base radius (scenario.BEACON_RADIUS)
+LEVEL_COLORS = {"INFO": None, "WARN": (230, 150, 20), "ERROR": (230, 40, 40)}
+#: Hz: poses of the robot drawn per simulated second (plus every frame and event time)
+MAP_RATE_HZ = 20.0
+#: control steps sent in one block when a finished record is written
+BLOCK_ROWS = 4096
+SIDES = (("left", (40, 120, 230)), ("right", (230, 60, 60)))
 
 
-# --------------------------------------------------------------------------- pure helpers
 def filter_color(name: str, k: int = 0):
     """The RGB colour of a filter: its own, else the k-th of the extra colours."""
     return FILTER_COLORS.get(name, EXTRA_COLORS[k % len(EXTRA_COLORS)])
 
 
-def map_sample_rows(t: np.ndarray, rate_hz: float, extra_times=(), lit=None) -> np.ndarray:
-    """Row indices of the trajectory to draw on the map: about `rate_hz` per simulated
-    second, every row whose time is in `extra_times` (s), every row where the lit mask
-    changes, and the last row. Sorted, unique."""
-    t = np.asarray(t, float)
-    if len(t) == 0:
-        return np.zeros(0, int)
-    dt = float(np.median(np.diff(t))) if len(t) > 1 else 1.0
-    stride = max(1, int(round(1.0 / (rate_hz * dt))))
-    rows = [np.arange(0, len(t), stride), [len(t) - 1]]
-    if len(extra_times):
-        rows.append(np.clip(np.searchsorted(t, np.asarray(extra_times, float) - 1e-9), 0,
-                            len(t) - 1))
-    if lit is not None and len(lit) > 1:
-        rows.append(np.flatnonzero(np.any(lit[1:] != lit[:-1], axis=1)) + 1)
-    return np.unique(np.concatenate([np.asarray(r, int) for r in rows]))
+class Steps(NamedTuple):
+    """Rows [k, k + len(traj)) of the record's step arrays (see EpisodeRecord): traj
+    (n, 10), lit (n, B), psi (n,), plan (n, 5), wheels (n, 2), traction (n, 2), bw (n, B, 2)
+    for moving beacons else (1, B, 2)."""
+
+    k: int
+    traj: np.ndarray
+    lit: np.ndarray
+    psi: np.ndarray
+    plan: np.ndarray
+    wheels: np.ndarray
+    traction: np.ndarray
+    bw: np.ndarray
+
+    @classmethod
+    def of(cls, rec) -> "Steps":
+        """All the rows a record holds (from its `first_row`)."""
+        n, B = len(rec.traj), rec.beacons_world.shape[1]
+        lit = rec.lit if rec.lit is not None else np.zeros((n, B), bool)
+        nan = np.full((n, 2), np.nan)
+        return cls(int(getattr(rec, "first_row", 0)), rec.traj, lit,
+                   rec.psi if rec.psi is not None else np.full(n, np.nan),
+                   rec.plan if rec.plan is not None else np.full((n, 5), np.nan),
+                   rec.wheels if rec.wheels is not None else nan,
+                   rec.traction if rec.traction is not None else nan, rec.beacons_world)
+
+    def rows(self, k0: int, k1: int) -> slice:
+        return slice(k0 - self.k, k1 - self.k)
+
+    def beacons(self, rows) -> np.ndarray:
+        """(len(rows), B, 2) positions at absolute rows."""
+        rows = np.asarray(rows, int)
+        return self.bw[rows - self.k] if len(self.bw) > 1 else np.repeat(self.bw, len(rows), 0)
 
 
-def row_at(t: np.ndarray, when: float) -> int:
-    """Index of the trajectory row at time `when` (s): the first row with t >= when."""
-    return int(min(np.searchsorted(t, when - 1e-9), len(t) - 1))
+class RecordingWriter:
+    """An episode sent into a rerun stream `rs`, block by block (see the module docstring).
+
+    scenario: the episode's; dt: control period (s); camera_d: camera offset (m); hull:
+    the hull footprint (None draws none); camera_height (m); gates: the judged gates'
+    posts ((2, 2) each, world frame)."""
+
+    def __init__(self, rs, scenario, *, dt: float, camera_d: float = 0.0, hull=None,
+                 camera_height: float = 0.15, gates=()):
+        self.rs, self.sc, self.dt, self.camera_d = rs, scenario, float(dt), float(camera_d)
+        B = len(scenario.beacons)
+        self.box = drawing.arena_box([b.pos for b in scenario.beacons] or np.zeros((0, 2)),
+                                     scenario.robot.start)
+        self.stride = max(1, int(round(1.0 / (MAP_RATE_HZ * self.dt))))
+        self.moving = any(b.velocity != (0.0, 0.0) for b in scenario.beacons)
+        self.anonymous = not scenario.camera.identities
+        self.period = 1.0 / max(scenario.camera.rate_hz, 1e-9)
+        self.B = B
+        rmap.log_static_map(rs, self.box, hull=hull, camera_d=self.camera_d,
+                            camera_height=camera_height, fov_deg=scenario.camera.fov_deg,
+                            gates=gates)
+        self._styled: set[str] = set()
+        self._filters: list[str] = []
+        self._extra_rows: set[int] = set()       # pose rows drawn beyond the stride ones
+        self._last_frame: float | None = None
+        self._events = 0                         # judges' events sent
+        self._touched = np.zeros(B, bool)
+        self._crlb: dict[int, list] = {}         # beacon -> [(estimate row, heading)]
+        self._images = 0
+        self._k_end = 0                          # rows sent: [0, k_end)
+
+    # ------------------------------------------------------------------ a block
+    def block(self, w: Steps, k0: int, k1: int, meas=None, est=None, names=(), events=(),
+              images=()) -> None:
+        """Rows [k0, k1) of the steps (w holds them, and the rows back to the earliest
+        capture time among meas/est); meas (m, 4) and est (e, 10) the new rows of the
+        record's tables (names: the estimate table's filter names), events: the judges'
+        events so far, images: pixels mode's (t, image) so far."""
+        if k1 <= k0:
+            return
+        sl = w.rows(k0, k1)
+        t, traj = w.traj[sl, 0], w.traj[sl]
+        new_events = list(events[self._events:])
+        rows_ev = drawing.rows_at(w.traj[:, 0], [e.t for e in new_events]) + w.k \
+            if new_events else np.zeros(0, int)
+        keep = rows_ev < k1
+        new_events = [e for e, ok in zip(new_events, keep) if ok]
+        rows_ev = rows_ev[keep]
+        self._events += len(new_events)
+        self._send_poses(w, k0, k1, meas, rows_ev)
+        self._send_trail(w, k0, k1)
+        self._send_beacons(w, k0, k1, new_events, rows_ev)
+        self._send_signals(t, traj, w.psi[sl], w.wheels[sl], w.traction[sl])
+        self._send_log(w, k0, k1, new_events, rows_ev)
+        if meas is not None and len(meas):
+            self._send_rays(w, np.asarray(meas, float))
+        if est is not None and len(est):
+            self._send_estimates(w, np.asarray(est, float), list(names))
+        self._send_images(images, float(w.traj[k1 - 1 - w.k, 0]))
+        self._k_end = k1
+
+    def _send_poses(self, w, k0, k1, meas, rows_ev) -> None:
+        ks = np.arange(-(-k0 // self.stride) * self.stride, k1, self.stride)
+        extra = []
+        if meas is not None and len(meas):
+            extra.append(drawing.rows_at(w.traj[:, 0], np.unique(np.asarray(meas)[:, 0])) + w.k)
+        extra.append(rows_ev)
+        more = sorted({int(r) for r in np.concatenate(extra) if r % self.stride
+                       and int(r) not in self._extra_rows})
+        self._extra_rows.update(more)
+        rows = np.concatenate([ks, np.asarray(more, int)])
+        self._poses_at(w, rows)
+
+    def _poses_at(self, w, rows) -> None:
+        if not len(rows):
+            return
+        r = np.asarray(rows, int) - w.k
+        t = w.traj[r, 0]
+        rmap.send_poses(self.rs, t, w.traj[r, 1:4])
+        rmap.send_plans(self.rs, t, w.plan[r])
+
+    def _send_trail(self, w, k0, k1) -> None:
+        s = self.stride
+        ends = np.arange(max(s, -(-k0 // s) * s), k1, s)
+        if len(ends):
+            idx = ends[:, None] - w.k + np.arange(-s, 1)[None, :]
+            rmap.send_trail(self.rs, w.traj[ends - w.k, 0], w.traj[idx, 1:3])
+
+    def _send_beacons(self, w, k0, k1, new_events, rows_ev) -> None:
+        if not self.B:
+            return
+        sl = w.rows(k0, k1)
+        lit = w.lit[sl]
+        prev = w.lit[k0 - 1 - w.k] if k0 > w.k else None
+        change = np.flatnonzero(np.any(lit != np.vstack([lit[:1] if prev is None else prev[None],
+                                                        lit[:-1]]), axis=1)) + k0
+        rows = [change, rows_ev]
+        if k0 == 0:
+            rows.append([0])
+        if self.moving:
+            rows.append(np.arange(-(-k0 // self.stride) * self.stride, k1, self.stride))
+        rows = np.unique(np.concatenate([np.asarray(r, int) for r in rows]))
+        touched = np.repeat(self._touched[None], len(rows), 0)
+        for re_, e in zip(rows_ev.tolist(), new_events):
+            if e.kind == "touch":
+                touched[np.ix_(rows >= re_, list(e.beacons))] = True
+        if len(rows):
+            self._touched = touched[-1].copy()
+        r = rows - w.k
+        rmap.send_beacons(self.rs, w.traj[r, 0], w.beacons(rows), w.lit[r], touched)
+
+    def _series(self, path, t, values, color=None, name=None) -> None:
+        log_series(self.rs, path, t, values, color=color, name=name,
+                   style=path not in self._styled)
+        self._styled.add(path)
+
+    def _send_signals(self, t, traj, psi, wheels, traction) -> None:
+        self._series("signals/psi", t, psi, name="psi")
+        self._series("signals/v", t, traj[:, 4], (40, 120, 230), "v")
+        self._series("signals/omega", t, traj[:, 5], (230, 120, 40), "omega")
+        for j, (side, col) in enumerate(SIDES):
+            self._series(f"signals/voltage/{side}", t, traj[:, 6 + j], col, f"u {side}")
+            self._series(f"signals/current/{side}", t, traj[:, 8 + j], col, f"i {side}")
+            self._series(f"signals/wheel/{side}", t, wheels[:, j], col, f"w {side}")
+            ok = np.isfinite(traction[:, j])
+            self._series(f"signals/traction/{side}", t[ok], traction[ok, j], col,
+                         f"{side} tyre")
+
+    def _send_log(self, w, k0, k1, new_events, rows_ev) -> None:
+        sl = w.rows(k0, k1)
+        prev = w.lit[k0 - 1 - w.k] if k0 > w.k else None
+        lines = lamp_lines(w.traj[sl, 0], w.lit[sl], prev) if self.B else []
+        lines += [event_line(e) for e in new_events]
+        self._text(lines)
+        if len(new_events):
+            rmap.send_event_pins(self.rs, new_events, w.traj[rows_ev - w.k, 1:4])
+
+    def _text(self, lines) -> None:
+        if not lines:
+            return
+        lines = sorted(lines, key=lambda ln: ln.t)
+        send(self.rs, "events", times([ln.t for ln in lines]), rr().TextLog.columns(
+            text=[ln.text for ln in lines], level=[ln.level for ln in lines]))
+
+    # ------------------------------------------------------------------ bearings
+    def _send_rays(self, w, meas) -> None:
+        """Rays of every frame among the new measurement rows (t, beacon, bearing, true)."""
+        frames = np.unique(np.round(meas[:, 0], 9))
+        key = np.round(meas[:, 0], 9)
+        order = np.argsort(key, kind="stable")
+        meas, key = meas[order], key[order]
+        counts = np.searchsorted(key, frames, side="right") - np.searchsorted(key, frames)
+        rows = drawing.rows_at(w.traj[:, 0], meas[:, 0])
+        pose = w.traj[rows, 1:4]
+        cam, _ = drawing.body_to_world_many(pose, np.tile([-self.camera_d, 0.0], (len(rows), 1)))
+        bw = w.beacons(rows + w.k)                                    # (m, B, 2)
+        source, clutter = self._sources(meas, pose, cam, bw)
+        length = np.full(len(meas), rmap.CLUTTER_RAY)
+        if self.B:
+            known = source >= 0
+            d = bw[np.arange(len(meas)), np.maximum(source, 0)] - cam
+            length = np.where(known, np.hypot(d[:, 0], d[:, 1]), length)
+        ends = length[:, None] * np.stack([np.cos(meas[:, 2]), np.sin(meas[:, 2])], -1)
+        clears = []
+        for tf in frames.tolist():
+            if self._last_frame is not None and tf - self._last_frame > 1.5 * self.period:
+                clears.append(self._last_frame + self.period)
+            self._last_frame = tf
+        rmap.send_rays(self.rs, frames, counts, np.zeros_like(ends), ends, clutter, clears)
+        if self.anonymous:
+            starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+            fb = np.add.reduceat((~clutter).astype(int), starts)
+            self._series("tracker/detections/beacon", frames, fb, rmap.RAY_COLOR, "from a beacon")
+            self._series("tracker/detections/clutter", frames, counts - fb, rmap.CLUTTER_COLOR,
+                         "clutter")
+
+    def _sources(self, meas, pose, cam, bw):
+        """(source beacon (m,) or -1, clutter (m,) bool): the identity a bearing carries,
+        else the beacon whose true bearing is its true bearing (world side: the truth)."""
+        source = meas[:, 1].astype(int)
+        clutter = ~np.isfinite(meas[:, 3])
+        anon = (source < 0) & ~clutter
+        if anon.any() and self.B:
+            d = bw[anon] - cam[anon][:, None, :]                        # (a, B, 2)
+            ang = np.arctan2(d[..., 1], d[..., 0]) - pose[anon, 2][:, None]
+            err = np.abs((ang - meas[anon, 3][:, None] + np.pi) % (2 * np.pi) - np.pi)
+            best = np.argmin(err, axis=1)
+            source[anon] = np.where(err[np.arange(len(best)), best] < 1e-6, best, -1)
+        return source, clutter
+
+    # ------------------------------------------------------------------ estimates
+    def _send_estimates(self, w, est, names) -> None:
+        rows = drawing.rows_at(w.traj[:, 0], est[:, 0])
+        mean, cov = drawing.body_to_world_many(
+            w.traj[rows, 1:4], est[:, 3:5], drawing.covariances(est[:, 5], est[:, 6], est[:, 7]))
+        err = np.hypot(est[:, 3] - est[:, 8], est[:, 4] - est[:, 9])
+        f_idx, b_idx = est[:, 2].astype(int), est[:, 1].astype(int)
+        for fi in np.unique(f_idx):
+            name = names[fi]
+            if name not in self._filters:
+                self._filters.append(name)
+            color = filter_color(name, self._filters.index(name))
+            for b in np.unique(b_idx[f_idx == fi]):
+                sel = (f_idx == fi) & (b_idx == b)
+                base = f"world/estimates/{name}/beacon_{b}"
+                if base not in self._styled:
+                    rmap.style_estimate(self.rs, base, color)
+                    self._styled.add(base)
+                rmap.send_estimates(self.rs, base, est[sel, 0], mean[sel], cov[sel], self.box)
+                self._series(f"errors/{name}/beacon_{b}", est[sel, 0], err[sel], color,
+                             f"{name} #{b}")
+                if name == self._filters[0] and not self.moving:
+                    self._crlb.setdefault(int(b), []).extend(
+                        zip(est[sel].tolist(), w.traj[rows[sel], 3].tolist()))
+
+    def _send_images(self, images, t_end: float) -> None:
+        R = None
+        while self._images < len(images) and images[self._images][0] <= t_end + 1e-9:
+            R = R or rr()
+            t, img = images[self._images]
+            self.rs.set_time(TIMELINE, duration=float(t))
+            self.rs.log("world/robot/camera/view", R.Image(img).compress(jpeg_quality=80))
+            self._images += 1
+
+    # ------------------------------------------------------------------ the end
+    def finish(self, w: Steps, summary: dict, faults=()) -> None:
+        """The end: the last pose and the path's last piece, the camera's last clear,
+        the CRLB of each static beacon, the faults and the result in the event log."""
+        k_last = w.k + len(w.traj) - 1
+        if k_last % self.stride and k_last not in self._extra_rows:
+            self._poses_at(w, [k_last])
+        s = self.stride
+        k_prev = (k_last // s) * s
+        if k_last % s and k_prev >= w.k:
+            rmap.send_trail(self.rs, [w.traj[-1, 0]], w.traj[None, k_prev - w.k:, 1:3])
+        if self._last_frame is not None:
+            rmap.send_rays(self.rs, [], [], np.zeros((0, 2)), np.zeros((0, 2)),
+                           np.zeros(0, bool), [self._last_frame + self.period])
+        sigma = self.sc.camera.filter_sigma
+        for b, rows in sorted(self._crlb.items()):
+            try:
+                tb, val = drawing.crlb_of_rows([r for r, _ in rows], np.array([h for _, h in rows]),
+                                               sigma, self.camera_d)
+            except (np.linalg.LinAlgError, ValueError):
+                continue
+            self._series(f"errors/crlb/beacon_{b}", tb, val, CRLB_COLOR, f"CRLB #{b}")
+        self._text(fault_lines(faults) + [result_line(summary)])
 
 
-def body_to_world(pose, xy_body, cov_body=None):
-    """Point (2,) and optional covariance (2, 2) from the body frame of pose (x, y, phi)
-    to the world frame."""
-    c, s = math.cos(pose[2]), math.sin(pose[2])
-    R = np.array([[c, -s], [s, c]])
-    p = np.asarray(pose[:2], float) + R @ np.asarray(xy_body, float)
-    return p, (None if cov_body is None else R @ np.asarray(cov_body, float) @ R.T)
+def rid_of(scenario, seed) -> uuid.UUID:
+    """A recording id derived from the scenario and seed: the same episode, the same id."""
+    return uuid.uuid5(uuid.NAMESPACE_URL, f"beaconbot:{scenario.name}:{seed}")
 
 
-def ellipse_polygon(mean, cov, scale: float = CHI2_2_95, n: int = 32) -> np.ndarray:
-    """Closed polygon (n + 1, 2) of the ellipse {x : (x-m)' cov^-1 (x-m) = scale^2}."""
-    w, V = np.linalg.eigh(0.5 * (np.asarray(cov, float) + np.asarray(cov, float).T))
-    w = np.sqrt(np.maximum(w, 0.0)) * scale
-    a = np.linspace(0.0, 2 * math.pi, n + 1)
-    circle = np.stack([np.cos(a), np.sin(a)], -1)
-    return np.asarray(mean, float) + (circle * w) @ V.T
+def camera_height(world) -> float:
+    """Height (m) of the onboard camera above the floor with the robot at rest."""
+    if world is None:
+        return 0.15
+    import mujoco
+
+    from beaconbot.sim.robot import Robot
+    robot = Robot(world.model)
+    robot.set_pose(0.0, 0.0, 0.0)
+    mujoco.mj_kinematics(world.model, robot.data)
+    return float(robot.data.cam_xpos[robot.ids.camera][2])
 
 
-def hull_polygon(hull) -> np.ndarray:
-    """Closed rectangle (5, 2) of the hull footprint in the body frame (m)."""
-    return np.array([[hull.x_min, -hull.half_width], [hull.x_max, -hull.half_width],
-                     [hull.x_max, hull.half_width], [hull.x_min, hull.half_width],
-                     [hull.x_min, -hull.half_width]])
+def gates_of(referee, beacons) -> list:
+    """The posts (2, 2) of each gate the referee judges (none if it judges no gates)."""
+    if referee is None or not getattr(referee, "has_gates", False):
+        return []
+    bw = np.asarray(beacons, float)
+    return [bw[list(st.beacons)] for st in referee.sc.stages if len(st.beacons) == 2]
 
 
-def estimation_errors(estimates) -> dict:
-    """{(filter, beacon): (t (n,), error (n,))}: distance (m) between estimate and truth."""
-    out = defaultdict(list)
-    for t, b, name, x, y, _p11, _p12, _p22, xt, yt in estimates:
-        out[(name, int(b))].append((t, math.hypot(x - xt, y - yt)))
-    return {k: (np.array([a for a, _ in v]), np.array([e for _, e in v])) for k, v in out.items()}
+def open_writer(rs, rec_or_task, world, scenario, dt: float, camera_d: float) -> RecordingWriter:
+    """A RecordingWriter for an episode (its referee gives the gates)."""
+    return RecordingWriter(rs, scenario, dt=dt, camera_d=camera_d,
+                           hull=None if world is None else world.hull,
+                           camera_height=camera_height(world),
+                           gates=gates_of(getattr(rec_or_task, "referee", None),
+                                          [b.pos for b in scenario.beacons]))
 
 
-def crlb_series(estimates, traj: np.ndarray, sigma: float, d: float) -> dict:
-    """{beacon: (t (n,), bound (n,))}: sqrt(trace) (m) of the posterior CRLB of a static
-    beacon, from the prior recorded at its first measurement and one bearing of noise
-    `sigma` (rad) at each later measurement time, at the true body-frame positions;
-    transitions from the true heading change (camera offset d, m)."""
-    first = None
-    rows = defaultdict(list)
-    for e in estimates:
-        first = e[2] if first is None else first
-        if e[2] == first:
-            rows[int(e[1])].append(e)
-    if not rows:
-        return {}
-    heading = np.unwrap(traj[:, 3])
-    out = {}
-    for b, es in rows.items():
-        t = np.array([e[0] for e in es])
-        states = np.array([[e[8], e[9]] for e in es])
-        p0 = np.array([[es[0][5], es[0][6]], [es[0][6], es[0][7]]])
-        dth = np.diff(np.interp(t, traj[:, 0], heading), prepend=np.interp(t[0], traj[:, 0],
-                                                                             heading))
-        c, s = np.cos(dth), np.sin(dth)
-        phis = np.stack([np.stack([c, s], -1), np.stack([-s, c], -1)], -2)
-        measured = np.ones(len(t), bool)
-        measured[0] = False          # the prior was built from the first bearing
-        bound = posterior_crlb(p0, phis, states, sigma, d, measured=measured)
-        out[b] = (t, np.asarray(crlb_rmse(bound), float))
-    return out
-
-
-# --------------------------------------------------------------------------- blueprint
-def default_blueprint(filters, map_centre, map_size, *, camera: bool = False) -> rrb.Blueprint:
-    """Map on the left (top-down eye), time series stacked on the right; with camera=True
-    (pixels mode) the onboard image above the map."""
-    cx, cy = map_centre
-    height = max(2.0, 1.1 * map_size)
-    eye = rrb.EyeControls3D(position=[cx, cy - 1e-3, height], look_target=[cx, cy, 0.0],
-                            eye_up=[0.0, 1.0, 0.0])
-    map_view = rrb.Spatial3DView(origin="world", name="map (top-down)", eye_controls=eye,
-                                 line_grid=False)
-    left = (rrb.Vertical(rrb.Spatial2DView(origin="camera", name="onboard camera"), map_view,
-                         row_shares=[1, 2]) if camera else map_view)
-    return rrb.Blueprint(
-        rrb.Horizontal(
-            left,
-            rrb.Vertical(
-                rrb.TimeSeriesView(origin="errors", name="estimation error (m) vs CRLB"),
-                rrb.TimeSeriesView(origin="signals/psi", name="heading error psi (rad)"),
-                rrb.TimeSeriesView(contents=["signals/v", "signals/omega"],
-                                   name="v (m/s), omega (rad/s)"),
-                rrb.TimeSeriesView(origin="signals/voltage", name="motor voltage (V)"),
-                rrb.TimeSeriesView(origin="signals/current", name="motor current (A)"),
-                rrb.TimeSeriesView(origin="signals/wheel", name="wheel speed (rad/s)"),
-                rrb.TimeSeriesView(origin="signals/traction",
-                                   name="traction: friction use |F_t|/(mu F_n)"),
-            ),
-            column_shares=[3, 2],
-        ),
-        collapse_panels=False,
-    )
-
-
-# --------------------------------------------------------------------------- logging
-def _log_static_map(rs, rec, world, bounds):
-    """Static map entities: the arena and its 0.5 m grid, the true path, the hull, the camera."""
-    (x0, y0), (x1, y1) = bounds
-    rect = [[x0, y0, 0], [x1, y0, 0], [x1, y1, 0], [x0, y1, 0], [x0, y0, 0]]
-    grid = []
-    for x in np.arange(math.ceil(x0 * 2) / 2, x1 + 1e-9, 0.5):
-        grid.append([[x, y0, 0], [x, y1, 0]])
-    for y in np.arange(math.ceil(y0 * 2) / 2, y1 + 1e-9, 0.5):
-        grid.append([[x0, y, 0], [x1, y, 0]])
-    rs.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
-    rs.log("world/arena", rr.LineStrips3D([rect] + grid, radii=[0.01] + [0.002] * len(grid),
-                                          colors=[(60, 60, 60)] + [(200, 200, 200)] * len(grid)),
-           static=True)
-    xy = rec.traj[:, 1:3]
-    step = max(1, len(xy) // 4000)
-    path = np.column_stack([xy[::step], np.full(len(xy[::step]), 0.002)])
-    rs.log("world/trajectory", rr.LineStrips3D([path], radii=[0.006], colors=[TRUTH_COLOR]),
-           static=True)
-    if world is not None:
-        hull = np.column_stack([hull_polygon(world.hull), np.full(5, 0.01)])
-        rs.log("world/robot/hull", rr.LineStrips3D([hull], radii=[0.008],
-                                                   colors=[(20, 90, 200)]), static=True)
-        rs.log("world/robot/heading", rr.Arrows3D(vectors=[[world.hull.x_max, 0, 0]],
-                                                  origins=[[0, 0, 0.01]],
-                                                  colors=[(20, 90, 200)], radii=[0.006]),
-               static=True)
-    rs.log("world/robot/camera", rr.Transform3D(translation=[-rec.camera_d, 0.0, 0.0]),
-           static=True)
-    rs.log("world/robot/camera/lens", rr.Points3D([[0, 0, 0.01]], radii=[0.015],
-                                                  colors=[RAY_COLOR]), static=True)
-
-
-def _log_map_over_time(rs, rec, rows):
-    """At each sampled row: the robot's pose, its plan, and the beacons when they move or
-    their lamps change."""
-    traj = rec.traj
-    B = rec.lit.shape[1] if rec.lit is not None else 0
-    moving = rec.beacons_world is not None and len(rec.beacons_world) > 1
-    prev_lit = None
-    for k in rows:
-        rs.set_time(TIMELINE, duration=float(traj[k, 0]))
-        x, y, phi = traj[k, 1:4]
-        rs.log("world/robot", rr.Transform3D(translation=[x, y, 0.0],
-                                             rotation=rr.RotationAxisAngle(axis=[0, 0, 1],
-                                                                           radians=phi)))
-        plan = getattr(rec, "plan", None)
-        if plan is not None and len(plan) == len(traj):
-            pts = plan_polyline(plan[k])
-            if pts is None:
-                rs.log("world/robot/plan", rr.Clear(recursive=False))
-            else:
-                rs.log("world/robot/plan", rr.LineStrips3D(
-                    [np.column_stack([pts, np.full(len(pts), 0.01)])], colors=[PLAN_COLOR],
-                    radii=[0.008]))
-        if B:
-            lit = tuple(bool(v) for v in rec.lit[k])
-            if moving or lit != prev_lit:
-                bw = rec.beacons_world[k if moving else 0]
-                rs.log("world/beacons", rr.Points3D(
-                    np.column_stack([bw, np.zeros(B)]), radii=[BEACON_DRAW_RADIUS] * B,
-                    colors=[LIT_COLOR if v else DARK_COLOR for v in lit],
-                    labels=[str(i) for i in range(B)], show_labels=True))
-                prev_lit = lit
-
-
-PLAN_COLOR = (250, 200, 40)
-
-
-def plan_polyline(plan, n: int = 24):
-    """Body-frame points (m) of the guidance geometry of one step (see Planner.step):
-    the segment O' -> aim point, or the arc of (38) from O' round centre O to the gate
-    midpoint C (the minor arc, the one the robot follows); None if there is no plan."""
-    kind = plan[0]
-    if not np.isfinite(kind):
-        return None
-    if int(kind) == 1:
-        return np.array([[0.0, 0.0], [plan[1], plan[2]]])
-    ox, oy, cx, cy = plan[1:5]
-    r = math.hypot(ox, oy)
-    a0 = math.atan2(-oy, -ox)
-    da = (math.atan2(cy - oy, cx - ox) - a0 + math.pi) % (2 * math.pi) - math.pi
-    a = a0 + np.linspace(0.0, da, n)
-    return np.column_stack([ox + r * np.cos(a), oy + r * np.sin(a)])
-
-
-def _log_rays(rs, rec):
-    """Bearing rays from the camera, grouped per camera frame; cleared when the camera
-    has been silent for more than 1.5 frame periods."""
-    if not rec.measurements:
-        return
-    t_traj = rec.traj[:, 0]
-    period = 1.0 / max(rec.scenario.camera.rate_hz, 1e-9)
-    frames = defaultdict(list)
-    for t, b, bearing, _true in rec.measurements:
-        frames[round(float(t), 9)].append((int(b), float(bearing)))
-    times = sorted(frames)
-    bw_all = rec.beacons_world
-    for j, t in enumerate(times):
-        k = row_at(t_traj, t)
-        pose = rec.traj[k, 1:4]
-        cam, _ = body_to_world(pose, (-rec.camera_d, 0.0))
-        strips = []
-        for b, bearing in frames[t]:
-            if b >= 0 and bw_all is not None:
-                bw = bw_all[k if len(bw_all) > 1 else 0, b]
-                length = float(np.hypot(*(bw - cam)))
-            else:
-                length = 3.0
-            strips.append([[0, 0, 0.02], [length * math.cos(bearing),
-                                          length * math.sin(bearing), 0.02]])
-        rs.set_time(TIMELINE, duration=t)
-        rs.log("world/robot/camera/rays", rr.LineStrips3D(strips, radii=[0.004],
-                                                          colors=[RAY_COLOR] * len(strips)))
-        nxt = times[j + 1] if j + 1 < len(times) else None
-        if nxt is None or nxt - t > 1.5 * period:
-            rs.set_time(TIMELINE, duration=t + period)
-            rs.log("world/robot/camera/rays", rr.Clear(recursive=False))
-
-
-def _log_estimates(rs, rec, filters):
-    """Each estimate in the world frame with its 95 % covariance ellipse, at its time."""
-    t_traj = rec.traj[:, 0]
-    for t, b, name, x, y, p11, p12, p22, _xt, _yt in rec.estimates:
-        k = row_at(t_traj, t)
-        mean, cov = body_to_world(rec.traj[k, 1:4], (x, y), [[p11, p12], [p12, p22]])
-        color = filter_color(name, filters.index(name))
-        rs.set_time(TIMELINE, duration=float(t))
-        base = f"world/estimates/{name}/beacon_{int(b)}"
-        rs.log(base, rr.Points3D([[mean[0], mean[1], 0.03]], radii=[0.025], colors=[color]))
-        poly = ellipse_polygon(mean, cov)
-        rs.log(f"{base}/cov", rr.LineStrips3D([np.column_stack([poly, np.full(len(poly), 0.03)])],
-                                              radii=[0.004], colors=[color]))
-
-
-def _log_time_series(rs, rec, filters):
-    """The plots' series: estimation errors and their CRLB (static beacons), psi, v, omega,
-    the voltages, currents, wheel speeds and traction use."""
-    traj = rec.traj
-    t = traj[:, 0]
-    for (name, b), (te, err) in sorted(estimation_errors(rec.estimates).items()):
-        log_series(rs, f"errors/{name}/beacon_{b}", te, err,
-                   color=filter_color(name, filters.index(name)), name=f"{name} #{b}")
-    moving = rec.beacons_world is not None and len(rec.beacons_world) > 1
-    if not moving:
-        try:
-            bounds = crlb_series(rec.estimates, traj, rec.scenario.camera.sigma, rec.camera_d)
-        except (np.linalg.LinAlgError, ValueError):
-            bounds = {}
-        for b, (tb, val) in sorted(bounds.items()):
-            log_series(rs, f"errors/crlb/beacon_{b}", tb, val, color=CRLB_COLOR, name=f"CRLB #{b}")
-    if rec.psi is not None:
-        log_series(rs, "signals/psi", t, rec.psi, name="psi")
-    log_series(rs, "signals/v", t, traj[:, 4], color=(40, 120, 230), name="v")
-    log_series(rs, "signals/omega", t, traj[:, 5], color=(230, 120, 40), name="omega")
-    for side, cu, ci, col in (("left", 6, 8, (40, 120, 230)), ("right", 7, 9, (230, 60, 60))):
-        log_series(rs, f"signals/voltage/{side}", t, traj[:, cu], color=col, name=f"u {side}")
-        log_series(rs, f"signals/current/{side}", t, traj[:, ci], color=col, name=f"i {side}")
-    wheels = getattr(rec, "wheels", None)
-    if wheels is not None and len(wheels) == len(t):
-        for j, (side, col) in enumerate((("left", (40, 120, 230)), ("right", (230, 60, 60)))):
-            log_series(rs, f"signals/wheel/{side}", t, wheels[:, j], color=col, name=f"w {side}")
-    _log_traction(rs, rec, t)
-
-
-def _log_traction(rs, rec, t):
-    """Each tyre's friction use |F_t|/(mu F_n) where it is finite (if recorded)."""
-    tr = getattr(rec, "traction", None)
-    if tr is None or len(tr) != len(t):
-        return
-    for j, (side, col) in enumerate((("left", (40, 120, 230)), ("right", (230, 60, 60)))):
-        ok = np.isfinite(tr[:, j])
-        log_series(rs, f"signals/traction/{side}", t[ok], tr[ok, j], color=col, name=f"{side} tyre")
-
-
-def _log_camera_images(rs, rec):
-    """Pixels mode: the onboard image of every camera frame (JPEG-compressed)."""
-    for t, img in getattr(rec, "images", []):
-        rs.set_time(TIMELINE, duration=float(t))
-        rs.log("camera", rr.Image(img).compress(jpeg_quality=80))
-
-
-def map_bounds(rec, margin: float = 0.5):
-    """((x_min, y_min), (x_max, y_max)) of the trajectory and the beacons plus margin (m)."""
-    pts = [rec.traj[:, 1:3]]
-    if rec.beacons_world is not None and rec.beacons_world.size:
-        pts.append(rec.beacons_world.reshape(-1, 2))
-    p = np.concatenate(pts)
-    lo, hi = p.min(0) - margin, p.max(0) + margin
-    return (float(lo[0]), float(lo[1])), (float(hi[0]), float(hi[1]))
-
-
-def write_recording(rec, world=None, path="episode.rrd", *, map_rate_hz: float = 20.0) -> Path:
+def write_recording(rec, world=None, path="episode.rrd") -> Path:
     """Write the episode's rerun recording to `path` (no viewer is started).
 
-    rec: `beaconbot.episode.record.EpisodeRecord`. world: the `beaconbot.sim.world.World` it ran in
-    (for the hull footprint; None draws no hull). map_rate_hz: poses drawn on the map per
-    simulated second (measurement times are always included). The file is written under a
-    temporary name and renamed into place. Returns the path.
-    """
+    rec: `beaconbot.episode.record.EpisodeRecord`. world: the `beaconbot.sim.world.World`
+    it ran in (for the hull and the camera's height; None draws no hull). The file is
+    written under a temporary name and renamed into place. Returns the path."""
+    from beaconbot.io.recording_blueprint import episode_blueprint
+
     path = Path(path)
-    filters = list(dict.fromkeys(e[2] for e in rec.estimates))
-    (x0, y0), (x1, y1) = bounds = map_bounds(rec)
-    bp = default_blueprint(filters, ((x0 + x1) / 2, (y0 + y1) / 2), max(x1 - x0, y1 - y0),
-                           camera=bool(getattr(rec, "images", None)))
-    # a recording id derived from the scenario and seed: the same episode, the same id
-    rid = uuid.uuid5(uuid.NAMESPACE_URL, f"beaconbot:{rec.scenario.name}:{rec.seed}")
-    with recording_file(path, "beaconbot", rid, bp) as rs:
-        rs.send_recording_name(f"{rec.scenario.name} seed {rec.seed}")
-        _log_static_map(rs, rec, world, bounds)
-        meas_times = sorted({float(m[0]) for m in rec.measurements})
-        rows = map_sample_rows(rec.traj[:, 0], map_rate_hz, meas_times, rec.lit)
-        _log_map_over_time(rs, rec, rows)
-        _log_rays(rs, rec)
-        _log_estimates(rs, rec, filters)
-        _log_time_series(rs, rec, filters)
-        _log_camera_images(rs, rec)
+    sc = rec.scenario
+    w = Steps.of(rec)
+    dt = float(rec.traj[1, 0] - rec.traj[0, 0]) if len(rec.traj) > 1 else 0.01
+    box = drawing.arena_box([b.pos for b in sc.beacons] or np.zeros((0, 2)), sc.robot.start)
+    bp = episode_blueprint(box, anonymous=not sc.camera.identities)
+    with recording_file(path, "beaconbot", rid_of(sc, rec.seed), bp) as rs:
+        rs.send_recording_name(f"{sc.name} seed {rec.seed}")
+        writer = open_writer(rs, rec, world, sc, dt, rec.camera_d)
+        meas, est, names = record_tables(rec)
+        events = rec.referee.events if rec.referee is not None else []
+        n = w.k + len(rec.traj)
+        for k0 in range(w.k, n, BLOCK_ROWS):
+            first = k0 == w.k
+            writer.block(w, k0, min(k0 + BLOCK_ROWS, n), meas if first else None,
+                         est if first else None, names, events, getattr(rec, "images", []))
+        writer.finish(w, rec.summary(), rec.faults)
     return path
+
+
+__all__ = ["RecordingWriter", "Steps", "write_recording", "open_writer",
+           "filter_color", "camera_height", "rid_of", "TIMELINE", "read_entities",
+           "check_recording", "viewer_command", "RecordingFileError",
+           "write_validation_recording", "MODEL_COLORS"]
+

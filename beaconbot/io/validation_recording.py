@@ -5,6 +5,7 @@ the paths on a top-down map (static, one entity per case and model, `cases/<case
 <model>`) and, on the `sim_time` timeline, v (m/s), omega (rad/s), the left motor current
 (A) and the position error of each reference against MuJoCo (m), subsampled to
 `rate_hz`. Reads a `beaconbot.validate.SuiteResult`; computes nothing physical itself.
+rerun is imported when the recording is written.
 """
 
 from __future__ import annotations
@@ -13,10 +14,8 @@ import uuid
 from pathlib import Path
 
 import numpy as np
-import rerun as rr
-import rerun.blueprint as rrb
 
-from beaconbot.io.rerun_stream import log_series, recording_file
+from beaconbot.io.rerun_stream import log_series, recording_file, rr
 
 MODEL_COLORS = {"mujoco": (20, 20, 20), "extended": (40, 120, 230), "paper": (230, 60, 60),
                 "kinematic": (40, 170, 80)}
@@ -37,8 +36,9 @@ def write_validation_recording(res, path, *, rate_hz: float = 100.0) -> Path:
     return path
 
 
-def _blueprint(names: list[str]) -> rrb.Blueprint:
+def _blueprint(names: list[str]):
     """The paths' map on the left; v, omega, position error and current on the right."""
+    import rerun.blueprint as rrb
     return rrb.Blueprint(rrb.Horizontal(
         rrb.Spatial3DView(origin="cases", name="paths: MuJoCo vs references", line_grid=False),
         rrb.Vertical(
@@ -66,7 +66,7 @@ def _log_case(rs, r, rate_hz: float) -> None:
     for model, pose in poses.items():
         xy = np.column_stack([pose[0, idx], pose[1, idx] + y_off, np.zeros(len(idx))])
         rs.log(f"cases/{r.case.name}/paths/{model}",
-               rr.LineStrips3D([xy], colors=[MODEL_COLORS[model]], radii=[0.004]),
+               rr().LineStrips3D([xy], colors=[MODEL_COLORS[model]], radii=[0.004]),
                static=True)
     tt = t[idx]
     series = {"v": {"mujoco": mjt.v, "extended": ref["extended"].v,
