@@ -14,11 +14,14 @@ import sys
 from beaconbot.errors import BeaconbotError
 
 # Order is the order `beaconbot --help` lists them in.
-COMMANDS = ["demo", "run", "validate", "montecarlo", "layouts", "view", "bench", "sweep"]
+COMMANDS = ["demo", "run", "play", "plot", "validate", "montecarlo", "layouts", "view", "bench",
+            "sweep"]
 
 EPILOG = """examples:
   beaconbot demo                      the main job: reference models, validation, an episode
   beaconbot run scenarios/gates.toml --out out/gates
+  beaconbot plot out/gates --out out/gates/figures
+  beaconbot play scenarios/gates.toml --keyboard
   beaconbot validate --out out/validation
   beaconbot montecarlo scenarios/fig6-spin.toml --runs 500 --out out/mc
   beaconbot view out/gates/episode.rrd

@@ -93,12 +93,17 @@ class EpisodeWriter:
     #: control steps a block (the recorder keeps the block before the current one too)
     BLOCK_STEPS = 4096
     LIVE_EVERY = 0.1
+    #: the default of `recording` (the bench's "outputs" section switches it off to
+    #: measure what the recording costs); last_recording_s: the last run's recording_s
+    RECORDING = True
+    last_recording_s = 0.0
 
-    def __init__(self, out, episode, *, recording: bool = True, world=None, live=None,
+    def __init__(self, out, episode, *, recording: bool | None = None, world=None, live=None,
                  announce=None, realtime: bool = True, keep_rows: bool = False):
         self.out, self.episode, self.task = Path(out), episode, episode.task
         self.live, self.realtime = live, realtime and live is not None
-        self._stack = contextlib.ExitStack()
+        self._stack = contextlib.ExitStack()          # trajectory.csv
+        self._rrd_stack = contextlib.ExitStack()      # the recording
         self._traj = None
         self._rrd = None
         self.k_done = self.k_hist = 0        # rows written: [0, k_done); held from k_hist
@@ -107,7 +112,7 @@ class EpisodeWriter:
                        else self.BLOCK_STEPS)
         self._wall0 = None
         self.recording_s = 0.0               # wall s spent in the recording's sends
-        self._want_rrd = recording
+        self._want_rrd = self.RECORDING if recording is None else recording
         self._world, self._announce = world, announce
         self.keep_rows = keep_rows
 
@@ -128,14 +133,17 @@ class EpisodeWriter:
         sc, task = self.task.sc, self.task
         box = drawing.arena_box([b.pos for b in sc.beacons] or np.zeros((0, 2)), sc.robot.start)
         bp = episode_blueprint(box, anonymous=not sc.camera.identities)
-        rs = self._stack.enter_context(recording_file(
+        rs = self._rrd_stack.enter_context(recording_file(
             self.out / "episode.rrd", "beaconbot", rid_of(sc, task.seed), bp, live=self.live,
             announce=self._announce))
         rs.send_recording_name(f"{sc.name} seed {task.seed}")
         self._rrd = open_writer(rs, task, self._world, sc, task.dt, task.camera_d)
 
     def __exit__(self, *exc) -> None:
-        self._stack.__exit__(*exc)
+        try:
+            self._rrd_stack.__exit__(*exc)
+        finally:
+            self._stack.__exit__(*exc)
 
     def poll(self) -> None:
         """After a control step: write a block once BLOCK_STEPS steps (live: LIVE_EVERY s)
@@ -200,7 +208,11 @@ class EpisodeWriter:
             t0 = time.perf_counter()
             self._rrd.finish(Steps.of(rec), summary, rec.faults)
             self.recording_s += time.perf_counter() - t0
+        t0 = time.perf_counter()
+        self._rrd_stack.close()              # the recording flushed and closed: part of it
+        self.recording_s += time.perf_counter() - t0
         self._stack.close()
+        EpisodeWriter.last_recording_s = self.recording_s
         return summary
 
 

@@ -77,6 +77,10 @@ def recording_file(path, application_id: str, recording_id, blueprint, *, live=N
 def _live_sinks(rs, tmp: Path, blueprint, live: str, announce) -> None:
     """The file sink and the live one side by side (rerun's `set_sinks` tee)."""
     rerun = rr()
+    if live == "spawn" and not has_display():
+        if announce:
+            announce("no display here: serving the web viewer instead of starting one")
+        live = "web"
     if live == "spawn":
         try:
             rerun.spawn(port=GRPC_PORT, connect=False, recording=rs)
@@ -105,7 +109,15 @@ def _live_sinks(rs, tmp: Path, blueprint, live: str, announce) -> None:
         raise LiveViewError(f"cannot serve the web viewer on port {web_port} "
                             f"({' '.join(str(err).split())})") from None
     if announce:
-        announce(web_address(web_port, grpc_port))
+        announce(f"serving the web viewer: open {web_address(web_port, grpc_port)} (from "
+                 f"another machine: this one's address, ports {web_port} and {grpc_port})")
+
+
+def has_display() -> bool:
+    """A native window can open here (always off Linux; on Linux, an X or Wayland display)."""
+    if not sys.platform.startswith("linux"):
+        return True
+    return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
 
 
 def web_address(web_port: int = WEB_PORT, grpc_port: int = GRPC_PORT, host: str = "localhost") -> str:

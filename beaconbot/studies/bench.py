@@ -26,6 +26,11 @@ peak resident memory is its own and one section's caches do not speed up the nex
              and against bare single mj_step.
 - batch_estimate: the same for N open-loop `estimate` episodes (the spin, wheel-speed PI
              and every filter) on the per-lane engine (each lane's own scalar parts).
+- outputs:   `studies.bench_outputs`: `beaconbot run` with every default output (CSVs,
+             summary, episode.rrd), a long run minus a short one, against bare mj_step
+             replaying the same voltages in the same process; the recording's share of
+             the run's wall time (the same runs without it); the peak memory of the
+             one-hour soak against the same scenario cut to one minute.
 
 Peak memory: `resource.getrusage(RUSAGE_SELF).ru_maxrss` of each section's process
 (whole-process peak RSS, interpreter and libraries included), with the reference the
@@ -75,6 +80,11 @@ class BenchConfig:
     batch_estimate_duration: float | None = 2.0     # s of each estimate episode (fig6-spin: 6 s)
     batch_estimate_one_by_one: int = 256
     batch_loop_rounds: int = 3      # batch + bare pairs (the one-by-one run once)
+    outputs_long_s: float = 600.0   # s simulated: beaconbot run, long minus short
+    outputs_short_s: float = 60.0
+    outputs_rounds: int = 3
+    soak_s: float = 3600.0          # s simulated: the memory of a long run ...
+    soak_short_s: float = 60.0      # ... against a short one
 
     @classmethod
     def quick(cls) -> "BenchConfig":
@@ -82,7 +92,8 @@ class BenchConfig:
         return cls(physics_steps=10_000, geometric_duration=5.0, pixels_duration=2.0,
                    mc_runs=500, mc_reference_episodes=1, batch_n=16, batch_one_by_one=4,
                    batch_duration=1.0, batch_rounds=1, batch_estimate_duration=1.0,
-                   batch_estimate_one_by_one=4, batch_loop_rounds=1)
+                   batch_estimate_one_by_one=4, batch_loop_rounds=1, outputs_long_s=12.0,
+                   outputs_short_s=3.0, outputs_rounds=1, soak_s=30.0, soak_short_s=3.0)
 
 
 # --------------------------------------------------------------------------- helpers
@@ -291,10 +302,19 @@ def _section_batch_estimate(cfg: BenchConfig) -> dict:
                      rounds=cfg.batch_rounds, engine="lanes")
 
 
+def _section_outputs(cfg: BenchConfig) -> dict:
+    """Section "outputs": beaconbot run with every default output against bare physics."""
+    from beaconbot.studies.bench_outputs import benchmark
+
+    return benchmark(long_s=cfg.outputs_long_s, short_s=cfg.outputs_short_s,
+                     rounds=cfg.outputs_rounds, soak_s=cfg.soak_s,
+                     soak_short_s=cfg.soak_short_s)
+
+
 SECTIONS = {"physics": _section_physics,
             "geometric": _section_geometric, "pixels": _section_pixels,
             "montecarlo": _section_montecarlo, "batch": _section_batch,
-            "batch_estimate": _section_batch_estimate}
+            "batch_estimate": _section_batch_estimate, "outputs": _section_outputs}
 
 
 def _rss_mib() -> float:

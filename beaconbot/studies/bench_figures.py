@@ -35,6 +35,7 @@ def figures(sec: dict) -> list[dict]:
     out += _montecarlo_figures(sec.get("montecarlo", {}))
     out += _batch_figures(sec.get("batch", {}))
     out += _batch_estimate_figures(sec.get("batch_estimate", {}))
+    out += _outputs_figures(sec.get("outputs", {}))
     out += _memory_figures(sec)
     return out
 
@@ -149,6 +150,36 @@ def _batch_estimate_figures(be: dict) -> list[dict]:
                         "run_episode)", be["one_by_one_steps_per_s"], "steps/s",
                         note=f"{be['agree_with_run_episode']} of {be['compared']} agree; "
                              f"largest difference: {be['max_abs_difference']:.2g}"))
+    return out
+
+
+def _outputs_figures(o: dict) -> list[dict]:
+    """beaconbot run with every default output against bare physics; the recording's
+    share of the run's wall time; a long run's peak memory against a short one's."""
+    out = []
+    if "sim_per_wall" not in o:
+        return out
+    what = (f"beaconbot run {o['scenario']}, {o['long_s']:g} s minus {o['short_s']:g} s "
+            f"simulated, median of {o['rounds']}")
+    out.append(_fig("run_with_outputs_vs_bare_physics", o["sim_per_wall"], "sim s / wall s",
+                    "bare mj_step replaying the long run's voltages, same process",
+                    o["physics_limit_sim_per_wall"], "sim s / wall s", target=(">=", 0.6),
+                    note=what + "; CSVs, summary.json and episode.rrd"))
+    out.append(_fig("run_without_recording_vs_bare_physics", o["sim_per_wall_without_recording"],
+                    "sim s / wall s", "bare mj_step replaying the long run's voltages, same "
+                    "process", o["physics_limit_sim_per_wall"], "sim s / wall s",
+                    note=what + "; the same runs without episode.rrd"))
+    out.append(_fig("recording_share_of_run", o["recording_share"], "fraction of wall s",
+                    "the run's wall time", 1.0, "fraction", target=("<=", 0.15),
+                    note="1 - wall(without the recording) / wall(with it), long minus short; "
+                         f"the main thread's own time in it: "
+                         f"{100 * o['recording_main_thread_share']:.1f} % of the long run"))
+    m = o.get("memory")
+    if m:
+        out.append(_fig("peak_memory_long_run", m["peak_long_mib"], "MiB",
+                        f"the same scenario for {m['short_s']:g} s", m["peak_short_mib"], "MiB",
+                        target=("<=", 1.2), note=f"beaconbot run {m['scenario']}, "
+                        f"{m['long_s']:g} s simulated, peak RSS of its process"))
     return out
 
 
