@@ -155,12 +155,12 @@ def test_a_gates_recording_tells_the_episode(gates):
     for T in (2.0, 9.0, rec.traj[-1, 0]):
         shown = np.concatenate([np.array(s[0])[:, :2] for s, ti in zip(strips, ts) if ti <= T])
         k = recording.row_at(rec.traj[:, 0], T)
-        future = rec.traj[k + 10:, 1:3]
-        # reaches where the robot is at T, never where it will be
+        # it reaches where the robot is at T (within a stride of 5 steps) ...
         assert np.min(np.hypot(*(shown - rec.traj[k, 1:3]).T)) < 0.05
-        if len(future):
-            d = np.hypot(*(future[:, None, :] - shown[None, :, :]).transpose(2, 0, 1)).min(1)
-            assert (d > 1e-3).any()
+        # ... and every point of it is where the robot has already been
+        past = rec.traj[:k + 1, 1:3]
+        d = np.hypot(*(shown[:, None, :] - past[None, :, :]).transpose(2, 0, 1)).min(1)
+        assert d.max() < 1e-5
     # the blueprint keeps the path's history in the map view: a visible range on it
     assert ts[-1] == pytest.approx(rec.traj[-1, 0], abs=1e-6)
     # labelled beacons: index and lamp state, touched ones say so
@@ -263,6 +263,25 @@ def test_anonymous_runs_get_the_tracker_tab(tmp_path):
     assert sum(x[0] for x in n_b) == len(rec.measurements) - clutter
     from rerun.chunk import RrdReader
     assert len(RrdReader(path).blueprints()) == 1
+
+
+def test_a_run_draws_the_robots_tracks_and_their_slots(tmp_path):
+    """beaconbot run of an anonymous course: the tracker's tracks at every frame, bound
+    to the course's slots as the robot's binding has them."""
+    from beaconbot.cli import main
+    f = tmp_path / "anon.toml"
+    f.write_text((ROOT / "scenarios" / "snake-anonymous.toml").read_text().replace(
+        "duration = 60.0", "duration = 8.0"))
+    main(["-q", "run", str(f), "--out", str(tmp_path / "o")])
+    chunks = _chunks(tmp_path / "o" / "episode.rrd")
+    t, labels = _column(chunks["/world/tracks"], "Points3D:labels")
+    assert len(t) >= 8 * 5 * 0.9                                   # ~ every frame
+    flat = [x for row in labels for x in row]
+    assert any("->" in x for x in flat)                            # bound to a slot
+    _, strips = _column(chunks["/world/tracks/cov"], "LineStrips3D:strips")
+    assert [len(s) for s in strips] == [len(x) for x in labels]
+    tc, conf = _column(chunks["/tracker/tracks/confirmed"], "Scalars:scalars")
+    assert max(x[0] for x in conf) >= 2
 
 
 def test_pixels_mode_logs_the_onboard_image(tmp_path):

@@ -94,8 +94,10 @@ def test_streamed_outputs_equal_those_of_the_finished_record(tmp_path, name, dur
     write_recording(full, ep.physics.world, tmp_path / "p" / "episode.rrd")
     for f in FILES:
         assert (tmp_path / "s" / f).read_bytes() == (tmp_path / "p" / f).read_bytes(), f
-    assert (capture.recording_digest(tmp_path / "s" / "episode.rrd")
-            == capture.recording_digest(tmp_path / "p" / "episode.rrd"))
+    # the robot's tracks are sampled while it runs only (anonymous runs)
+    skip = ("/world/tracks", "/tracker/tracks")
+    assert (capture.recording_digest(tmp_path / "s" / "episode.rrd", skip)
+            == capture.recording_digest(tmp_path / "p" / "episode.rrd", skip))
     assert not [p for p in (tmp_path / "s").iterdir() if p.name.startswith(".")]
 
 

@@ -13,9 +13,11 @@ ROOT = Path(__file__).resolve().parents[1]
 TEXT_GLOBS = ("README.md", "docs/**/*.md", "scenarios/**/*.toml", "models/**/*.xml",
               "models/**/*.md", "validation/**/*.toml", "validation/**/*.md",
               "beaconbot/**/*.py", "examples/**/*.py", "examples/**/*.toml")
-#: what is not the project's: issue numbers, the working notes, links outside it
+#: what is not the project's: issue numbers, the working notes, links outside it (an
+#: address on this machine, where the live viewer is served, is not a link out)
 FOREIGN = re.compile(r"\bissues? #?\d+|stack-facts|redesign-notes|style-anchors|"
-                     r"shared/(paper|design|notes)|https?://", re.IGNORECASE)
+                     r"shared/(paper|design|notes)|"
+                     r"https?://(?!(?:localhost|127\.0\.0\.1|\{host\})[:/])", re.IGNORECASE)
 #: repository paths named in prose
 PATH = re.compile(r"(?<![\w/.])((?:beaconbot|docs|scenarios|tests|models|validation|examples)"
                   r"/[\w./-]*\w)")

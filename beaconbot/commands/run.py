@@ -1,6 +1,8 @@
-"""`beaconbot run SCENARIO --out DIR [--video] [--seed N]`: one closed-loop episode on
-MuJoCo. Writes summary.json, trajectory.csv, measurements.csv, estimates.csv, episode.rrd
-(and map.csv for task map, episode.mp4 with --video) into DIR.
+"""`beaconbot run SCENARIO --out DIR [--video] [--video-view VIEW] [--seed N] [--live [web]]`:
+one closed-loop episode on MuJoCo. Writes summary.json, trajectory.csv, measurements.csv,
+estimates.csv, episode.rrd (and map.csv for task map, episode.mp4 with --video) into DIR;
+trajectory.csv and episode.rrd are written while the episode runs, and with --live the
+recording is also streamed to a rerun viewer as it runs (in real time).
 
 Exit status: 0 the task was achieved; 1 it ran but was not achieved (the reason is in
 summary.json and on stderr); 2 bad input (nothing simulated, nothing written); 130
@@ -81,8 +83,9 @@ def _run(args, caught: list[str]) -> int:
         feedback, bar = _feedback(args, sc, caught)
         # the files are written while the episode runs (and streamed to --live's viewer);
         # a video replays the whole record, so then every row is kept for it
-        video = bool(args.video or args.video_view)
-        with EpisodeWriter(args.out, episode, world=episode.physics.world, live=args.live,
+        video = bool(args.video or getattr(args, "video_view", None))
+        with EpisodeWriter(args.out, episode, world=episode.physics.world,
+                           live=getattr(args, "live", None),
                            announce=announce_stderr, keep_rows=video) as writer:
             flag = feedback["stop_flag"]
             feedback["stop_flag"] = lambda: (writer.poll(), flag())[1]
@@ -145,7 +148,8 @@ def _interrupted(caught: list[str], summary, args) -> int:
 
 def _write_media(rec, sc, args, summary) -> list[tuple[str, Path]]:
     """episode.mp4 with --video or --video-view (a replay of the record's poses)."""
-    if not (args.video or args.video_view):
+    view = getattr(args, "video_view", None)
+    if not (args.video or view):
         return []
     from beaconbot.io.video import render_video
     from beaconbot.sim.world import build_world
@@ -161,7 +165,7 @@ def _write_media(rec, sc, args, summary) -> list[tuple[str, Path]]:
             bar.update(1)
     try:
         path = render_video(rec, world, args.out / "episode.mp4", progress=progress,
-                            view=args.video_view or "tracking", summary=summary)
+                            view=view or "tracking", summary=summary)
     finally:
         if bar is not None:
             bar.close()

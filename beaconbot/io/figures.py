@@ -79,8 +79,8 @@ def map_figure(run, path, *, hull_every: float = 1.0, dpi: int = 100) -> Path:
         ax.plot([], [], color="#1e5ac8", lw=0.7, label=f"hull every {hull_every:g} s")
     _draw_beacons(ax, run)
     _draw_estimates(ax, run)
-    _draw_events(ax, run)
     (x0, x1), (y0, y1) = map_limits(run)
+    _draw_events(ax, run, x0 + 0.7 * (x1 - x0))
     ax.set_xlim(x0, x1)
     ax.set_ylim(y0, y1)
     ax.set_aspect("equal")
@@ -137,13 +137,17 @@ def _draw_estimates(ax, run) -> None:
         shown.add(name)
 
 
-def _draw_events(ax, run) -> None:
+def _draw_events(ax, run, x_turn: float) -> None:
+    """Event pins with their lines; right of x_turn the line runs leftwards (so it stays
+    inside the axes)."""
     traj = run.traj
     for ev in run.events:
         k = drawing.row_at(traj[:, 0], ev["t"])
         ax.plot(traj[k, 1], traj[k, 2], "v", color="#d02090", ms=7, zorder=6)
+        left = traj[k, 1] > x_turn
         ax.annotate(f"{ev['t']:.1f} s {event_line(ev).text}", (traj[k, 1], traj[k, 2]),
-                    xytext=(5, -12), textcoords="offset points", fontsize=7, color="#a01070")
+                    xytext=(-5 if left else 5, -12), textcoords="offset points",
+                    ha="right" if left else "left", fontsize=7, color="#a01070")
     ax.plot([], [], "v", color="#d02090", ms=7, label="events (touch, gate, ...)")
 
 

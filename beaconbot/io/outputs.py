@@ -88,7 +88,9 @@ class EpisodeWriter:
     `io.rerun_stream.recording_file`); announce: callable(str) told the live address.
     With a live viewer, blocks are sent every `LIVE_EVERY` simulated s and the episode is
     paced to real time (`realtime=False`: as fast as it runs). keep_rows: leave every row
-    in the record (for a video, which replays them all) instead of dropping those written."""
+    in the record (for a video, which replays them all) instead of dropping those written.
+    observe_tracks: draw the robot's tracker (anonymous detections) in the recording, as
+    `recording.TrackObserver` samples it at every camera frame."""
 
     #: control steps a block (the recorder keeps the block before the current one too)
     BLOCK_STEPS = 4096
@@ -99,7 +101,8 @@ class EpisodeWriter:
     last_recording_s = 0.0
 
     def __init__(self, out, episode, *, recording: bool | None = None, world=None, live=None,
-                 announce=None, realtime: bool = True, keep_rows: bool = False):
+                 announce=None, realtime: bool = True, keep_rows: bool = False,
+                 observe_tracks: bool = True):
         self.out, self.episode, self.task = Path(out), episode, episode.task
         self.live, self.realtime = live, realtime and live is not None
         self._stack = contextlib.ExitStack()          # trajectory.csv
@@ -115,6 +118,8 @@ class EpisodeWriter:
         self._want_rrd = self.RECORDING if recording is None else recording
         self._world, self._announce = world, announce
         self.keep_rows = keep_rows
+        self.observe_tracks = observe_tracks
+        self._tracks = None
 
     def __enter__(self) -> "EpisodeWriter":
         self.out.mkdir(parents=True, exist_ok=True)
@@ -138,6 +143,8 @@ class EpisodeWriter:
             announce=self._announce))
         rs.send_recording_name(f"{sc.name} seed {task.seed}")
         self._rrd = open_writer(rs, task, self._world, sc, task.dt, task.camera_d)
+        from beaconbot.io.recording import TrackObserver
+        self._tracks = TrackObserver.of(self.episode) if self.observe_tracks else None
 
     def __exit__(self, *exc) -> None:
         try:
@@ -149,6 +156,8 @@ class EpisodeWriter:
         """After a control step: write a block once BLOCK_STEPS steps (live: LIVE_EVERY s)
         have gathered; with a live viewer, keep to real time."""
         k = self.task.k
+        if self._tracks is not None:
+            self._tracks.poll()
         if k - self.k_done >= self._every:
             self._drain()
         if self.realtime:
@@ -191,6 +200,8 @@ class EpisodeWriter:
         steps = Steps(k_w, traj, w["lit"], w["psi"], w["plan"], w["wheels"], w["traction"],
                       w["bw"])
         self._rrd.block(steps, k0, k1, meas, est, R.estimates.names, events, images)
+        if self._tracks is not None:
+            self._rrd.tracks(self._tracks.take())
         self.recording_s += time.perf_counter() - t0
 
     def finish(self, rec: EpisodeRecord, *, extra_summary: dict | None = None) -> dict:

@@ -122,6 +122,41 @@ class Steps(NamedTuple):
         return self.bw[rows - self.k] if len(self.bw) > 1 else np.repeat(self.bw, len(rows), 0)
 
 
+class TrackObserver:
+    """Samples the robot's tracker for the recording at every camera frame: what a
+    running `beaconbot run` can show that the record does not keep (anonymous detections'
+    tracks and their binding to the course's slots). Reads the autopilot's public
+    tracker views (`confirmed_tracks`, `tentative_tracks`, the binder's `slot_of`) and
+    never changes them; None where the autopilot has no tracker."""
+
+    def __init__(self, episode):
+        est = getattr(getattr(episode, "autopilot", None), "estimator", None)
+        self.tracker = getattr(est, "tracker", None)
+        self.binder = getattr(est, "binder", None)
+        self.task = episode.task
+        self._frames = -1
+        self.samples: list = []
+
+    @classmethod
+    def of(cls, episode) -> "TrackObserver | None":
+        obs = cls(episode)
+        return obs if hasattr(obs.tracker, "confirmed_tracks") else None
+
+    def poll(self) -> None:
+        frames = self.task.sensor.frames
+        if frames == self._frames:
+            return
+        self._frames = frames
+        slots = getattr(self.binder, "slot_of", {}) or {}
+        rows = [(tid, True, m, c, slots.get(tid)) for tid, m, c in self.tracker.confirmed_tracks()]
+        rows += [(tid, False, m, c, None) for tid, m, c in self.tracker.tentative_tracks()]
+        self.samples.append((self.task.t_now, tuple(self.task.pose), rows))
+
+    def take(self) -> list:
+        out, self.samples = self.samples, []
+        return out
+
+
 class RecordingWriter:
     """An episode sent into a rerun stream `rs`, block by block (see the module docstring).
 
@@ -337,6 +372,28 @@ class RecordingWriter:
                     self._crlb.setdefault(int(b), []).extend(
                         zip(est[sel].tolist(), w.traj[rows[sel], 3].tolist()))
 
+    def tracks(self, samples) -> None:
+        """The robot's tracker, sampled at camera frames (`TrackObserver`): samples
+        [(t, pose (3,), [(id, confirmed, mean (2,) body, cov (2, 2) body, slot or None)])]."""
+        if not samples:
+            return
+        t = [s[0] for s in samples]
+        counts = [len(s[2]) for s in samples]
+        rows = [(s[1], tr) for s in samples for tr in s[2]]
+        labels = [f"T{tr[0]} -> {tr[4]}" if tr[4] is not None else
+                  (f"T{tr[0]}" if tr[1] else f"T{tr[0]} ?") for _, tr in rows]
+        if rows:
+            mean, cov = drawing.body_to_world_many([p for p, _ in rows], [tr[2] for _, tr in rows],
+                                                   [tr[3] for _, tr in rows])
+        else:
+            mean, cov = np.zeros((0, 2)), np.zeros((0, 2, 2))
+        rmap.send_tracks(self.rs, t, counts, mean, cov, labels, [tr[1] for _, tr in rows],
+                         self.box)
+        conf = [sum(1 for tr in s[2] if tr[1]) for s in samples]
+        self._series("tracker/tracks/confirmed", t, conf, rmap.TRACK_COLORS[True], "confirmed")
+        self._series("tracker/tracks/tentative", t, np.subtract(counts, conf),
+                     rmap.TRACK_COLORS[False], "tentative")
+
     def _send_images(self, images, t_end: float) -> None:
         R = None
         while self._images < len(images) and images[self._images][0] <= t_end + 1e-9:
@@ -434,7 +491,7 @@ def write_recording(rec, world=None, path="episode.rrd") -> Path:
     return path
 
 
-__all__ = ["RecordingWriter", "Steps", "write_recording", "open_writer",
+__all__ = ["RecordingWriter", "TrackObserver", "Steps", "write_recording", "open_writer",
            "filter_color", "camera_height", "rid_of", "TIMELINE", "read_entities",
            "check_recording", "viewer_command", "RecordingFileError",
            "write_validation_recording", "MODEL_COLORS"]

@@ -7,7 +7,8 @@ the estimation error against the CRLB, and the signals (heading error, speeds, v
 currents, wheel speeds, traction) as tabs. The path and the event pins show their whole
 history up to the time cursor (a visible time range on those entities only); everything
 else shows its latest state. Tab "tracker" (runs with anonymous detections): the
-detections with the beacon each came from or "clutter" (the truth, world side), and
+robot's tracks with the course slot each is bound to (runs written by `beaconbot run`),
+the detections with the beacon each came from or "clutter" (the truth, world side), and
 their counts per frame.
 """
 
@@ -61,8 +62,10 @@ def episode_blueprint(box, *, anonymous: bool = False):
     if not anonymous:
         return rrb.Blueprint(episode, collapse_panels=False)
     tracker = rrb.Horizontal(
-        map_view(box, "detections: beacon or clutter (truth)"),
-        rrb.Vertical(rrb.TimeSeriesView(origin="tracker", name="detections per frame"),
+        map_view(box, "tracks (T id -> slot) and detections: beacon or clutter (truth)",
+                 contents=["world/**", "- world/estimates/**"]),
+        rrb.Vertical(rrb.TimeSeriesView(origin="tracker/tracks", name="tracks"),
+                     rrb.TimeSeriesView(origin="tracker/detections", name="detections per frame"),
                      rrb.TextLogView(origin="events", name="events")),
         column_shares=[3, 2], name="tracker")
     return rrb.Blueprint(rrb.Tabs(episode, tracker, active_tab=0), collapse_panels=False)

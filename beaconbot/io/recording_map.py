@@ -28,6 +28,10 @@ Entities (world frame: x, y on the floor, z up; m):
 - `world/estimates/<filter>/beacon_<i>`: the estimate in the world frame and `/cov` its
   95 % ellipse, both clipped to the arena; `/unbounded` a marker while the ellipse (or
   the estimate) reaches beyond the arena.
+- `world/tracks` (anonymous detections, `beaconbot run` only): the robot's tracker at
+  each camera frame -- each track's mean in the world frame, labelled with its id and the
+  course slot it is bound to ("T7 -> 3"; tentative tracks grey, "T9 ?"), `/cov` its 95 %
+  ellipse.
 """
 
 from __future__ import annotations
@@ -111,6 +115,8 @@ def log_static_map(rs, box, *, hull=None, camera_d=0.0, camera_height=0.15, fov_
     rs.log("world/robot/camera/rays", R.LineStrips3D.from_fields(radii=[0.004]), static=True)
     rs.log("world/events", R.Points3D.from_fields(colors=packed(EVENT_COLOR), radii=[0.035],
                                                   show_labels=True), static=True)
+    rs.log("world/tracks", R.Points3D.from_fields(radii=[0.03], show_labels=True), static=True)
+    rs.log("world/tracks/cov", R.LineStrips3D.from_fields(radii=[0.003]), static=True)
 
 
 def send_poses(rs, t, poses) -> None:
@@ -214,7 +220,30 @@ def send_estimates(rs, base: str, t, means, covs, box) -> None:
         positions=xyz(pts[beyond], Z_EST + 0.01)).partition(beyond.astype(np.int32)))
 
 
-__all__ = ["log_static_map", "send_poses", "send_plans", "send_trail", "send_beacons",
+TRACK_COLORS = {True: (0, 170, 200), False: (150, 150, 150)}   # confirmed, tentative
+
+
+def send_tracks(rs, t, counts, means, covs, labels, confirmed, box) -> None:
+    """world/tracks (and /cov): the robot's tracker at times t (n,), counts (n,) tracks
+    each; means (m, 2) and covs (m, 2, 2) in the world frame, labels (m,), confirmed (m,)."""
+    R = rr()
+    idx = times(t)
+    lengths = np.asarray(counts, np.int32)
+    means = np.asarray(means, float).reshape(-1, 2)
+    colors = np.where(np.asarray(confirmed, bool), packed(TRACK_COLORS[True])[0],
+                      packed(TRACK_COLORS[False])[0]).astype(np.uint32)
+    pts, _ = drawing.clip_to_box(means[:, None, :], box)
+    send(rs, "world/tracks", idx, R.Points3D.columns(
+        positions=xyz(pts[:, 0], Z_EST + 0.02), colors=colors, labels=list(labels))
+        .partition(lengths))
+    polys = drawing.ellipse_polygons(means, np.asarray(covs, float).reshape(-1, 2, 2)) \
+        if len(means) else np.zeros((0, 33, 2))
+    polys, _ = drawing.clip_to_box(polys, box)
+    send(rs, "world/tracks/cov", idx, R.LineStrips3D.columns(
+        strips=xyz(polys, Z_EST + 0.02), colors=colors).partition(lengths))
+
+
+__all__ = ["log_static_map", "send_tracks", "send_poses", "send_plans", "send_trail", "send_beacons",
            "send_event_pins", "send_rays", "style_estimate", "send_estimates", "packed",
            "beacon_labels", "LIT_COLOR", "DARK_COLOR", "DONE_COLOR", "RAY_COLOR",
            "CLUTTER_COLOR", "PLAN_COLOR", "BEACON_DRAW_RADIUS", "CLUTTER_RAY"]

@@ -82,7 +82,7 @@ class BenchConfig:
     batch_loop_rounds: int = 3      # batch + bare pairs (the one-by-one run once)
     outputs_long_s: float = 600.0   # s simulated: beaconbot run, long minus short
     outputs_short_s: float = 60.0
-    outputs_rounds: int = 3
+    outputs_rounds: int = 5
     soak_s: float = 3600.0          # s simulated: the memory of a long run ...
     soak_short_s: float = 60.0      # ... against a short one
 

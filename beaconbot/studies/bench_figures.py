@@ -154,32 +154,45 @@ def _batch_estimate_figures(be: dict) -> list[dict]:
 
 
 def _outputs_figures(o: dict) -> list[dict]:
-    """beaconbot run with every default output against bare physics; the recording's
-    share of the run's wall time; a long run's peak memory against a short one's."""
+    """beaconbot run with every default output against bare physics (wall and CPU time);
+    the recording's and all outputs' share of the run; a long run's peak memory against
+    a short one's."""
     out = []
     if "sim_per_wall" not in o:
         return out
     what = (f"beaconbot run {o['scenario']}, {o['long_s']:g} s minus {o['short_s']:g} s "
-            f"simulated, median of {o['rounds']}")
+            f"simulated, median of {o['rounds']} rounds")
+    ref = "bare mj_step replaying the long run's voltages, same process and round"
+    lim = o["physics_limit_sim_per_wall"]
     out.append(_fig("run_with_outputs_vs_bare_physics", o["sim_per_wall"], "sim s / wall s",
-                    "bare mj_step replaying the long run's voltages, same process",
-                    o["physics_limit_sim_per_wall"], "sim s / wall s", target=(">=", 0.6),
-                    note=what + "; CSVs, summary.json and episode.rrd"))
+                    ref, lim, "sim s / wall s", ratio=o["fraction_of_physics"],
+                    target=(">=", 0.6), note=what + "; CSVs, summary.json and episode.rrd"))
+    out.append(_fig("run_with_outputs_vs_bare_physics_cpu", o["fraction_of_physics_cpu"],
+                    "fraction", ref + ", per CPU second (all threads)", 1.0, "fraction",
+                    note="CPU time of the process: steadier than wall time on a shared machine"))
     out.append(_fig("run_without_recording_vs_bare_physics", o["sim_per_wall_without_recording"],
-                    "sim s / wall s", "bare mj_step replaying the long run's voltages, same "
-                    "process", o["physics_limit_sim_per_wall"], "sim s / wall s",
+                    "sim s / wall s", ref, lim, "sim s / wall s",
+                    ratio=o["fraction_of_physics_without_recording"],
                     note=what + "; the same runs without episode.rrd"))
+    out.append(_fig("closed_loop_alone_vs_bare_physics", o["loop_sim_per_wall"],
+                    "sim s / wall s", ref, lim, "sim s / wall s",
+                    ratio=o["loop_fraction_of_physics"],
+                    note="run_episode of the same scenario, no files: the outputs' floor"))
     out.append(_fig("recording_share_of_run", o["recording_share"], "fraction of wall s",
                     "the run's wall time", 1.0, "fraction", target=("<=", 0.15),
                     note="1 - wall(without the recording) / wall(with it), long minus short; "
-                         f"the main thread's own time in it: "
-                         f"{100 * o['recording_main_thread_share']:.1f} % of the long run"))
+                         f"by CPU time {o['recording_share_cpu']:.3f}; the main thread's own "
+                         f"time in it: {100 * o['recording_main_thread_share']:.1f} %"))
+    out.append(_fig("outputs_share_of_run", o["outputs_share"], "fraction of wall s",
+                    "the run's wall time", 1.0, "fraction",
+                    note="1 - wall(the loop alone) / wall(with every output); by CPU time "
+                         f"{o['outputs_share_cpu']:.3f}"))
     m = o.get("memory")
     if m:
         out.append(_fig("peak_memory_long_run", m["peak_long_mib"], "MiB",
                         f"the same scenario for {m['short_s']:g} s", m["peak_short_mib"], "MiB",
                         target=("<=", 1.2), note=f"beaconbot run {m['scenario']}, "
-                        f"{m['long_s']:g} s simulated, peak RSS of its process"))
+                        f"{m['long_s']:g} s simulated, peak resident memory of its process"))
     return out
 
 

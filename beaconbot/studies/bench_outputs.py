@@ -6,15 +6,17 @@ the same process.
   long and a short duration; the long run minus the short one (start-up, imports and the
   model's compile cancel) is simulated seconds per wall second of the outputs-included
   loop. The reference is bare mj_step replaying the long run's recorded voltages (from its
-  trajectory.csv) from the same start, measured between the runs: the physics limit.
-  Each pair is repeated `rounds` times, interleaved with the reference; medians.
-- The recording's share: the same pairs with the recording switched off
-  (`EpisodeWriter.RECORDING = False`, this process only); share = 1 - (wall without) /
-  (wall with), long minus short both. Beside it the main thread's own time inside the
-  recording's sends (rerun encodes and writes on its own threads, which the difference
-  counts and this does not).
-- Memory: peak resident memory (the child's rusage) of `beaconbot run` of the one-hour
-  soak scenario against the same scenario cut to one minute, each in a fresh process.
+  trajectory.csv) from the same start: the physics limit. Beside it, the same pairs with
+  the recording switched off (`EpisodeWriter.RECORDING = False`, this process only) and
+  the closed loop alone (`run_episode`, no files). Each round runs them all, interleaved;
+  ratios are taken within a round, medians over `rounds`; by wall time and by the
+  process's CPU time (all threads: steadier while other jobs share the cores).
+- The recording's share of the run: 1 - (without it) / (with it), long minus short;
+  the outputs' share: 1 - (loop alone) / (with every output). Beside them the main
+  thread's own time inside the recording (rerun encodes and writes on its own threads,
+  which the differences count and this does not).
+- Memory: peak resident memory (VmHWM) of `beaconbot run` of the one-hour soak scenario
+  against the same scenario cut to one minute, each in a fresh process.
 """
 
 from __future__ import annotations
@@ -44,19 +46,36 @@ def _with_duration(src: Path, dst: Path, duration: float) -> Path:
     return dst
 
 
-def _run(scenario: Path, out: Path) -> float:
-    """Wall seconds of `beaconbot -q run scenario --out out` in this process."""
+def _run(scenario: Path, out: Path) -> tuple[float, float]:
+    """(wall s, CPU s of this process, every thread) of `beaconbot -q run scenario --out
+    out` in this process."""
+    import contextlib
+    import io
+
     from beaconbot.cli import main
-    t0 = time.perf_counter()
-    rc = main(["-q", "run", str(scenario), "--out", str(out)])
-    wall = time.perf_counter() - t0
+    with contextlib.redirect_stderr(io.StringIO()):     # "not achieved" lines of short runs
+        t0, c0 = time.perf_counter(), time.process_time()
+        rc = main(["-q", "run", str(scenario), "--out", str(out)])
+        wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     if rc not in (0, 1):
         raise RuntimeError(f"beaconbot run {scenario} exited {rc}")
-    return wall
+    return wall, cpu
 
 
-def _reference(scenario: Path, traj_csv: Path, min_steps: int) -> dict:
-    """Bare mj_step replaying the run's voltages (trajectory.csv) from its start."""
+def _loop(scenario: Path) -> tuple[float, float]:
+    """(wall s, CPU s) of the closed loop alone (`run_episode`, no files), same process."""
+    from beaconbot.config.load import load_scenario
+    from beaconbot.episode.loop import recorded_filters, run_episode
+
+    sc = load_scenario(scenario)
+    t0, c0 = time.perf_counter(), time.process_time()
+    run_episode(sc, filters=recorded_filters(sc))
+    return time.perf_counter() - t0, time.process_time() - c0
+
+
+def _reference(scenario: Path, traj_csv: Path) -> tuple[float, float]:
+    """(sim s per wall s, sim s per CPU s) of bare mj_step replaying the run's voltages
+    (its trajectory.csv) from its start: the physics limit."""
     from beaconbot.config.load import load_scenario
     from beaconbot.sim.world import build_world
     from beaconbot.studies.bench import replay_physics
@@ -65,59 +84,87 @@ def _reference(scenario: Path, traj_csv: Path, min_steps: int) -> dict:
     model = build_world(sc).model
     traj = np.loadtxt(traj_csv, delimiter=",", skiprows=1)
     nsub = int(round((traj[1, 0] - traj[0, 0]) / model.opt.timestep))
-    return replay_physics(model, sc.robot.start, traj[1:, 6:8], nsub, min_steps)
+    c0 = time.process_time()
+    ref = replay_physics(model, sc.robot.start, traj[1:, 6:8], nsub, 0)
+    cpu = time.process_time() - c0
+    sim = ref["steps"] * ref["timestep_s"]
+    return sim / ref["wall_s"], sim / cpu
 
 
 def speed(long_s: float, short_s: float, rounds: int, tmp: Path) -> dict:
-    """The long-minus-short pairs with and without the recording, and the reference."""
+    """Per round, interleaved: the physics reference, then long and short runs of
+    `beaconbot run` with every output, without the recording, and the loop alone (no
+    files). Ratios are taken within a round (the same load), then the median over
+    rounds; by wall time and by the process's CPU time (steadier on a shared machine)."""
     from beaconbot.io import outputs
 
     long_f = _with_duration(SCENARIO, tmp / "long.toml", long_s)
     short_f = _with_duration(SCENARIO, tmp / "short.toml", short_s)
     _run(_with_duration(SCENARIO, tmp / "warm.toml", 1.0), tmp / "warm")   # imports
-    full, longs, norec, refs, rec_s = [], [], [], [], []
-    for _ in range(rounds):
-        outputs.EpisodeWriter.RECORDING = True
-        ws = _run(short_f, tmp / "s")
-        wl = _run(long_f, tmp / "l")
-        full.append(wl - ws)
-        longs.append(wl)
-        rec_s.append(outputs.EpisodeWriter.last_recording_s)
-        ref = _reference(long_f, tmp / "l" / "trajectory.csv", 0)
-        refs.append(ref["steps_per_s"] * ref["timestep_s"])
-        outputs.EpisodeWriter.RECORDING = False
-        norec.append(_run(long_f, tmp / "n") - _run(short_f, tmp / "m"))
-    outputs.EpisodeWriter.RECORDING = True
+    _run(long_f, tmp / "l")
     dsim = long_s - short_s
-    w_full, w_norec = statistics.median(full), statistics.median(norec)
-    limit = statistics.median(refs)
-    return dict(scenario=SCENARIO.stem, long_s=long_s, short_s=short_s, rounds=rounds,
-                wall_long_minus_short_s=full, wall_without_recording_s=norec,
-                sim_per_wall=dsim / w_full, sim_per_wall_without_recording=dsim / w_norec,
-                physics_limit_sim_per_wall=limit, physics_limits=refs,
-                fraction_of_physics=(dsim / w_full) / limit,
-                recording_share=1.0 - w_norec / w_full,
-                wall_long_s=longs, recording_main_thread_s_long=rec_s,
-                recording_main_thread_share=statistics.median(
-                    [r / w for r, w in zip(rec_s, longs)]))
+    rows = []
+    for _ in range(rounds):
+        ref_w, ref_c = _reference(long_f, tmp / "l" / "trajectory.csv")
+        outputs.EpisodeWriter.RECORDING = True
+        full = np.subtract(_run(long_f, tmp / "l"), _run(short_f, tmp / "s"))
+        rec_s = outputs.EpisodeWriter.last_recording_s
+        outputs.EpisodeWriter.RECORDING = False
+        try:
+            norec = np.subtract(_run(long_f, tmp / "n"), _run(short_f, tmp / "m"))
+        finally:
+            outputs.EpisodeWriter.RECORDING = True
+        loop = np.subtract(_loop(long_f), _loop(short_f))
+        rows.append(dict(ref_sim_per_wall=ref_w, ref_sim_per_cpu=ref_c,
+                         full_wall=full[0], full_cpu=full[1], norec_wall=norec[0],
+                         norec_cpu=norec[1], loop_wall=loop[0], loop_cpu=loop[1],
+                         recording_main_thread_s=rec_s))
+    med = lambda f: statistics.median(f(r) for r in rows)          # noqa: E731
+    return dict(
+        scenario=SCENARIO.stem, long_s=long_s, short_s=short_s, rounds=rounds, per_round=rows,
+        sim_per_wall=dsim / med(lambda r: r["full_wall"]),
+        sim_per_wall_without_recording=dsim / med(lambda r: r["norec_wall"]),
+        loop_sim_per_wall=dsim / med(lambda r: r["loop_wall"]),
+        physics_limit_sim_per_wall=med(lambda r: r["ref_sim_per_wall"]),
+        fraction_of_physics=med(lambda r: dsim / r["full_wall"] / r["ref_sim_per_wall"]),
+        fraction_of_physics_without_recording=med(
+            lambda r: dsim / r["norec_wall"] / r["ref_sim_per_wall"]),
+        loop_fraction_of_physics=med(lambda r: dsim / r["loop_wall"] / r["ref_sim_per_wall"]),
+        fraction_of_physics_cpu=med(lambda r: dsim / r["full_cpu"] / r["ref_sim_per_cpu"]),
+        loop_fraction_of_physics_cpu=med(lambda r: dsim / r["loop_cpu"] / r["ref_sim_per_cpu"]),
+        recording_share=med(lambda r: 1.0 - r["norec_wall"] / r["full_wall"]),
+        recording_share_cpu=med(lambda r: 1.0 - r["norec_cpu"] / r["full_cpu"]),
+        outputs_share=med(lambda r: 1.0 - r["loop_wall"] / r["full_wall"]),
+        outputs_share_cpu=med(lambda r: 1.0 - r["loop_cpu"] / r["full_cpu"]),
+        recording_main_thread_share=med(lambda r: r["recording_main_thread_s"] /
+                                        (r["full_wall"] * long_s / dsim)))
 
 
 def _peak_mib(scenario: Path, out: Path) -> tuple[float, float]:
-    """(peak RSS MiB, wall s) of `beaconbot -q run` in a fresh process."""
+    """(peak resident memory MiB, wall s) of `beaconbot -q run` in a fresh process: its
+    VmHWM, read by the process itself as it ends (a child's rusage would count the
+    memory of the parent it was forked from)."""
     env = dict(os.environ, PYTHONPATH=os.pathsep.join(
         [str(Path(__file__).resolve().parents[2])] + [p for p in
                                                       [os.environ.get("PYTHONPATH")] if p]))
+    report = out.with_name(out.name + ".peak")
     t0 = time.perf_counter()
-    p = subprocess.Popen([sys.executable, "-m", "beaconbot.cli", "-q", "run", str(scenario),
-                          "--out", str(out)], env=env, stdout=subprocess.DEVNULL,
-                         stderr=subprocess.DEVNULL)
-    _, status, usage = os.wait4(p.pid, 0)
-    p.returncode = os.waitstatus_to_exitcode(status)
+    p = subprocess.run([sys.executable, "-m", "beaconbot.studies.bench_outputs", str(report),
+                        "-q", "run", str(scenario), "--out", str(out)], env=env,
+                       stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     wall = time.perf_counter() - t0
     if p.returncode not in (0, 1):
-        raise RuntimeError(f"beaconbot run {scenario} exited {p.returncode}")
-    kib = usage.ru_maxrss
-    return (kib / 1024.0 if sys.platform != "darwin" else kib / 2**20), wall
+        raise RuntimeError(f"beaconbot run {scenario} exited {p.returncode}: {p.stderr[-300:]}")
+    return float(report.read_text()), wall
+
+
+def peak_of_this_process_mib() -> float:
+    """VmHWM of this process (MiB): its peak resident memory since it started (exec)."""
+    for line in Path("/proc/self/status").read_text().splitlines():
+        if line.startswith("VmHWM:"):
+            return int(line.split()[1]) / 1024.0
+    import resource
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
 def memory(long_s: float, short_s: float, tmp: Path) -> dict:
@@ -142,3 +189,10 @@ def benchmark(*, long_s: float, short_s: float, rounds: int, soak_s: float,
 
 
 __all__ = ["benchmark", "speed", "memory"]
+
+
+if __name__ == "__main__":     # REPORT ARGS...: beaconbot ARGS, then its peak memory to REPORT
+    from beaconbot.cli import main as _main
+    _rc = _main(sys.argv[2:])
+    Path(sys.argv[1]).write_text(repr(peak_of_this_process_mib()))
+    raise SystemExit(_rc)

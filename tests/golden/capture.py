@@ -98,10 +98,10 @@ def _sha(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
-def recording_digest(path: Path) -> str:
+def recording_digest(path: Path, skip: tuple[str, ...] = ()) -> str:
     """The content of a rerun recording, independent of how rerun chunked it: every
     (entity, time, column, value) of every chunk, sorted, hashed. Row and chunk ids,
-    which rerun draws at random, are left out."""
+    which rerun draws at random, are left out (and entities starting with `skip`)."""
     import pyarrow as pa
     from rerun.chunk import RrdReader
 
@@ -112,6 +112,8 @@ def recording_digest(path: Path) -> str:
 
     rows = []
     for chunk in RrdReader(path).stream():
+        if skip and chunk.entity_path.startswith(skip):
+            continue
         rb = chunk.to_record_batch()
         names = [n for n in rb.schema.names if "RowId" not in n and "row_id" not in n
                  and not n.startswith("RecordingInfo")]   # its start time is the wall clock
