@@ -43,7 +43,8 @@ def run(args) -> int:
         if bad:
             raise BenchError(f"--only: unknown section {bad[0]!r}; known: {', '.join(SECTIONS)}")
     log = None if args.quiet else (lambda s: print(s, file=sys.stderr, flush=True))
-    doc = run_bench(args.out, quick=args.quick, sections=sections, log=log)
+    from beaconbot.cli import main as command
+    doc = run_bench(args.out, quick=args.quick, sections=sections, log=log, command=command)
     if not args.quiet:
         print(table(doc))
         print(f"wrote {args.out / 'bench.json'} ({doc['total_wall_s']:.0f} s)")

@@ -52,6 +52,7 @@ import platform
 import resource
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -85,6 +86,9 @@ class BenchConfig:
     outputs_rounds: int = 5
     soak_s: float = 3600.0          # s simulated: the memory of a long run ...
     soak_short_s: float = 60.0      # ... against a short one
+    #: the `beaconbot` command line's entry (argv -> exit status) for section outputs,
+    #: handed down by `beaconbot bench` (the studies do not import the command line)
+    command: Callable[[list[str]], int] | None = None
 
     @classmethod
     def quick(cls) -> "BenchConfig":
@@ -306,9 +310,11 @@ def _section_outputs(cfg: BenchConfig) -> dict:
     """Section "outputs": beaconbot run with every default output against bare physics."""
     from beaconbot.studies.bench_outputs import benchmark
 
+    if cfg.command is None:
+        raise RuntimeError("section outputs times the command line: run_bench(command=...)")
     return benchmark(long_s=cfg.outputs_long_s, short_s=cfg.outputs_short_s,
                      rounds=cfg.outputs_rounds, soak_s=cfg.soak_s,
-                     soak_short_s=cfg.soak_short_s)
+                     soak_short_s=cfg.soak_short_s, command=cfg.command)
 
 
 SECTIONS = {"physics": _section_physics,
@@ -365,7 +371,8 @@ def run_section(name: str, cfg: BenchConfig, *, isolate: bool = True) -> dict:
         return out
     ctx = mp.get_context("spawn")
     recv, send = ctx.Pipe(duplex=False)
-    p = ctx.Process(target=_child, args=(name, cfg, send), daemon=True)
+    # not a daemon: section outputs measures peak memory in a process of its own
+    p = ctx.Process(target=_child, args=(name, cfg, send))
     p.start()
     send.close()
     try:
@@ -378,9 +385,11 @@ def run_section(name: str, cfg: BenchConfig, *, isolate: bool = True) -> dict:
 
 def run_bench(out_dir: str | Path | None = None, *, quick: bool = False,
               sections: list[str] | None = None, isolate: bool = True,
-              log=None) -> dict:
-    """Run the sections, write bench.json into out_dir (if given), return its content."""
+              log=None, command: Callable[[list[str]], int] | None = None) -> dict:
+    """Run the sections, write bench.json into out_dir (if given), return its content.
+    command: the `beaconbot` command line's entry, which section outputs times."""
     cfg = BenchConfig.quick() if quick else BenchConfig()
+    cfg = replace(cfg, command=command)
     names = list(sections or SECTIONS)
     t0 = time.perf_counter()
     sec = {}
@@ -390,7 +399,7 @@ def run_bench(out_dir: str | Path | None = None, *, quick: bool = False,
         s0 = time.perf_counter()
         sec[name] = run_section(name, cfg, isolate=isolate)
         sec[name]["section_wall_s"] = time.perf_counter() - s0
-    doc = dict(machine=machine(), quick=quick, config=cfg.__dict__,
+    doc = dict(machine=machine(), quick=quick, config={k: v for k, v in cfg.__dict__.items() if k != "command"},
                figures=figures(sec), sections=sec,
                total_wall_s=time.perf_counter() - t0,
                created=time.strftime("%Y-%m-%dT%H:%M:%S%z"))

@@ -2,7 +2,7 @@
 (summary.json, the CSVs, episode.rrd), against bare `mj_step` of the same model measured in
 the same process.
 
-- Speed: `beaconbot run` (in-process, `beaconbot.cli.main`) of the estimate scenario for a
+- Speed: `beaconbot run` (in-process: the command line's entry, handed down by `beaconbot bench`) of the estimate scenario for a
   long and a short duration; the long run minus the short one (start-up, imports and the
   model's compile cancel) is simulated seconds per wall second of the outputs-included
   loop. The reference is bare mj_step replaying the long run's recorded voltages (from its
@@ -21,10 +21,7 @@ the same process.
 
 from __future__ import annotations
 
-import os
 import statistics
-import subprocess
-import sys
 import tempfile
 import time
 from pathlib import Path
@@ -46,16 +43,15 @@ def _with_duration(src: Path, dst: Path, duration: float) -> Path:
     return dst
 
 
-def _run(scenario: Path, out: Path) -> tuple[float, float]:
+def _run(command, scenario: Path, out: Path) -> tuple[float, float]:
     """(wall s, CPU s of this process, every thread) of `beaconbot -q run scenario --out
-    out` in this process."""
+    out` in this process (`command`: the command line's entry, argv -> exit status)."""
     import contextlib
     import io
 
-    from beaconbot.cli import main
     with contextlib.redirect_stderr(io.StringIO()):     # "not achieved" lines of short runs
         t0, c0 = time.perf_counter(), time.process_time()
-        rc = main(["-q", "run", str(scenario), "--out", str(out)])
+        rc = command(["-q", "run", str(scenario), "--out", str(out)])
         wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     if rc not in (0, 1):
         raise RuntimeError(f"beaconbot run {scenario} exited {rc}")
@@ -91,7 +87,7 @@ def _reference(scenario: Path, traj_csv: Path) -> tuple[float, float]:
     return sim / ref["wall_s"], sim / cpu
 
 
-def speed(long_s: float, short_s: float, rounds: int, tmp: Path) -> dict:
+def speed(long_s: float, short_s: float, rounds: int, tmp: Path, command) -> dict:
     """Per round, interleaved: the physics reference, then long and short runs of
     `beaconbot run` with every output, without the recording, and the loop alone (no
     files). Ratios are taken within a round (the same load), then the median over
@@ -100,18 +96,20 @@ def speed(long_s: float, short_s: float, rounds: int, tmp: Path) -> dict:
 
     long_f = _with_duration(SCENARIO, tmp / "long.toml", long_s)
     short_f = _with_duration(SCENARIO, tmp / "short.toml", short_s)
-    _run(_with_duration(SCENARIO, tmp / "warm.toml", 1.0), tmp / "warm")   # imports
-    _run(long_f, tmp / "l")
+    _run(command, _with_duration(SCENARIO, tmp / "warm.toml", 1.0), tmp / "warm")   # imports
+    _run(command, long_f, tmp / "l")
     dsim = long_s - short_s
     rows = []
     for _ in range(rounds):
         ref_w, ref_c = _reference(long_f, tmp / "l" / "trajectory.csv")
         outputs.EpisodeWriter.RECORDING = True
-        full = np.subtract(_run(long_f, tmp / "l"), _run(short_f, tmp / "s"))
+        full = np.subtract(_run(command, long_f, tmp / "l"),
+                           _run(command, short_f, tmp / "s"))
         rec_s = outputs.EpisodeWriter.last_recording_s
         outputs.EpisodeWriter.RECORDING = False
         try:
-            norec = np.subtract(_run(long_f, tmp / "n"), _run(short_f, tmp / "m"))
+            norec = np.subtract(_run(command, long_f, tmp / "n"),
+                                _run(command, short_f, tmp / "m"))
         finally:
             outputs.EpisodeWriter.RECORDING = True
         loop = np.subtract(_loop(long_f), _loop(short_f))
@@ -140,22 +138,39 @@ def speed(long_s: float, short_s: float, rounds: int, tmp: Path) -> dict:
                                         (r["full_wall"] * long_s / dsim)))
 
 
-def _peak_mib(scenario: Path, out: Path) -> tuple[float, float]:
-    """(peak resident memory MiB, wall s) of `beaconbot -q run` in a fresh process: its
-    VmHWM, read by the process itself as it ends (a child's rusage would count the
-    memory of the parent it was forked from)."""
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join(
-        [str(Path(__file__).resolve().parents[2])] + [p for p in
-                                                      [os.environ.get("PYTHONPATH")] if p]))
-    report = out.with_name(out.name + ".peak")
+def _peak_child(command, argv: list[str], conn) -> None:
+    """The body of `_peak_mib`'s process: run argv, send (exit status, VmHWM MiB)."""
+    import contextlib
+    import io
+    try:
+        with contextlib.redirect_stderr(io.StringIO()):
+            rc = command(argv)
+        conn.send((rc, peak_of_this_process_mib()))
+    finally:
+        conn.close()
+
+
+def _peak_mib(command, scenario: Path, out: Path) -> tuple[float, float]:
+    """(peak resident memory MiB, wall s) of `beaconbot -q run` in a fresh interpreter
+    (multiprocessing "spawn"): its VmHWM, read by the process itself as it ends (a
+    child's rusage would count the memory of the parent it was forked from)."""
+    import multiprocessing as mp
+    ctx = mp.get_context("spawn")
+    recv, send = ctx.Pipe(duplex=False)
     t0 = time.perf_counter()
-    p = subprocess.run([sys.executable, "-m", "beaconbot.studies.bench_outputs", str(report),
-                        "-q", "run", str(scenario), "--out", str(out)], env=env,
-                       stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    p = ctx.Process(target=_peak_child, args=(command, ["-q", "run", str(scenario), "--out",
+                                                        str(out)], send), daemon=True)
+    p.start()
+    send.close()
+    try:
+        rc, peak = recv.recv()
+    except EOFError:
+        rc, peak = None, None
+    p.join()
     wall = time.perf_counter() - t0
-    if p.returncode not in (0, 1):
-        raise RuntimeError(f"beaconbot run {scenario} exited {p.returncode}: {p.stderr[-300:]}")
-    return float(report.read_text()), wall
+    if rc not in (0, 1):
+        raise RuntimeError(f"beaconbot run {scenario}: exit {rc} (process {p.exitcode})")
+    return peak, wall
 
 
 def peak_of_this_process_mib() -> float:
@@ -167,32 +182,28 @@ def peak_of_this_process_mib() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
-def memory(long_s: float, short_s: float, tmp: Path) -> dict:
+def memory(long_s: float, short_s: float, tmp: Path, command) -> dict:
     """Peak memory of the soak scenario for long_s against short_s simulated seconds."""
     lf = _with_duration(SOAK, tmp / "soak-long.toml", long_s)
     sf = _with_duration(SOAK, tmp / "soak-short.toml", short_s)
-    m_short, w_short = _peak_mib(sf, tmp / "ms")
-    m_long, w_long = _peak_mib(lf, tmp / "ml")
+    m_short, w_short = _peak_mib(command, sf, tmp / "ms")
+    m_long, w_long = _peak_mib(command, lf, tmp / "ml")
     return dict(scenario=SOAK.stem, long_s=long_s, short_s=short_s, peak_long_mib=m_long,
                 peak_short_mib=m_short, ratio=m_long / m_short, wall_long_s=w_long,
                 wall_short_s=w_short)
 
 
 def benchmark(*, long_s: float, short_s: float, rounds: int, soak_s: float,
-              soak_short_s: float) -> dict:
-    """The section's numbers (see the module docstring)."""
+              soak_short_s: float, command) -> dict:
+    """The section's numbers (see the module docstring). command: the `beaconbot`
+    command line's entry (argv -> exit status; `beaconbot bench` hands down its own, as
+    the studies do not import the command line)."""
     with tempfile.TemporaryDirectory(prefix="bench-outputs-") as d:
         tmp = Path(d)
-        out = speed(long_s, short_s, rounds, tmp)
-        out["memory"] = memory(soak_s, soak_short_s, tmp)
+        out = speed(long_s, short_s, rounds, tmp, command)
+        out["memory"] = memory(soak_s, soak_short_s, tmp, command)
     return out
 
 
 __all__ = ["benchmark", "speed", "memory"]
 
-
-if __name__ == "__main__":     # REPORT ARGS...: beaconbot ARGS, then its peak memory to REPORT
-    from beaconbot.cli import main as _main
-    _rc = _main(sys.argv[2:])
-    Path(sys.argv[1]).write_text(repr(peak_of_this_process_mib()))
-    raise SystemExit(_rc)
