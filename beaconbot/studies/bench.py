@@ -31,6 +31,11 @@ peak resident memory is its own and one section's caches do not speed up the nex
              and its growth with the arena, against bare mj_step of the same model.
 - startup:   `studies.bench_scale`: `beaconbot run` from the command to its first
              simulated step, against a bare interpreter start; heavy imports by then.
+- outputs:   `studies.bench_outputs`: `beaconbot run` with every default output (CSVs,
+             summary, episode.rrd), a long run minus a short one, against bare mj_step
+             replaying the same voltages in the same process; the recording's share of
+             the run's wall time (the same runs without it); the peak memory of the
+             one-hour soak against the same scenario cut to one minute.
 
 Peak memory: `resource.getrusage(RUSAGE_SELF).ru_maxrss` of each section's process
 (whole-process peak RSS, interpreter and libraries included), with the reference the
@@ -52,6 +57,7 @@ import platform
 import resource
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -84,6 +90,14 @@ class BenchConfig:
     beacon_sizes: tuple = (5, 50, 200, 1000)    # beacons in the heap arenas of "beacons"
     beacon_sim_s: float = 10.0      # s simulated per arena
     startup_rounds: int = 3
+    outputs_long_s: float = 600.0   # s simulated: beaconbot run, long minus short
+    outputs_short_s: float = 60.0
+    outputs_rounds: int = 5
+    soak_s: float = 3600.0          # s simulated: the memory of a long run ...
+    soak_short_s: float = 60.0      # ... against a short one
+    #: the `beaconbot` command line's entry (argv -> exit status) for section outputs,
+    #: handed down by `beaconbot bench` (the studies do not import the command line)
+    command: Callable[[list[str]], int] | None = None
 
     @classmethod
     def quick(cls) -> "BenchConfig":
@@ -91,7 +105,8 @@ class BenchConfig:
         return cls(physics_steps=10_000, geometric_duration=5.0, pixels_duration=2.0,
                    mc_runs=500, mc_reference_episodes=1, batch_n=16, batch_one_by_one=4,
                    batch_duration=1.0, batch_rounds=1, batch_estimate_duration=1.0,
-                   batch_estimate_one_by_one=4, batch_loop_rounds=1,
+                   batch_estimate_one_by_one=4, batch_loop_rounds=1, outputs_long_s=12.0,
+                   outputs_short_s=3.0, outputs_rounds=1, soak_s=30.0, soak_short_s=3.0,
                    beacon_sizes=(5, 50), beacon_sim_s=1.0, startup_rounds=1)
 
 
@@ -315,11 +330,23 @@ def _section_startup(cfg: BenchConfig) -> dict:
     return startup(GEOMETRIC_SCENARIO, cfg.startup_rounds)
 
 
+def _section_outputs(cfg: BenchConfig) -> dict:
+    """Section "outputs": beaconbot run with every default output against bare physics."""
+    from beaconbot.studies.bench_outputs import benchmark
+
+    if cfg.command is None:
+        raise RuntimeError("section outputs times the command line: run_bench(command=...)")
+    return benchmark(long_s=cfg.outputs_long_s, short_s=cfg.outputs_short_s,
+                     rounds=cfg.outputs_rounds, soak_s=cfg.soak_s,
+                     soak_short_s=cfg.soak_short_s, command=cfg.command)
+
+
 SECTIONS = {"physics": _section_physics,
             "geometric": _section_geometric, "pixels": _section_pixels,
             "montecarlo": _section_montecarlo, "batch": _section_batch,
             "batch_estimate": _section_batch_estimate,
-            "beacons": _section_beacons, "startup": _section_startup}
+            "outputs": _section_outputs, "beacons": _section_beacons,
+            "startup": _section_startup}
 
 
 def _rss_mib() -> float:
@@ -370,7 +397,8 @@ def run_section(name: str, cfg: BenchConfig, *, isolate: bool = True) -> dict:
         return out
     ctx = mp.get_context("spawn")
     recv, send = ctx.Pipe(duplex=False)
-    p = ctx.Process(target=_child, args=(name, cfg, send), daemon=True)
+    # not a daemon: section outputs measures peak memory in a process of its own
+    p = ctx.Process(target=_child, args=(name, cfg, send))
     p.start()
     send.close()
     try:
@@ -383,9 +411,11 @@ def run_section(name: str, cfg: BenchConfig, *, isolate: bool = True) -> dict:
 
 def run_bench(out_dir: str | Path | None = None, *, quick: bool = False,
               sections: list[str] | None = None, isolate: bool = True,
-              log=None) -> dict:
-    """Run the sections, write bench.json into out_dir (if given), return its content."""
+              log=None, command: Callable[[list[str]], int] | None = None) -> dict:
+    """Run the sections, write bench.json into out_dir (if given), return its content.
+    command: the `beaconbot` command line's entry, which section outputs times."""
     cfg = BenchConfig.quick() if quick else BenchConfig()
+    cfg = replace(cfg, command=command)
     names = list(sections or SECTIONS)
     t0 = time.perf_counter()
     sec = {}
@@ -395,7 +425,7 @@ def run_bench(out_dir: str | Path | None = None, *, quick: bool = False,
         s0 = time.perf_counter()
         sec[name] = run_section(name, cfg, isolate=isolate)
         sec[name]["section_wall_s"] = time.perf_counter() - s0
-    doc = dict(machine=machine(), quick=quick, config=cfg.__dict__,
+    doc = dict(machine=machine(), quick=quick, config={k: v for k, v in cfg.__dict__.items() if k != "command"},
                figures=figures(sec), sections=sec,
                total_wall_s=time.perf_counter() - t0,
                created=time.strftime("%Y-%m-%dT%H:%M:%S%z"))

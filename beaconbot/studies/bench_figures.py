@@ -37,6 +37,7 @@ def figures(sec: dict) -> list[dict]:
     out += _batch_estimate_figures(sec.get("batch_estimate", {}))
     out += _beacons_figures(sec.get("beacons", {}))
     out += _startup_figures(sec.get("startup", {}))
+    out += _outputs_figures(sec.get("outputs", {}))
     out += _memory_figures(sec)
     return out
 
@@ -188,6 +189,49 @@ def _startup_figures(s: dict) -> list[dict]:
                  s["interpreter_s"], "s",
                  note=f"beaconbot run {s['scenario']}; heavy modules imported by then: "
                       f"{', '.join(s['heavy_imported']) or 'none'}")]
+
+
+def _outputs_figures(o: dict) -> list[dict]:
+    """beaconbot run with every default output against bare physics (wall and CPU time);
+    the recording's and all outputs' share of the run; a long run's peak memory against
+    a short one's."""
+    out = []
+    if "sim_per_wall" not in o:
+        return out
+    what = (f"beaconbot run {o['scenario']}, {o['long_s']:g} s minus {o['short_s']:g} s "
+            f"simulated, median of {o['rounds']} rounds")
+    ref = "bare mj_step replaying the long run's voltages, same process and round"
+    lim = o["physics_limit_sim_per_wall"]
+    out.append(_fig("run_with_outputs_vs_bare_physics", o["sim_per_wall"], "sim s / wall s",
+                    ref, lim, "sim s / wall s", ratio=o["fraction_of_physics"],
+                    target=(">=", 0.6), note=what + "; CSVs, summary.json and episode.rrd"))
+    out.append(_fig("run_with_outputs_vs_bare_physics_cpu", o["fraction_of_physics_cpu"],
+                    "fraction", ref + ", per CPU second (all threads)", 1.0, "fraction",
+                    note="CPU time of the process: steadier than wall time on a shared machine"))
+    out.append(_fig("run_without_recording_vs_bare_physics", o["sim_per_wall_without_recording"],
+                    "sim s / wall s", ref, lim, "sim s / wall s",
+                    ratio=o["fraction_of_physics_without_recording"],
+                    note=what + "; the same runs without episode.rrd"))
+    out.append(_fig("closed_loop_alone_vs_bare_physics", o["loop_sim_per_wall"],
+                    "sim s / wall s", ref, lim, "sim s / wall s",
+                    ratio=o["loop_fraction_of_physics"],
+                    note="run_episode of the same scenario, no files: the outputs' floor"))
+    out.append(_fig("recording_share_of_run", o["recording_share"], "fraction of wall s",
+                    "the run's wall time", 1.0, "fraction", target=("<=", 0.15),
+                    note="1 - wall(without the recording) / wall(with it), long minus short; "
+                         f"by CPU time {o['recording_share_cpu']:.3f}; the main thread's own "
+                         f"time in it: {100 * o['recording_main_thread_share']:.1f} %"))
+    out.append(_fig("outputs_share_of_run", o["outputs_share"], "fraction of wall s",
+                    "the run's wall time", 1.0, "fraction",
+                    note="1 - wall(the loop alone) / wall(with every output); by CPU time "
+                         f"{o['outputs_share_cpu']:.3f}"))
+    m = o.get("memory")
+    if m:
+        out.append(_fig("peak_memory_long_run", m["peak_long_mib"], "MiB",
+                        f"the same scenario for {m['short_s']:g} s", m["peak_short_mib"], "MiB",
+                        target=("<=", 1.2), note=f"beaconbot run {m['scenario']}, "
+                        f"{m['long_s']:g} s simulated, peak resident memory of its process"))
+    return out
 
 
 def _memory_figures(sec: dict) -> list[dict]:
