@@ -54,8 +54,11 @@ def test_best_filter_reaches_the_bound_and_is_consistent(mc):
     h = headline(res, rows)
     assert h["mpekf"]["final_rmse_over_crlb"] <= 1.25
     assert h["mpekf"]["nees_in_band_fraction"] >= 0.6
-    for name in ("paper", "ekf", "ukf", "mpekf"):  # nobody beats the bound (by more than MC noise)
-        assert h[name]["final_rmse_over_crlb"] > 0.85
+    for name in ("paper", "ekf", "ukf", "mpekf", "mle"):  # nobody beats the bound (by more
+        assert h[name]["final_rmse_over_crlb"] > 0.85        # than Monte Carlo noise)
+    # the batch estimator, all bearings relinearised at its own estimate: nearer the bound
+    assert h["mle"]["final_rmse_over_crlb"] < h["mpekf"]["final_rmse_over_crlb"]
+    assert h["mle"]["final_nees_band"][0] <= h["mle"]["final_nees"] <= h["mle"]["final_nees_band"][1]
 
 
 def test_paper_filter_bias_and_overconfidence_are_visible(mc):
@@ -89,11 +92,11 @@ def test_outputs_follow_the_interface(mc, tmp_path):
     summary = write_outputs(res, tmp_path)
     with (tmp_path / "montecarlo.csv").open() as fh:
         rows = list(csv.reader(fh))
-    assert tuple(rows[0][:9]) == CSV_COLUMNS[:9]
-    assert len(rows) == 1 + 4 * len(res.times)
+    assert tuple(rows[0][:9]) == CSV_COLUMNS[:9] and tuple(rows[0]) == CSV_COLUMNS
+    assert len(rows) == 1 + len(res.means) * len(res.times)
     s = json.loads((tmp_path / "summary.json").read_text())
     assert s == json.loads(json.dumps(summary))
-    assert s["runs"] == 200 and s["best_filter"] == "mpekf"
+    assert s["runs"] == 200 and s["best_filter"] == "mle"
     assert (tmp_path / "montecarlo.png").stat().st_size > 1000
 
 
@@ -103,7 +106,7 @@ def test_estimate_episode_files(fig6, tmp_path):
         assert (tmp_path / f).exists()
     head = (tmp_path / "estimates.csv").read_text().splitlines()
     assert head[0] == "t,beacon,filter,x,y,p11,p12,p22,x_true,y_true"
-    assert len(head) == 1 + 4 * 31
+    assert len(head) == 1 + len(fig6.estimate.filters) * 31
     assert (tmp_path / "measurements.csv").read_text().splitlines()[0] == "t,beacon,bearing,bearing_true"
     assert s["task"] == "estimate" and isinstance(s["success"], bool) and s["events"] == []
 

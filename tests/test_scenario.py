@@ -47,7 +47,7 @@ def test_fig6_loads_with_its_stated_parameters():
     assert sc.task == "estimate" and sc.motion.mode == "spin"
     assert sc.motion.v == 0.0 and sc.motion.omega_frequency == 3.5
     assert sc.camera.rate_hz == 5.0 and sc.camera.offset_d > 0
-    assert sc.estimate.filters == ("paper", "ekf", "ukf", "mpekf")
+    assert sc.estimate.filters == ("paper", "ekf", "ukf", "mpekf", "mle")
 
 
 @pytest.mark.parametrize("path", sorted((ROOT / "scenarios").glob("*.toml")), ids=lambda p: p.name)
@@ -149,7 +149,7 @@ def test_estimate_needs_motion_and_checks_filters():
     with pytest.raises(ScenarioError, match="motion"):
         parse_scenario(text)
     ok = text + "[motion]\nmode = \"spin\"\n"
-    assert parse_scenario(ok).estimate.filters == ("paper", "ekf", "ukf", "mpekf")
+    assert parse_scenario(ok).estimate.filters == ("paper", "ekf", "ukf", "mpekf", "mle")
     with pytest.raises(ScenarioError) as ei:
         parse_scenario(ok + '[estimate]\nfilters = ["ekf", "kalman9"]\n')
     assert ei.value.key == "estimate.filters[1]"

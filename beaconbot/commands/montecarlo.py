@@ -78,16 +78,22 @@ def run(args) -> int:
     best = summary["best_filter"]
     h = summary["filters"][best]
     print(f"{args.runs} runs in {res.elapsed_s:.2f} s; best filter {best}: final RMSE "
-          f"{h['final_rmse_m']:.4f} m = {h['final_rmse_over_crlb']:.2f} x CRLB, NEES in the "
-          f"95% band {100 * h['nees_in_band_fraction']:.0f}% of the time; wrote {args.out}")
+          f"{_num(h['final_rmse_m'], '.4f')} m = {_num(h['final_rmse_over_crlb'], '.2f')} x "
+          f"CRLB, NEES in the 95% band {_num(h['nees_in_band_fraction'], '.0%')} of the "
+          f"time; wrote {args.out}")
     for name, f in summary["filters"].items():
         if name.startswith("_"):
             continue
-        print(f"  {name:6s} RMSE/CRLB {f['final_rmse_over_crlb']:.2f}  NEES {f['final_nees']:.1f}"
-              f"  range bias {f['final_range_bias_m']:+.4f} m  converged "
-              f"{f['convergence_time_s'] if f['convergence_time_s'] is not None else 'never'}",
+        print(f"  {name:6s} RMSE/CRLB {_num(f['final_rmse_over_crlb'], '.2f')}  NEES "
+              f"{_num(f['final_nees'], '.1f')}  range bias {_num(f['final_range_bias_m'], '+.4f')}"
+              f" m  converged {f['convergence_time_s'] if f['convergence_time_s'] is not None else 'never'}",
               file=sys.stdout)
     return 0
+
+
+def _num(v, spec: str) -> str:
+    """A summary number for the terminal ("undefined" where summary.json has null)."""
+    return "undefined" if v is None else format(v, spec)
 
 
 def _run_batch(args, sc) -> int:

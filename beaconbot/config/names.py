@@ -11,7 +11,8 @@ runs.
   failure text, reward, random layouts), the robot's planner
   (`beaconbot.onboard.planning.<module>`), and the facts the loader checks a scenario
   against (stages, laps, [motion], moving beacons, anonymous detections).
-- FILTERS: the beacon filters (`beaconbot.onboard.estimation.filters`), N rows each.
+- FILTERS: the beacon filters (`beaconbot.onboard.estimation.filters`, the batch
+  maximum-likelihood estimator `beaconbot.onboard.estimation.mle`), N rows each.
 - AUTOPILOTS: the robot's computer as a whole (`beaconbot.onboard.autopilot`).
 - ASSOCIATORS: the data associators of the anonymous-bearings tracker.
 - FAULTS: world-side faults and camera reporters, in the order `summary.json` lists them.
@@ -77,7 +78,8 @@ TASKS: dict[str, TaskEntry] = {
 
 _E = "beaconbot.onboard.estimation.filters:"
 FILTERS: dict[str, str] = {"paper": _E + "PaperBatch", "ekf": _E + "EKFBatch",
-                           "ukf": _E + "UKFBatch", "mpekf": _E + "MPEKFBatch"}
+                           "ukf": _E + "UKFBatch", "mpekf": _E + "MPEKFBatch",
+                           "mle": "beaconbot.onboard.estimation.mle:MLEBatch"}
 
 AUTOPILOTS: dict[str, str] = {"paper": "beaconbot.onboard.autopilot:Autopilot"}
 

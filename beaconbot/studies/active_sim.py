@@ -79,7 +79,7 @@ def simulate_active(sc, seeds, *, config: ActiveConfig | None = None,
     cfg = config or ActiveConfig()
     lim = limits or Limits.from_control(getattr(sc, "control", None))
     cam = CameraGeometry(sc.camera.offset_d, sc.camera.fov_deg)
-    planner = ActivePlanner(cam, sc.camera.sigma, sc.camera.rate_hz, limits=lim, config=cfg,
+    planner = ActivePlanner(cam, sc.camera.filter_sigma, sc.camera.rate_hz, limits=lim, config=cfg,
                             substep_s=sc.estimate.substep_s)
     seeds = list(seeds)
     N = len(seeds)
@@ -104,7 +104,7 @@ def simulate_active(sc, seeds, *, config: ActiveConfig | None = None,
     for k in range(K):
         s_true = _world_to_body(world, pose)
         truth[:, k] = s_true
-        _measure_and_update(sensors, filt, s_true, meas[:, k], sc.camera.sigma)
+        _measure_and_update(sensors, filt, s_true, meas[:, k], sc.camera.filter_sigma)
         if k == K - 1:
             break
         means = np.stack([f.mean for f in filt], 1)

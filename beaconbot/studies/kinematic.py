@@ -84,7 +84,7 @@ def _inputs(sc: Scenario, seed: int):
 def _run_filters(sc: Scenario, motion, truth, meas, filt: dict, cam) -> list:
     """Every filter through the frames: predict at every substep, update at every frame;
     the records of each measurement and of each estimate at its arrival time."""
-    sigma = sc.camera.sigma
+    sigma = sc.camera.filter_sigma      # a noise-free camera: the estimators' floor
     K, B = truth.shape[:2]
     names = sc.estimate.filters
     lat = sc.camera.latency_s

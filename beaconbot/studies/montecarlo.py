@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 from scipy.stats import chi2
 
+from beaconbot.config.arena import BEACON_RADIUS
 from beaconbot.config.schema import Scenario
 from beaconbot.crlb import crlb_rmse, posterior_crlb
 from beaconbot.errors import BeaconbotError
@@ -36,7 +37,7 @@ from beaconbot.onboard.estimation.filters import make_batch_filter
 from beaconbot.sensors.camera import BearingSensor
 
 CSV_COLUMNS = ("t", "filter", "rmse", "bias_x", "bias_y", "nees", "nees_lo", "nees_hi",
-               "crlb", "beacon")
+               "crlb", "beacon", "nees_runs")
 
 
 @dataclass(frozen=True)
@@ -95,9 +96,17 @@ def truth_body(sc: Scenario, motion: KinematicMotion) -> np.ndarray:
 
 
 def prior_cov(sc: Scenario, s0) -> np.ndarray:
-    """P_0 (..., 2, 2) for true initial body positions s0 (..., 2)."""
+    """P_0 (..., 2, 2) for true initial body positions s0 (..., 2). A beacon whose post
+    holds the camera at the start (within BEACON_RADIUS of x' = -offset_d) has no bearing
+    and no prior: refused (BeaconbotError), before anything is simulated."""
     g = CameraGeometry(sc.camera.offset_d, sc.camera.fov_deg)
-    return polar_cov(g.bearing(s0), g.camera_range(s0), sc.estimate.prior_sigma_range,
+    rng = g.camera_range(s0)
+    close = np.flatnonzero(np.atleast_1d(rng) < BEACON_RADIUS)
+    if len(close):
+        raise BeaconbotError(f"{sc.path}: beacons[{int(close[0])}].pos: the camera "
+                             f"(x' = -{sc.camera.offset_d} m) is inside this beacon's post at "
+                             "the start, so it has no bearing")
+    return polar_cov(g.bearing(s0), rng, sc.estimate.prior_sigma_range,
                      sc.estimate.prior_sigma_bearing)
 
 
@@ -158,9 +167,7 @@ def run_montecarlo(sc: Scenario, runs: int, *, seed: int | None = None,
     seed0 = sc.seed if seed is None else seed
     seeds = [seed0 + i for i in range(runs)]
     filters = tuple(filters or sc.estimate.filters)
-    sigma = sc.camera.sigma
-    if not sigma > 0:
-        raise BeaconbotError(f"{sc.path}: camera.noise_deg: the filters need noise_deg > 0")
+    sigma = sc.camera.filter_sigma     # a noise-free camera: the filters' (and bound's) floor
     per_run = motion is None and sc.motion is not None and sc.motion.mode == "active"
     motion, truth, truth_runs, meas, m0, P0 = _draw_runs(sc, seeds, motion, active, per_run)
     cam = CameraGeometry(sc.camera.offset_d, sc.camera.fov_deg)
@@ -205,7 +212,7 @@ def _run_filter(sc: Scenario, name: str, motion, meas, m0, P0, cam, phis, us):
     accepted updates summed over beacons."""
     runs = len(m0)
     K, B = meas.shape[1:]
-    sigma = sc.camera.sigma
+    sigma = sc.camera.filter_sigma
     means = np.empty((runs, K, B, 2))
     covs = np.empty((runs, K, B, 2, 2))
     rej = {r: 0 for r in REJECT_REASONS}
@@ -253,26 +260,57 @@ def _crlb(res: MonteCarloResult, motion, truth, truth_runs, P0, cam, phis, per_r
     return crlb
 
 
+def nees_defined(means, covs) -> tuple[np.ndarray, np.ndarray]:
+    """(the covariances with every undefined one replaced by the identity, mask (...) of
+    the defined ones). A run's NEES at a frame is defined where its filter has a finite
+    estimate and a finite, positive-definite covariance: not before the filter starts
+    (NaN estimates), nor where a covariance has collapsed to singular (or lost positive
+    definiteness to rounding) -- there a normalised error means nothing."""
+    a, b, d = covs[..., 0, 0], covs[..., 0, 1], covs[..., 1, 1]
+    with np.errstate(invalid="ignore", over="ignore"):
+        det = a * d - b * covs[..., 1, 0]
+        ok = (np.all(np.isfinite(covs), (-1, -2)) & np.all(np.isfinite(means), -1)
+              & (a > 0) & (det > 1e-12 * (a * d)))
+    return np.where(ok[..., None, None], covs, np.eye(2)), ok
+
+
+def _over_runs(x, ok):
+    """Mean over runs (axis 0) of x where ok, NaN where no run is; exactly np.mean where
+    every run is."""
+    with np.errstate(invalid="ignore", divide="ignore"):
+        part = np.sum(np.where(ok, x, 0.0), 0) / np.sum(ok, 0)
+    return np.where(np.all(ok, 0), np.mean(np.where(ok, x, 0.0), 0), part)
+
+
 def statistics(res: MonteCarloResult) -> list[dict]:
-    """Rows of montecarlo.csv: per filter, beacon and frame time."""
-    N = len(res.seeds)
-    lo, hi = chi2.ppf([0.025, 0.975], 2 * N) / N
+    """Rows of montecarlo.csv: per filter, beacon and frame time. RMSE and bias are over
+    the runs whose estimate is finite at that frame, the mean NEES over the runs whose NEES
+    is defined (`nees_defined`; `nees_runs` says how many) with the 95% band of that many
+    runs; NaN where no run counts."""
     bound = crlb_rmse(res.crlb_cov)  # (N, K, B)
     bound_rms = np.sqrt(np.mean(bound ** 2, axis=0))  # (K, B)
     rows = []
     for name, means in res.means.items():
         err = means - res.truth_n  # (N, K, B, 2)
+        covs, ok = nees_defined(means, res.covs[name])
         with np.errstate(invalid="ignore", over="ignore"):
-            nees = np.einsum("nkbi,nkbij,nkbj->nkb", err, np.linalg.inv(res.covs[name]), err)
-        rmse = np.sqrt(np.mean(np.sum(err ** 2, -1), 0))
-        bias = np.mean(err, 0)
-        mnees = np.mean(nees, 0)
+            nees = np.einsum("nkbi,nkbij,nkbj->nkb", err, np.linalg.inv(covs), err)
+        fin = np.all(np.isfinite(err), -1)
+        err0 = np.where(fin[..., None], err, 0.0)
+        rmse = np.sqrt(_over_runs(np.sum(err0 ** 2, -1), fin))
+        bias = np.stack([_over_runs(err0[..., i], fin) for i in range(2)], -1)
+        mnees = _over_runs(nees, ok)
+        n_ok = np.sum(ok, 0)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            lo, hi = (chi2.ppf([0.025, 0.975], 2 * n_ok[..., None]) / n_ok[..., None]
+                      ).transpose(2, 0, 1)
         for b in range(res.truth.shape[1]):
             for k, t in enumerate(res.times):
                 rows.append(dict(t=float(t), filter=name, rmse=float(rmse[k, b]),
                                  bias_x=float(bias[k, b, 0]), bias_y=float(bias[k, b, 1]),
-                                 nees=float(mnees[k, b]), nees_lo=float(lo), nees_hi=float(hi),
-                                 crlb=float(bound_rms[k, b]), beacon=b))
+                                 nees=float(mnees[k, b]), nees_lo=float(lo[k, b]),
+                                 nees_hi=float(hi[k, b]), crlb=float(bound_rms[k, b]),
+                                 beacon=b, nees_runs=int(n_ok[k, b])))
     return rows
 
 
@@ -288,7 +326,8 @@ def convergence_time(times, err, threshold) -> float | None:
 
 
 def headline(res: MonteCarloResult, rows: list[dict], *, conv_fraction: float = 0.05) -> dict:
-    """The numbers summary.json reports per filter (beacon 0 and the end of the run)."""
+    """The numbers summary.json reports per filter (beacon 0 and the end of the run); a
+    number that is not defined (no run with a finite estimate or a defined NEES) is None."""
     out = {}
     cam = CameraGeometry(res.scenario.camera.offset_d, res.scenario.camera.fov_deg)
     rng0 = float(np.mean(cam.camera_range(res.truth_n[:, -1, 0])))
@@ -297,24 +336,42 @@ def headline(res: MonteCarloResult, rows: list[dict], *, conv_fraction: float = 
         rmse = np.array([x["rmse"] for x in r])
         crlb = np.array([x["crlb"] for x in r])
         nees = np.array([x["nees"] for x in r])
-        inband = (nees >= r[0]["nees_lo"]) & (nees <= r[0]["nees_hi"])
+        lo, hi = np.array([x["nees_lo"] for x in r]), np.array([x["nees_hi"] for x in r])
+        defined = np.isfinite(nees)
+        inband = (nees >= lo) & (nees <= hi)
         err = res.means[name][:, -1, 0] - res.truth_n[:, -1, 0]
         est_range = cam.camera_range(res.means[name][:, -1, 0])
-        out[name] = dict(
+        fin = np.isfinite(est_range)
+        mean_range = float(np.mean(est_range[fin])) if fin.any() else math.nan
+        out[name] = _defined(dict(
             final_rmse_m=float(rmse[-1]), final_crlb_m=float(crlb[-1]),
             final_rmse_over_crlb=float(rmse[-1] / crlb[-1]),
-            final_bias_m=[float(err[:, 0].mean()), float(err[:, 1].mean())],
-            final_mean_range_m=float(np.mean(est_range)), true_range_m=rng0,
-            final_range_bias_m=float(np.mean(est_range) - rng0),
-            final_nees=float(nees[-1]),
-            nees_in_band_fraction=float(np.mean(inband)),
+            final_bias_m=[float(np.mean(err[fin, 0])) if fin.any() else math.nan,
+                          float(np.mean(err[fin, 1])) if fin.any() else math.nan],
+            final_mean_range_m=mean_range, true_range_m=rng0,
+            final_range_bias_m=mean_range - rng0,
+            final_nees=float(nees[-1]), final_nees_band=[float(lo[-1]), float(hi[-1])],
+            final_nees_runs=int(r[-1]["nees_runs"]),
+            nees_in_band_fraction=(float(np.mean(inband[defined])) if defined.any()
+                                   else math.nan),
             convergence_time_s=convergence_time(res.times, rmse, conv_fraction * rng0),
             rejected=res.rejected[name], accepted=res.accepted[name],
-        )
+        ))
     crlb = np.array([x["crlb"] for x in rows if x["beacon"] == 0 and x["filter"] == next(iter(res.means))])
-    out["_crlb"] = dict(final_m=float(crlb[-1]),
-                        convergence_time_s=convergence_time(res.times, crlb, conv_fraction * rng0))
+    out["_crlb"] = _defined(dict(final_m=float(crlb[-1]), convergence_time_s=convergence_time(
+        res.times, crlb, conv_fraction * rng0)))
     return out
+
+
+def _defined(v):
+    """v with every non-finite float replaced by None (strict JSON has no NaN)."""
+    if isinstance(v, dict):
+        return {k: _defined(x) for k, x in v.items()}
+    if isinstance(v, list):
+        return [_defined(x) for x in v]
+    if isinstance(v, float) and not math.isfinite(v):
+        return None
+    return v
 
 
 def write_outputs(res: MonteCarloResult, out_dir: str | Path, *, plots: bool = True) -> dict:
@@ -329,7 +386,8 @@ def write_outputs(res: MonteCarloResult, out_dir: str | Path, *, plots: bool = T
             fh.write(",".join(_fmt(r[c]) for c in CSV_COLUMNS) + "\n")
     tmp.replace(out / "montecarlo.csv")
     head = headline(res, rows)
-    best = min((n for n in res.means), key=lambda n: head[n]["final_rmse_over_crlb"])
+    best = min((n for n in res.means), key=lambda n: (head[n]["final_rmse_over_crlb"] is None,
+                                                       head[n]["final_rmse_over_crlb"] or 0.0))
     sc = res.scenario
     summary = dict(
         scenario=sc.name, task=sc.task, file=sc.path, runs=len(res.seeds),
@@ -339,12 +397,12 @@ def write_outputs(res: MonteCarloResult, out_dir: str | Path, *, plots: bool = T
         beacons=[list(b.pos) for b in sc.beacons], robot_start=list(sc.robot.start),
         prior=dict(sigma_range_m=sc.estimate.prior_sigma_range,
                    sigma_bearing_deg=sc.estimate.prior_sigma_bearing_deg),
-        nees_band=[rows[0]["nees_lo"], rows[0]["nees_hi"]],
+        nees_band=_defined([rows[0]["nees_lo"], rows[0]["nees_hi"]]),
         convergence_rule="first time after which the RMSE stays below 5% of the true range",
         best_filter=best, filters=head, elapsed_s=res.elapsed_s,
     )
     tmp = out / "summary.json.tmp"
-    tmp.write_text(json.dumps(summary, indent=2) + "\n")
+    tmp.write_text(json.dumps(summary, indent=2, allow_nan=False) + "\n")
     tmp.replace(out / "summary.json")
     if plots:
         plot(res, rows, out / "montecarlo.png")

@@ -28,6 +28,7 @@ from filterpy.kalman import (
 from beaconbot.geometry import CameraGeometry, wrap_angle
 from beaconbot.onboard.estimation.core import OK, REJECT_REASONS, screen, transition
 from beaconbot.onboard.estimation.filters import BatchFilter, MPEKFBatch, PaperBatch
+from beaconbot.onboard.estimation.mle import MLEBatch
 
 
 class BeaconFilter:
@@ -104,6 +105,13 @@ class _BatchOfOne(BeaconFilter):
     @property
     def P(self):
         return self.b.cov[0].copy()
+
+
+class MLEFilter(_BatchOfOne):
+    """Batch maximum-likelihood estimator over all bearings; see mle.MLEBatch."""
+
+    name = "mle"
+    batch_cls = MLEBatch
 
 
 class PaperFilter(_BatchOfOne):
@@ -213,12 +221,13 @@ class UKFFilter(BeaconFilter):
 
 
 #: the single-run adapter of each filter of the registry (config.names.FILTERS), by name
-ADAPTERS = {"paper": PaperFilter, "ekf": EKFFilter, "ukf": UKFFilter, "mpekf": MPEKFFilter}
+ADAPTERS = {"paper": PaperFilter, "ekf": EKFFilter, "ukf": UKFFilter, "mpekf": MPEKFFilter,
+            "mle": MLEFilter}
 
 
 def make_filter(name: str, mean, cov, camera: CameraGeometry, *,
                 gate_nis: float | None = None) -> BeaconFilter:
-    """Build a single-beacon filter by name: paper | ekf | ukf | mpekf.
+    """Build a single-beacon filter by name: paper | ekf | ukf | mpekf | mle.
     mean (2,) m and cov (2, 2) m^2: the prior in the body frame."""
     try:
         cls = ADAPTERS[name]
