@@ -124,6 +124,20 @@ def test_twins_with_dropouts_detection_and_ekf(beacon):
     assert any(r.summary()["events"] for r in recs)
 
 
+def test_twins_with_the_batch_estimator_driving(beacon):
+    """The batch estimator is its own twin (N rows; a row's stored bearings are masked
+    where its episode had none): the twins drive on it as run_episode does -- the same
+    events, the trajectories to 1e-8 m (its sums run over the masked columns too, which
+    rounds differently)."""
+    sc = dataclasses.replace(beacon, duration=8.0, control={"filter": "mle"})
+    be = BatchEpisode(_lanes(sc, (3, 4)), record_trajectory=True, nthread=1)
+    assert be.engine == "twins"
+    for r in be.run():
+        rec = run_episode(r.scenario, seed=r.seed, filters=())
+        assert r.summary["events"] == rec.summary()["events"] and r.summary["events"]
+        np.testing.assert_allclose(r.traj, rec.traj, rtol=0, atol=1e-8)
+
+
 def test_twins_ukf_needs_one_offset_and_agrees_closely(beacon):
     sc = dataclasses.replace(beacon, duration=6.0, control={"filter": "ukf"})
     with pytest.raises(BeaconbotError, match="ukf"):
@@ -144,7 +158,7 @@ def test_filter_with_one_camera_offset_per_row():
     Phi = np.stack([np.stack([np.cos(th), np.sin(th)], -1),
                     np.stack([-np.sin(th), np.cos(th)], -1)], -2)
     u = np.array([[-0.01, 0.0], [-0.005, 0.001], [0.0, 0.0]])
-    for name in ("mpekf", "ekf", "paper"):
+    for name in ("mpekf", "ekf", "paper", "mle"):
         f = make_batch_filter(name, mean, cov, CameraGeometry(d, 90.0))
         f.predict_transition(Phi, u)
         f.update(np.array([0.1, -0.2, 0.05]), 0.01)
