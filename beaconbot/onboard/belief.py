@@ -39,3 +39,8 @@ class Estimates:
     redo: bool = False
     #: m: the robot's distance to the left of the course axis, by odometry (anonymous snake)
     axis_offset: float | None = None
+    #: (B,) bool: the row's position is known well enough to be in the map (task map)
+    certain: np.ndarray | None = None
+    #: (B,) int: the estimator's own names of the rows, stable while rows come and go
+    #: (task map: the landmarks' numbers)
+    ids: np.ndarray | None = None

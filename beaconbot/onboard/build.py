@@ -53,15 +53,13 @@ def build_parts(scenario, me, *, tracked: bool | None = None, associator=None) -
     geom = CameraGeometry(me.camera_d, cam.fov_deg)
     planner = planner_for(scenario, me.hull, geom.half_fov, v_cruise=cfg.v_max,
                           camera_d=me.camera_d)
-    if not (cam.identities if tracked is None else not tracked):
+    anonymous = not (cam.identities if tracked is None else not tracked)
+    if anonymous and not planner.MAKES_MAP:
         estimator = tracked_beacons(scenario, me, geom, planner, associator)
     else:
-        estimator = FilterBank(
-            len(scenario.beacons), tuple(dict.fromkeys((cfg.filter,) + tuple(me.filters))),
-            geom, cam.filter_sigma, prior=prior_of(scenario),
-            gate_nis=scenario.estimate.gate_nis if scenario.estimate else None,
-            robust=cam.outlier_probability > 0 or cam.clutter_rate > 0,
-            moving=TASKS[scenario.task].moving == "required", with_cov=planner.NEEDS_COV)
+        estimator = _bank(scenario, me, geom, planner) if not anonymous else None
+        if planner.MAKES_MAP:
+            estimator = map_builder(scenario, me, geom, planner, estimator, associator)
     motion = scenario.motion
     open_loop = (OpenLoopMotion(motion, p.l, p.rho)
                  if motion is not None and motion.mode != "active" else None)
@@ -73,11 +71,21 @@ def build_parts(scenario, me, *, tracked: bool | None = None, associator=None) -
                 start=scenario.robot.start)
 
 
-def tracked_beacons(scenario, me, geom, planner, associator=None):
-    """The tracker and its binding, for anonymous bearings; associator: an object with
-    the associator's method (default: `[control] associator` from the registry)."""
-    from beaconbot.onboard.tracking.binding import TrackerEstimates
-    from beaconbot.onboard.tracking.estimator import TrackedBeacons
+def _bank(scenario, me, geom, planner):
+    """The filter bank, for bearings with identities: the driving filter first, then the
+    extra ones to record."""
+    cfg, cam = me.control, scenario.camera
+    return FilterBank(
+        len(scenario.beacons), tuple(dict.fromkeys((cfg.filter,) + tuple(me.filters))),
+        geom, cam.filter_sigma, prior=prior_of(scenario),
+        gate_nis=scenario.estimate.gate_nis if scenario.estimate else None,
+        robust=cam.outlier_probability > 0 or cam.clutter_rate > 0,
+        moving=TASKS[scenario.task].moving == "required", with_cov=planner.NEEDS_COV)
+
+
+def _tracker(scenario, me, geom, planner, associator=None):
+    """The anonymous-bearings tracker; the planner's search slowed so that a lamp stays
+    in view for the tracker's M-of-N confirmation."""
     from beaconbot.onboard.tracking.tracker import Tracker
     check_anonymous(scenario)
     cfg, cam = me.control, scenario.camera
@@ -88,11 +96,37 @@ def tracked_beacons(scenario, me, geom, planner, associator=None):
                       p_detect=min(max(cam.detection_probability, 0.05), 0.99),
                       clutter_density=max(cam.clutter_rate, 0.1) / (2 * geom.half_fov),
                       associator=associator or lookup(ASSOCIATORS, cfg.associator)())
-    binder = TrackerEstimates.for_scenario(scenario, camera_d=me.camera_d,
-                                           fov_half=geom.half_fov, p_detect=tracker.p_detect)
     search_omega = 2 * geom.half_fov * cam.rate_hz / (2 * (tracker.confirm[1] + 2))
     planner.SEARCH_PSI = min(planner.SEARCH_PSI, search_omega / cfg.k_psi)
-    return TrackedBeacons(tracker, binder, len(scenario.beacons), identities=cam.identities)
+    return tracker
+
+
+def tracked_beacons(scenario, me, geom, planner, associator=None):
+    """The tracker and its binding, for anonymous bearings; associator: an object with
+    the associator's method (default: `[control] associator` from the registry)."""
+    from beaconbot.onboard.tracking.binding import TrackerEstimates
+    from beaconbot.onboard.tracking.estimator import TrackedBeacons
+    tracker = _tracker(scenario, me, geom, planner, associator)
+    binder = TrackerEstimates.for_scenario(scenario, camera_d=me.camera_d,
+                                           fov_half=geom.half_fov, p_detect=tracker.p_detect)
+    return TrackedBeacons(tracker, binder, len(scenario.beacons),
+                          identities=scenario.camera.identities)
+
+
+def map_builder(scenario, me, geom, planner, bank=None, associator=None):
+    """The map task's estimator: landmarks in the odometry frame, fitted by the batch
+    estimator, fed by the bank's identities or by the tracker (`bank` None: anonymous
+    bearings); the look-around slowed as the anonymous search is."""
+    from beaconbot.onboard.tracking.landmarks import LandmarkMap, OdometryDrift
+    from beaconbot.onboard.tracking.mapper import MapBuilder
+    cam = scenario.camera
+    lm = LandmarkMap(geom, cam.filter_sigma, prior_of(scenario),
+                     drift=OdometryDrift(me.params.l))
+    if bank is not None:
+        return MapBuilder(lm, bank=bank)
+    tracker = _tracker(scenario, me, geom, planner, associator)
+    planner.LOOK_PSI = min(planner.LOOK_PSI, planner.SEARCH_PSI)
+    return MapBuilder(lm, tracker=tracker)
 
 
 def _active(scenario, me, geom):

@@ -79,6 +79,14 @@ class Odometry:
         """The estimators were propagated by `pending()`: start accumulating afresh."""
         self.acc_th, self.au0, self.au1 = 0.0, 0.0, 0.0
 
+    def pose_at(self, t_cap: float) -> tuple[float, float, float]:
+        """The dead-reckoned pose at time t_cap (s): the step's kept pose with history,
+        else the pose now."""
+        if self._hist is None:
+            return self.pose
+        j = min(max(int(round(t_cap / self.dt)), 0), self.k)
+        return tuple(float(v) for v in self._hist[j]) if j < self.k else self.pose
+
     def capture_to_now(self, t_cap: float) -> tuple[np.ndarray, np.ndarray]:
         """(Phi, u): body frame at capture time t_cap (s) -> body frame now, from the poses
         kept (history=True)."""

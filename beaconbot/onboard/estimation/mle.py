@@ -344,6 +344,34 @@ class MLEBatch(BatchFilter):
         self.W0 = np.where(rows[:, None, None], W, self.W0)
         self.polar0 = self.polar0 | rows
 
+    def refit(self, alpha, ok, A, c, sigma) -> None:
+        """Solve afresh over the given bearings instead of the stored ones: alpha (N, W)
+        rad, ok (N, W) bool (which count), A (N, W, 2, 2) and c (N, W, 2) the transforms
+        from the anchor frame to the body frame of each bearing, sigma (rad) their noise
+        (one number or (N, W)); warm-started from the current solution. The current frame
+        is left as it is (the map's landmarks keep their anchor and read `solution`)."""
+        self.al, self.ok = np.where(ok, alpha, 0.0), np.asarray(ok, bool)
+        self.wt = np.broadcast_to(1.0 / np.asarray(sigma, float), self.al.shape).copy()
+        self.Ak, self.ck = np.asarray(A, float), np.asarray(c, float)
+        self._solve(np.ones(self.n, bool))
+
+    def solution(self):
+        """(position (N, 2) m, covariance (N, 2, 2) m^2) in the anchor frame."""
+        A, c = self.A, self.c
+        self.A, self.c = np.broadcast_to(np.eye(2), A.shape), np.zeros_like(c)
+        try:
+            return self.mean, self.cov
+        finally:
+            self.A, self.c = A, c
+
+    def residuals(self) -> np.ndarray:
+        """(N, W) normalised bearing residuals wrap(alpha - h) / sigma at the solution (0
+        where a bearing does not count)."""
+        p, _ = self._point(self.q)
+        s = np.einsum("nwij,nj->nwi", self.Ak, p) + self.ck
+        h = np.arctan2(s[..., 1], s[..., 0] + self._d()[:, None])
+        return np.where(self.ok, wrap_angle(self.al - h), 0.0) * self.wt
+
     # ------------------------------------------------------------------ rows
     def state(self) -> dict:
         out = super().state()

@@ -1,7 +1,24 @@
-"""The map planner (task `map`): look around, then drive past each poorly known beacon
-sideways for parallax, until every beacon found is known to MAP_GOOD; it then declares
-the map done (`map_done`). The robot's map (`map.csv`) is its driving filters' estimates
-placed in the world by dead reckoning (`onboard.estimation.bank.FilterBank.world_map`)."""
+"""The map planner (task `map`): look around, then drive past each landmark that is not
+yet certain, sideways to it for parallax, until every landmark found is certain and a
+look-around finds no new one; it then declares the map done (`map_done`).
+
+It drives on the map estimator's landmarks (`onboard.tracking.mapper.MapBuilder`: every
+confirmed landmark in the body frame with its covariance and whether it is certain) and
+never touches a post: every command goes through `clearance.Clearance`, which keeps the
+hull clear of every landmark -- certain or suspected, along the extent of its uncertainty.
+
+- Look-around: a turn in place (LOOK_PSI, the steering law's k psi rad/s) for a full turn;
+  with anonymous bearings slower (the tracker confirms a lamp after several frames in
+  view; `onboard.build` caps the rate as for the search of the anonymous heap).
+- Pass: the nearest uncertain landmark (path plus turn) is passed at PASS_OFFSET to the
+  side nearer the robot's line: the camera's sideways motion is the parallax that fixes
+  its range. A landmark passed PASSES times, or pursued TARGET_S, without becoming certain
+  is given up (a ghost of two lamps' crossing bearings, or clutter: not a lamp); a pass
+  whose point comes no nearer (PROGRESS in STALL_S: the clearance keeps the robot off it)
+  counts as one.
+- With anonymous bearings the speed is capped at ANON_V (the tracker's association needs
+  its predicted bearings to stay within their gates from frame to frame).
+"""
 
 from __future__ import annotations
 
@@ -10,9 +27,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from beaconbot.config.arena import BEACON_RADIUS
+from beaconbot.config.schema import ControlConfig
 from beaconbot.onboard.belief import Estimates
 from beaconbot.onboard.planning.base import Planner
+from beaconbot.onboard.planning.clearance import Clearance
 
 
 @dataclass
@@ -20,76 +38,139 @@ class MapPlanner(Planner):
     NEEDS_COV = True
     MAKES_MAP = True
     _mapping: dict = field(default_factory=dict)
+    _clear: Clearance | None = None
+
+    LOOK_PSI = 0.5         # rad: turn-in-place command of a look-around (k psi = 1.5 rad/s)
+    LOOK_MARGIN = 0.4      # s beyond a full turn
+    LOOK_EVERY = 20.0      # s between look-arounds while surveying
+    PASS_OFFSET = 0.6      # m: pass a landmark at this lateral distance
+    PASSED = 0.3           # m: the pass point is reached
+    PASSES = 3             # passes of one landmark before it is given up
+    TARGET_S = 25.0        # s of pursuing one landmark before it is given up
+    ANON_V = 0.3           # m/s: the cruise speed with anonymous bearings
+    PROGRESS = 0.05        # m the pass point must come nearer ...
+    STALL_S = 5.0          # s ... within this time, or the pass counts as done
 
     def _goal_step(self, t: float, est: Estimates):
         return self._map(t, est)
 
-    MAP_GOOD = 0.04        # m: a beacon counts as mapped when sqrt(trace P) is below this
-    MAP_LOOK_PSI = 0.5     # rad: turn-in-place command of a look-around (k psi = 1.5 rad/s)
-    MAP_LOOK_S = 4.6       # s: a full turn at that rate, with margin
-    MAP_LOOK_EVERY = 20.0  # s between look-arounds while surveying
-    MAP_PASS_OFFSET = 0.6  # m: pass a beacon at this lateral distance (parallax, no touch)
+    @property
+    def clear(self) -> Clearance:
+        if self._clear is None:
+            cfg = ControlConfig(**self.scenario.control)
+            self._clear = Clearance(self.hull, self.v_cruise, cfg.k_psi, cfg.omega_max,
+                                    math.radians(cfg.turn_in_place_deg))
+            self._k_psi = cfg.k_psi
+        return self._clear
+
+    @property
+    def speed(self) -> float:
+        """m/s the explorer cruises at."""
+        return self.v_cruise if self.scenario.camera.identities else min(self.v_cruise,
+                                                                         self.ANON_V)
 
     def _map(self, t: float, est: Estimates):
-        """Explore to map every beacon: look around (turn in place once) to find beacons,
-        then drive past the nearest poorly known beacon at MAP_PASS_OFFSET to its side --
-        sideways motion of the camera gives the parallax that fixes its range -- and look
-        around again now and then. Done when every beacon found is known to MAP_GOOD and a
-        look-around found no new one."""
         st = self._mapping
-        n_known = int(np.count_nonzero(est.known))
+        ids = np.arange(len(est.known)) if est.ids is None else np.asarray(est.ids)
+        n_known = len(ids)
         if t < st.get("look_until", -1.0):
-            return self.MAP_LOOK_PSI, 0.0
+            return self._safe(self.LOOK_PSI, 0.0, est)
         if "look_from" in st:                      # a look-around just ended
-            st["new_in_look"] = n_known > st.pop("look_from")
-        if "looked_at" not in st or t - st["looked_at"] > self.MAP_LOOK_EVERY:
-            return self._map_look(t, n_known)
-        cand = []
-        for i in np.flatnonzero(est.known):
-            sd = math.sqrt(max(float(np.trace(est.cov[i])), 0.0)) if est.cov is not None else 1.0
-            if sd > self.MAP_GOOD:
-                cand.append((math.hypot(*est.mean[i]), int(i)))
+            st["new_in_look"] = bool(set(ids.tolist()) - st.pop("look_from"))
+        if "looked_at" not in st or t - st["looked_at"] > self.LOOK_EVERY:
+            return self._look(t, ids, est)
+        cand = self._candidates(t, est, ids)
         if not cand:
             if n_known and st.get("new_in_look") is False:
                 self.map_done = True             # a look found nothing new: all mapped
                 return None, 0.0
-            return self._map_look(t, n_known)    # look once more before calling it done
-        i = st.get("target")
-        if i is None or i not in [c[1] for c in cand]:
-            i = min(cand)[1]
-            st["target"] = i
+            return self._look(t, ids, est)       # look once more before calling it done
+        i = self._target(t, cand, est, ids)
         px, py = float(est.mean[i][0]), float(est.mean[i][1])
         r = max(math.hypot(px, py), 1e-9)
-        side = -1.0 if py >= 0 else 1.0          # pass between the robot's line and the beacon
-        wx, wy = px + side * self.MAP_PASS_OFFSET * (-py / r), py + side * self.MAP_PASS_OFFSET * (px / r)
+        side = -1.0 if py >= 0 else 1.0          # pass between the robot's line and it
+        wx = px + side * self.PASS_OFFSET * (-py / r)
+        wy = py + side * self.PASS_OFFSET * (px / r)
         self.plan = (1, wx, wy, math.nan, math.nan)
-        if math.hypot(wx, wy) < 0.3:
+        if math.hypot(wx, wy) < self.PASSED or self._stalled(t, math.hypot(wx, wy)):
+            st["passes"][int(ids[i])] = st["passes"].get(int(ids[i]), 0) + 1
             st["target"] = None                  # passed it: the next one (or it again)
-        psi = math.atan2(wy, wx)
-        corr = self._steer_clear(est, psi)
-        return psi + corr, (0.5 if corr else 1.0)      # slower while steering round a post
+        return self._safe(math.atan2(wy, wx), self.speed / self.v_cruise, est)
 
-    def _steer_clear(self, est: Estimates, psi: float) -> float:
-        """Explorer only: a heading correction (rad) away from known beacons in the swath
-        the robot is about to sweep (it is not meant to touch any of them). Zero when the
-        way is clear; at most 0.8 rad."""
-        need = self.hull.half_width + BEACON_RADIUS + 0.12
-        c, s = math.cos(psi), math.sin(psi)
-        corr = 0.0
-        for i in np.flatnonzero(est.known):
-            px, py = float(est.mean[i][0]), float(est.mean[i][1])
-            along, across = c * px + s * py, -s * px + c * py
-            if -0.1 < along < 1.0 and abs(across) < need:
-                corr += (-1.0 if across > 0 else 1.0) * 0.8 * (need - abs(across)) / need \
-                    * (1.0 - max(along, 0.0) / 1.0)
-        return max(-0.8, min(0.8, corr))
-
-    def _map_look(self, t: float, n_known: int):
+    def _candidates(self, t: float, est: Estimates, ids) -> list[int]:
+        """Rows of the landmarks still to map: not certain, not given up."""
         st = self._mapping
-        st["looked_at"] = t
-        st["look_until"] = t + self.MAP_LOOK_S
-        st["look_from"] = n_known
-        return self.MAP_LOOK_PSI, 0.0
+        st.setdefault("passes", {})
+        st.setdefault("pursued", {})
+        given_up = st.setdefault("given_up", set())
+        certain = est.certain if est.certain is not None else self._good(est)
+        out = []
+        for i in np.flatnonzero(est.known & ~certain):
+            lid = int(ids[i])
+            if lid in given_up:
+                continue
+            if st["passes"].get(lid, 0) >= self.PASSES or st["pursued"].get(lid, 0.0) > self.TARGET_S:
+                given_up.add(lid)
+                continue
+            out.append(int(i))
+        return out
+
+    @staticmethod
+    def _good(est: Estimates) -> np.ndarray:
+        """Without the map estimator's verdict: sqrt(trace P) within 4 cm."""
+        if est.cov is None:
+            return np.zeros(len(est.known), bool)
+        return np.sqrt(np.maximum(np.trace(est.cov, axis1=-2, axis2=-1), 0.0)) < 0.04
+
+    def _target(self, t: float, cand, est: Estimates, ids) -> int:
+        """The row to pass now: the current target while it is a candidate, else the one
+        nearest by path plus turn; its pursuit time is counted."""
+        st = self._mapping
+        row = {int(ids[i]): i for i in cand}
+        lid = st.get("target")
+        if lid not in row:
+            def cost(i):
+                p = est.mean[i]
+                return math.hypot(*p) + 0.3 * abs(math.atan2(p[1], p[0]))
+            lid = int(ids[min(cand, key=cost)])
+            st["target"], st["since"] = lid, t
+        st["pursued"][lid] = st["pursued"].get(lid, 0.0) + (t - st.get("last_t", t))
+        st["last_t"] = t
+        return row[lid]
+
+    def _stalled(self, t: float, dist: float) -> bool:
+        """The pass point came no nearer than PROGRESS in STALL_S (the clearance keeps the
+        robot off it: another post in the way, or the landmark itself a duplicate of one
+        already mapped): count it as a pass."""
+        st = self._mapping
+        best = st.get("best")
+        if best is None or st.get("best_of") != st.get("target") or dist < best[0] - self.PROGRESS:
+            st["best"], st["best_of"] = (dist, t), st.get("target")
+            return False
+        if t - best[1] > self.STALL_S:
+            st["best"] = None
+            return True
+        return False
+
+    def _look(self, t: float, ids, est: Estimates):
+        st = self._mapping
+        turn = 2 * math.pi / (self._k_rate() * self.LOOK_PSI)
+        st["look_until"] = t + turn + self.LOOK_MARGIN
+        st["looked_at"] = st["look_until"]       # LOOK_EVERY counts from the look's end
+        st["look_from"] = set(ids.tolist())
+        st["last_t"] = t
+        return self._safe(self.LOOK_PSI, 0.0, est)
+
+    def _k_rate(self) -> float:
+        self.clear                                   # noqa: B018 (sets _k_psi)
+        return self._k_psi
+
+    def _safe(self, psi: float, scale: float, est: Estimates):
+        """The command kept clear of every landmark (`Clearance`)."""
+        if not len(est.known):
+            return psi, scale
+        return self.clear.steer(psi, scale, est.mean[est.known],
+                                None if est.cov is None else est.cov[est.known])
 
 
 __all__ = ["MapPlanner"]

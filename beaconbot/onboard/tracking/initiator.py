@@ -67,7 +67,8 @@ class BearingInitiator:
         """See `Initiator.initiate`."""
         born = []
         for j in self.starts(bearings, association, hypotheses, tracks):
-            tr = Track(first_id + len(born), self.prior(float(bearings[j])), float(t), float(t))
+            tr = Track(first_id + len(born), self.prior(float(bearings[j])), float(t), float(t),
+                       origin=int(j))
             if identities is not None:
                 tr.source = int(identities[j])
             born.append(tr)

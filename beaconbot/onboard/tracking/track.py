@@ -33,6 +33,8 @@ class Track:
     #: the true beacon index (-1: clutter) of its initiating bearing, when the caller gave
     #: `Tracker.update` identities (diagnostics, `associator.TruthAssociator`); else None
     source: int | None = None
+    #: the frame's (screened) bearing column it was started from (`initiator`)
+    origin: int | None = None
 
     @property
     def mean(self) -> np.ndarray:
@@ -52,6 +54,7 @@ class FrameResult:
     t: float
     assigned: dict = field(default_factory=dict)   # track id -> bearing index
     born: list = field(default_factory=list)       # new (tentative) track ids
+    born_from: dict = field(default_factory=dict)  # new track id -> its bearing's index
     confirmed: list = field(default_factory=list)  # ids confirmed in this frame
     deleted: list = field(default_factory=list)    # ids deleted or pruned in this frame
     rejected: int = 0                              # bearings screened out (NaN, outside fov)

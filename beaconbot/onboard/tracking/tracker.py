@@ -242,6 +242,7 @@ class Tracker:
                 res.confirmed.append(tr.id)
             self.tracks.append(tr)
             res.born.append(tr.id)
+            res.born_from[tr.id] = int(index[tr.origin])
         return res
 
     def _predicted(self, tr: Track) -> tuple[float, float]:

@@ -1,0 +1,116 @@
+"""Keeping the hull clear of the beacons the robot knows or suspects (task map's explorer).
+
+A dynamic-window check on the steering law's own commands: each candidate (psi, speed
+scale) is rolled out for HORIZON seconds as the steering law (36) would drive it
+(omega = k psi within omega_max, v = v_cruise (1 - (psi / turn_in_place)^2) scale), and
+the smallest distance from the hull's footprint (the rectangle, as it turns) to every
+believed beacon's post along the way is its clearance (where the robot is inside that
+margin already -- a suspected beacon's estimate moved -- a command that comes no closer
+will do). A beacon whose position is
+uncertain is not one point: it is sampled along its covariance's major axis out to
+SPREAD standard deviations (capped at SPREAD_MAX), so the robot keeps clear of where it
+may be, not only of where it probably is (but for the part of that extent the robot
+stands in now: the lamp is not there, or it would have been touched). The candidate nearest the wanted heading among
+those that keep CLEAR wins; when none does, the one that keeps the most.
+
+Body frame O'X'Y' (X' forward, Y' left), m, rad, s.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from beaconbot.config.arena import BEACON_RADIUS
+
+
+class Clearance:
+    """hull: the robot's `Footprint`; v_cruise (m/s); k_psi (1/s), omega_max (rad/s),
+    turn_in_place (rad): the steering law's settings (`ControlConfig`)."""
+
+    HORIZON = 1.2          # s rolled out
+    STEP = 0.1             # s between the roll-out's poses
+    CLEAR = 0.08           # m: the hull keeps this much from every post
+    SPREAD = 2.0           # standard deviations of an uncertain beacon kept clear of
+    SPREAD_MAX = 0.6       # m: ... at most this far along its major axis
+    PSI = np.linspace(-1.2, 1.2, 13)
+
+    def __init__(self, hull, v_cruise: float, k_psi: float, omega_max: float,
+                 turn_in_place: float):
+        self.hull, self.v, self.k = hull, v_cruise, k_psi
+        self.omega_max, self.tip = omega_max, turn_in_place
+        self.last_clearance = math.inf
+
+    def points(self, mean, cov) -> np.ndarray:
+        """(P, 2) points standing for the believed beacons: each mean, and for each its
+        major axis out to SPREAD sigma (at most SPREAD_MAX)."""
+        if len(mean) == 0:
+            return np.zeros((0, 2))
+        pts = [mean]
+        if cov is not None:
+            lam, vec = np.linalg.eigh(cov)
+            sd = np.sqrt(np.maximum(lam[:, 1], 0.0))
+            ax = vec[:, :, 1]
+            spread = []
+            for f in (0.5, 1.0):
+                off = np.minimum(f * self.SPREAD * sd, f * self.SPREAD_MAX)[:, None] * ax
+                spread += [mean + off, mean - off]
+            spread = np.concatenate(spread)
+            # where the robot stands (within the margin now) the lamp is not: it would
+            # have been touched; keeping such points would pin the robot where it is
+            # and it would never gain the parallax that shrinks the spread
+            far = self.hull.distance(spread) - BEACON_RADIUS > self.CLEAR
+            pts.append(spread[far])
+        return np.concatenate(pts)
+
+    def _rollout(self, psi, scale) -> np.ndarray:
+        """Poses (C, S, 3) of the candidates (psi, scale) (C,) over the horizon."""
+        om = np.clip(self.k * psi, -self.omega_max, self.omega_max)
+        a = np.abs(psi) / self.tip
+        v = np.where(scale < 0, self.v * np.maximum(scale, -1.0),
+                     self.v * np.maximum(0.0, 1.0 - a * a) * np.clip(scale, 0.0, 1.0))
+        om = np.where(scale < 0, 0.0, om)
+        t = np.arange(1, int(round(self.HORIZON / self.STEP)) + 1) * self.STEP
+        th = om[:, None] * t[None]
+        # exact arcs: sin(th)/om, (1 - cos th)/om (-> t, 0 as om -> 0)
+        safe = np.where(np.abs(om) > 1e-9, om, 1.0)[:, None]
+        x = np.where(np.abs(om)[:, None] > 1e-9, np.sin(th) / safe, t[None]) * v[:, None]
+        y = np.where(np.abs(om)[:, None] > 1e-9, (1 - np.cos(th)) / safe, 0.0) * v[:, None]
+        return np.stack([x, y, th], -1)
+
+    def clearance(self, psi, scale, pts) -> np.ndarray:
+        """(C,) m: the least hull-to-post distance of each candidate's roll-out."""
+        if len(pts) == 0:
+            return np.full(len(psi), math.inf)
+        pose = self._rollout(psi, scale)
+        c, s = np.cos(pose[..., 2]), np.sin(pose[..., 2])
+        dx = pts[None, None, :, 0] - pose[..., 0, None]
+        dy = pts[None, None, :, 1] - pose[..., 1, None]
+        rel = np.stack([c[..., None] * dx + s[..., None] * dy,
+                        -s[..., None] * dx + c[..., None] * dy], -1)
+        return self.hull.distance(rel).min(axis=(1, 2)) - BEACON_RADIUS
+
+    def steer(self, psi_goal: float, scale: float, mean, cov):
+        """(psi, scale): the command nearest (psi_goal, scale) that keeps CLEAR from every
+        believed beacon over the horizon (the best there is when none does)."""
+        pts = self.points(mean, cov)
+        psi = np.concatenate([[psi_goal], self.PSI, self.PSI])
+        sc = np.concatenate([[scale], np.full(len(self.PSI), scale),
+                             np.full(len(self.PSI), 0.4 * scale)])
+        psi = np.concatenate([psi, [0.0, 0.0, 1.0, -1.0]])
+        sc = np.concatenate([sc, [0.0, -0.4, 0.0, 0.0]])   # stop, back up, turn on the spot
+        clear = self.clearance(psi, sc, pts)
+        now = float(self.hull.distance(pts).min()) - BEACON_RADIUS if len(pts) else math.inf
+        ok = clear >= min(self.CLEAR, now)      # inside the margin already: no closer
+        if ok.any():
+            dev = np.abs(np.angle(np.exp(1j * (psi - psi_goal))))
+            cost = dev + 0.5 * np.abs(sc - scale) + np.where(sc < 0, 1.0, 0.0)
+            i = int(np.argmin(np.where(ok, cost, np.inf)))
+        else:
+            i = int(np.argmax(clear))
+        self.last_clearance = float(clear[i])
+        return float(psi[i]), float(sc[i])
+
+
+__all__ = ["Clearance"]

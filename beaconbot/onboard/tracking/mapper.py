@@ -1,0 +1,171 @@
+"""The map task's estimator: bearings -> landmarks (`landmarks.LandmarkMap`) -> the
+planner's `Estimates` and, at the end, the map.
+
+The same back end serves both cameras; only the association differs:
+
+- with identities, a bearing's beacon is its landmark (the filter bank still runs beside
+  it, for the record's estimate rows);
+- without (anonymous lamps, missed detections, clutter), the multi-beacon tracker
+  (`tracker.Tracker`) associates each frame's bearings; every track, from its first
+  bearing, feeds a landmark of its own. A tentative track that is pruned takes its
+  landmark with it (clutter, most often); a confirmed track that is deleted leaves its
+  landmark in the map (the lamp is still there, unseen). Landmarks the back end merges
+  (one lamp, two tracks) keep the older landmark; of two live tracks the younger is
+  dropped from the tracker, and a live track of the folded landmark now feeds the kept
+  one.
+
+Each frame is recorded with the odometry pose it was taken from (the capture time's, with
+camera latency); the landmarks are fitted in the odometry frame by the batch estimator
+over all their bearings. The planner sees every confirmed landmark in the body frame now
+(mean, covariance, and whether it is certain); the map (`world_map`) holds the certain
+ones, in the world frame (the start pose composed with the odometry frame), their
+covariances with the odometry's drift.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from beaconbot.onboard.belief import Estimates
+
+
+class MapBuilder:
+    """landmarks: the `LandmarkMap`; tracker: the anonymous-bearings tracker (None: the
+    camera gives identities); bank: the filter bank run beside it for the record (with
+    identities), or None."""
+
+    def __init__(self, landmarks, *, tracker=None, bank=None):
+        self.lm, self.tracker, self.bank = landmarks, tracker, bank
+        self.key_of: dict = {}          # ("id", beacon) or ("track", track id) -> landmark id
+        # what active sensing would drive on: nothing (the map drives on its own planner)
+        self.drive, self.known, self.means = [], np.zeros(0, bool), np.zeros((0, 2))
+        self._view = []
+
+    # ------------------------------------------------------------------ one control step
+    def update(self, obs, odo) -> list:
+        """Bearings of this step (with identities: through the bank too) into the landmarks;
+        returns the bank's estimate rows (none without identities)."""
+        if self.tracker is None:
+            rows = self.bank.update(obs, odo) if self.bank is not None else []
+            self._identified(obs, odo)
+        else:
+            rows = []
+            self._tracked(obs, odo)
+        if obs.bearings or obs.frames:
+            self.lm.fit()
+            self._merge()
+        return rows
+
+    def _identified(self, obs, odo) -> None:
+        by_t: dict[float, list] = {}
+        for m in obs.bearings:
+            if m.beacon >= 0:
+                by_t.setdefault(m.t, []).append(m)
+        for tf in sorted(by_t):
+            pose = odo.pose_at(tf)
+            self.lm.frame(pose)
+            for m in by_t[tf]:
+                key = ("id", m.beacon)
+                lid = self.key_of.get(key)
+                if lid is None or lid not in self.lm.items:
+                    lm = self.lm.new(key, pose, m.bearing, tf)
+                    lm.confirmed = True
+                    self.key_of[key] = lm.id
+                else:
+                    self.lm.observe(self.lm.items[lid], pose, m.bearing, tf)
+
+    def _tracked(self, obs, odo) -> None:
+        if not (obs.bearings or obs.frames):
+            return
+        Phi, u = odo.pending()
+        self.tracker.predict_transition(Phi, u)
+        by_t: dict[float, list] = {}
+        for m in obs.bearings:
+            by_t.setdefault(m.t, []).append(m.bearing)
+        for tf in sorted(by_t) or [obs.t]:
+            bearings = by_t.get(tf, [])
+            res = self.tracker.update(tf, bearings)
+            pose = odo.pose_at(tf)
+            self.lm.frame(pose)
+            for tid, j in res.born_from.items():
+                self.key_of[("track", tid)] = self.lm.new(("track", tid), pose, bearings[j], tf).id
+            for tid, j in res.assigned.items():
+                lid = self.key_of.get(("track", tid))
+                if lid is not None and lid in self.lm.items:
+                    self.lm.observe(self.lm.items[lid], pose, bearings[j], tf)
+            for tid in res.confirmed:
+                lid = self.key_of.get(("track", tid))
+                if lid in self.lm.items:
+                    self.lm.items[lid].confirmed = True
+            for tid in res.deleted:
+                lid = self.key_of.pop(("track", tid), None)
+                if lid in self.lm.items and not self.lm.items[lid].confirmed:
+                    self.lm.remove(lid)
+        odo.take()
+
+    def _merge(self) -> None:
+        """Merged landmarks: the folded one's key (its track) now feeds the kept one; of two
+        live tracks on one lamp the younger is dropped."""
+        for kept, folded in self.lm.merge():
+            keys_f = [k for k, v in self.key_of.items() if v == folded]
+            keys_k = [k for k, v in self.key_of.items() if v == kept]
+            for k in keys_f:
+                if keys_k and self.tracker is not None and k[0] == "track":
+                    self.tracker.drop(k[1])
+                    del self.key_of[k]
+                else:
+                    self.key_of[k] = kept
+
+    # ------------------------------------------------------------------ for the planner
+    def estimates(self, t: float, odo, planner, fresh: bool) -> Estimates:
+        """Every confirmed landmark in the body frame now: mean (M, 2) m, cov (M, 2, 2),
+        certain (M,), last_seen (M,) s; M may change from call to call."""
+        if fresh or not self._view:
+            self._view = [lm for lm in sorted(self.lm.items.values(), key=lambda x: x.id)
+                          if lm.confirmed and lm.pos is not None]
+        x, y, th = odo.pose
+        c, s = math.cos(th), math.sin(th)
+        Rt = np.array([[c, s], [-s, c]])
+        M = len(self._view)
+        if not M:
+            z = np.zeros((0, 2))
+            return Estimates(z, np.zeros(0, bool), np.zeros(0), missed=np.zeros(0, int),
+                             cov=np.zeros((0, 2, 2)), certain=np.zeros(0, bool))
+        pos = np.array([lm.pos for lm in self._view])
+        cov = np.array([lm.cov for lm in self._view])
+        mean = (pos - [x, y]) @ Rt.T
+        return Estimates(mean, np.ones(M, bool), np.array([lm.last_seen for lm in self._view]),
+                         missed=np.zeros(M, int), cov=Rt @ cov @ Rt.T,
+                         certain=np.array([lm.certain for lm in self._view]),
+                         ids=np.array([lm.id for lm in self._view]))
+
+    def after_plan(self, planner, est) -> None:
+        """Nothing to forget: landmarks stay for the whole run."""
+
+    # ------------------------------------------------------------------ at the end
+    def report(self) -> dict:
+        out = self.bank.report() if self.bank is not None else {"rejected": {},
+                                                                 "reacquired": []}
+        return out
+
+    def world_map(self, odo, start) -> list:
+        """The certain landmarks in the world frame: rows (label, x, y, p11, p12, p22), m
+        and m^2; the label is the beacon's identity where the camera gives one, else the
+        landmark's number in the map (0, 1, ... by age)."""
+        self.lm.fit(self.lm.items.values())
+        x0, y0, h0 = start
+        c, s = math.cos(h0), math.sin(h0)
+        R = np.array([[c, -s], [s, c]])
+        rows = []
+        for k, lm in enumerate(sorted(self.lm.certain(), key=lambda x: x.id)):
+            w = np.array([x0, y0]) + R @ lm.pos
+            P = R @ self.lm.world_cov(lm) @ R.T
+            label = lm.key[1] if lm.key[0] == "id" else k
+            rows.append((int(label), float(w[0]), float(w[1]), float(P[0, 0]), float(P[0, 1]),
+                         float(P[1, 1])))
+        return sorted(rows)
+
+
+__all__ = ["MapBuilder"]

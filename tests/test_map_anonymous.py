@@ -1,0 +1,169 @@
+"""The map's back end with anonymous lamps (`onboard.tracking.mapper.MapBuilder` over the
+tracker and `landmarks.LandmarkMap`), fed by a kinematic camera along set paths: two lamps
+whose bearings cross are two landmarks, a lamp seen from one place only is not certain,
+clutter alone makes no landmark; the map's scoring (`tasks.map.score_map`)."""
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from beaconbot.geometry import CameraGeometry
+from beaconbot.onboard.tracking.landmarks import LandmarkMap, OdometryDrift
+from beaconbot.onboard.tracking.mapper import MapBuilder
+from beaconbot.onboard.tracking.tracker import Tracker
+from beaconbot.sensors.observation import Bearing, Observation
+from beaconbot.tasks.map import score_map
+
+D, FOV, SIGMA, RATE = 0.2, 60.0, math.radians(0.5), 5.0
+
+
+class PathOdometry:
+    """Odometry along a known path (pose(t) -> (x, y, heading)), with the interface the
+    map builder uses: pose, pose_at, pending (body frame at the last take -> now), take."""
+
+    def __init__(self, path):
+        self.path, self.t, self._taken = path, 0.0, path(0.0)
+
+    @property
+    def pose(self):
+        return self.path(self.t)
+
+    def pose_at(self, t):
+        return self.path(t)
+
+    def pending(self):
+        x0, y0, h0 = self._taken
+        x1, y1, h1 = self.pose
+        c0, s0 = math.cos(h0), math.sin(h0)
+        d = np.array([c0 * (x1 - x0) + s0 * (y1 - y0), -s0 * (x1 - x0) + c0 * (y1 - y0)])
+        c, s = math.cos(h1 - h0), math.sin(h1 - h0)
+        phi = np.array([[c, s], [-s, c]])
+        return phi, -phi @ d
+
+    def take(self):
+        self._taken = self.pose
+
+
+def builder():
+    cam = CameraGeometry(D, FOV)
+    tracker = Tracker(cam, SIGMA, prior_range=2.0, prior_sigma_range=1.5, p_detect=0.9,
+                      clutter_density=1.0 / (2 * cam.half_fov))
+    lm = LandmarkMap(cam, SIGMA, (2.0, 1.5, math.radians(3.0)), drift=OdometryDrift(0.3))
+    return MapBuilder(lm, tracker=tracker), cam
+
+
+def drive(path, beacons, duration, *, seed=0, p_detect=0.9, clutter=1.0):
+    """The builder after `duration` s of frames at RATE along path: every lamp in view
+    detected with p_detect (noise SIGMA), Poisson(clutter) false bearings a frame, in a
+    shuffled order, all anonymous."""
+    rng = np.random.default_rng(seed)
+    mb, cam = builder()
+    odo = PathOdometry(path)
+    beacons = np.asarray(beacons, float).reshape(-1, 2)
+    for k in range(int(duration * RATE) + 1):
+        t = k / RATE
+        odo.t = t
+        x, y, h = path(t)
+        c, s = math.cos(h), math.sin(h)
+        out = []
+        for bx, by in beacons:
+            bx_, by_ = c * (bx - x) + s * (by - y), -s * (bx - x) + c * (by - y)
+            a = math.atan2(by_, bx_ + D)
+            if abs(a) < cam.half_fov and rng.random() < p_detect:
+                out.append(a + rng.normal(0.0, SIGMA))
+        out += list(rng.uniform(-cam.half_fov, cam.half_fov, rng.poisson(clutter)))
+        rng.shuffle(out)
+        obs = Observation(t, (0.0, 0.0), (0.0, 0.0),
+                          tuple(Bearing(t, -1, float(a)) for a in out), 1)
+        mb.update(obs, odo)
+    return mb, odo
+
+
+def world(mb, odo):
+    return np.array([r[1:3] for r in mb.world_map(odo, (0.0, 0.0, 0.0))]).reshape(-1, 2)
+
+
+def straight(v=0.3, h=0.0):
+    return lambda t: (v * t * math.cos(h), v * t * math.sin(h), h)
+
+
+def test_two_lamps_whose_bearings_cross_are_mapped_as_two():
+    """Driving along x, two lamps line up (one behind the other along 20 deg at x = 1.5 m)
+    and their bearings swap sides: both are in the map, each once, where it is."""
+    u = np.array([math.cos(math.radians(20)), math.sin(math.radians(20))])
+    truth = np.array([[1.5, 0.0] + 0.8 * u, [1.5, 0.0] + 1.6 * u])
+    for seed in range(3):
+        mb, odo = drive(straight(), truth, 10.0, seed=seed)
+        q = score_map(truth, world(mb, odo), 0.3)
+        assert q["mapped"] == 2 and q["duplicates"] == 0 and q["ghosts"] == 0, (seed, q)
+        assert q["max_error"] < 0.15, (seed, q)
+
+
+def test_a_lamp_seen_from_one_place_is_not_in_the_map_as_certain():
+    """Standing still (one place: no parallax) a lamp is tracked, but its range is the
+    prior's: it is a landmark the planner sees as not certain, and not in the map; a lamp
+    seen once (one frame) is not even a confirmed landmark."""
+    still = lambda t: (0.0, 0.0, 0.0)                       # noqa: E731
+    mb, odo = drive(still, [[2.0, 0.3]], 10.0, clutter=0.0)
+    est = mb.estimates(10.0, odo, None, True)
+    assert len(est.known) == 1 and not est.certain.any()
+    assert world(mb, odo).shape == (0, 2)
+    mb, odo = drive(still, [[2.0, 0.3]], 0.0, clutter=0.0, p_detect=1.0)
+    assert len(mb.estimates(0.0, odo, None, True).known) == 0
+    assert world(mb, odo).shape == (0, 2)
+
+
+def test_an_arena_of_clutter_only_maps_no_beacon():
+    """No lamp, three false bearings a frame, the robot driving and turning for 60 s: the
+    tracker may start tracks on clutter, but no landmark becomes certain."""
+    arc = lambda t: (math.sin(0.2 * t) / 0.2 * 0.3, (1 - math.cos(0.2 * t)) / 0.2 * 0.3,  # noqa: E731
+                     0.2 * t)
+    for seed in range(2):
+        mb, odo = drive(arc, np.zeros((0, 2)), 60.0, seed=seed, clutter=3.0)
+        assert world(mb, odo).shape == (0, 2), seed
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.tuples(st.floats(-5, 5), st.floats(-5, 5)), min_size=0, max_size=6),
+       st.lists(st.tuples(st.floats(-5, 5), st.floats(-5, 5)), min_size=0, max_size=8),
+       st.floats(0.05, 1.0))
+def test_map_scores_count_every_point_once(truth, est, c):
+    """Every map point is a mapped beacon, a duplicate or a ghost; every beacon mapped at
+    most once; GOSPA is zero only for a perfect map and is bounded by the cut-off."""
+    T, E = np.array(truth).reshape(-1, 2), np.array(est).reshape(-1, 2)
+    q = score_map(T, E, c)
+    assert q["mapped"] + q["duplicates"] + q["ghosts"] == len(E)
+    assert q["mapped"] <= min(len(T), len(E))
+    assert 0.0 <= q["gospa"] <= c * math.sqrt(0.5 * (len(T) + len(E))) + 1e-6   # rounded
+    if q["mapped"]:
+        assert q["max_error"] < c
+
+
+def test_map_scores_of_a_known_map():
+    T = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]])
+    E = np.array([[0.01, 0.0], [1.0, 0.02], [0.02, 0.01], [3.0, 3.0]])
+    q = score_map(T, E, 0.3)
+    assert (q["mapped"], q["duplicates"], q["ghosts"]) == (2, 1, 1)
+    assert q["gospa"] == pytest.approx(math.sqrt(0.01 ** 2 + 0.02 ** 2 + 0.5 * 0.09 * 3),
+                                       abs=1e-6)
+    assert score_map(T, T, 0.3)["gospa"] == 0.0
+
+
+def test_the_maps_covariance_holds_the_odometrys_drift():
+    """OdometryDrift: no motion, no drift; it grows with the path rolled; a landmark's map
+    covariance is its fit's plus a positive semi-definite drift term."""
+    dr = OdometryDrift(0.3)
+    for _ in range(5):
+        dr.step((0.0, 0.0, 0.0))
+    assert np.allclose(dr.at(4), 0.0)
+    for k in range(1, 41):
+        dr.step((0.05 * k, 0.0, 0.0))
+    assert 0 < np.trace(dr.at(24)) < np.trace(dr.at(44))
+    truth = np.array([[3.0, 0.55]])
+    mb, odo = drive(straight(), truth, 10.0, seed=1, clutter=0.0)
+    (lm,) = mb.lm.certain()
+    extra = mb.lm.world_cov(lm) - lm.cov
+    assert np.all(np.linalg.eigvalsh(extra) >= -1e-15) and np.trace(extra) > 0
