@@ -55,7 +55,8 @@ class MapBuilder:
             self._tracked(obs, odo)
         if obs.bearings or obs.frames:
             self.lm.fit()
-            self._merge()
+            if self.tracker is not None:     # with identities a beacon is one landmark
+                self._merge()
         return rows
 
     def _identified(self, obs, odo) -> None:
