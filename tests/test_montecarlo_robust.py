@@ -93,9 +93,11 @@ def test_a_beacon_at_the_camera_is_refused_up_front():
         run_montecarlo(sc, 2)
 
 
+@pytest.mark.filterwarnings("error")   # no divide-by-zero on the way
 def test_noise_free_camera_in_every_study(tmp_path):
     """noise_deg = 0: the Monte Carlo (spin and active motion), the kinematic episode and
-    the bound run with the estimators' floor (SIGMA_FLOOR) and converge on the truth."""
+    the bound run with the estimators' floor (SIGMA_FLOOR), without a numpy warning, and
+    converge on the truth."""
     for mode in ("spin", "active"):
         sc = _scenario(r=1.3, b=0.3, fov=90.0, amp=1.0, freq=3.5, noise=0.0, duration=4.0,
                        mode=mode)
