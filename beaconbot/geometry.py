@@ -221,6 +221,23 @@ def plan_order(points: np.ndarray, *, turn_radius: float = 0.0, exact_up_to: int
     return order
 
 
+def ranked_orders(start, points, n: int, *, turn_radius: float = 0.3) -> list[list[int]]:
+    """The n visiting orders of points (world frame) from the pose `start` (x, y,
+    heading) that rank best by `tour_cost` (every order up to 8 points; beyond,
+    `plan_order`'s one)."""
+    pts = np.asarray(points, float).reshape(-1, 2) - np.asarray(start[:2], float)
+    c, s = math.cos(start[2]), math.sin(start[2])
+    body = np.stack([c * pts[:, 0] + s * pts[:, 1], -s * pts[:, 0] + c * pts[:, 1]], -1)
+    k = len(body)
+    if k > 8 or k <= 1:
+        return [plan_order(body, turn_radius=turn_radius)]
+    if k not in _PERMS:
+        _PERMS[k] = np.array(list(itertools.permutations(range(k))), int)
+    perms = _PERMS[k]
+    best = np.argsort(_all_tour_costs(body, perms, turn_radius), kind="stable")[:n]
+    return [perms[i].tolist() for i in best]
+
+
 def touch_reach(hull: Footprint) -> float:
     """m: distance from O' to a beacon centre when the hull's front touches its post (the
     planner's reach, and the touch distance of the tasks' lower bounds)."""

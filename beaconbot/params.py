@@ -119,3 +119,68 @@ def example_params() -> RobotParams:
     """
     return RobotParams(m=2.5, b=0.05, i_z=0.035, rho=0.04, l=0.22, j_w=2.0e-4, c_w=1.0e-3,
                        R=4.0, L=1.0e-3, k_t=0.012, k_e=0.012, gear=30.0, u_max=12.0)
+
+
+@dataclass(frozen=True, kw_only=True)
+class DriveLimits:
+    """What the robot can do on the floor, in SI units: the limits a speed profile must
+    keep (`beaconbot.sim.limits.extract_limits` computes them from the compiled MJCF;
+    nothing here is typed in by hand).
+
+    v_top:   m/s     the fastest a wheel's rim may turn: the motor's no-load speed at the
+                     supply, less the wheel damping and the wheel-speed loop's headroom;
+                     both wheels obey it, so v + |omega| l / 2 <= v_top.
+    v_free:  m/s     where the motor's accelerating force vanishes at the supply voltage.
+    a_motor: m/s^2   straight-line acceleration the motors give at standstill at the supply
+                     (it falls linearly to zero at v_free).
+    a_acc:   m/s^2   acceleration the driven wheels' traction allows (mu times their normal
+                     load, which falls as the load moves back onto the caster).
+    a_brk:   m/s^2   deceleration the traction allows (the load moves onto the wheels).
+    a_lat:   m/s^2   friction budget per unit mass for turning (mu N_wheels / m): the
+                     lateral acceleration v^2 kappa of O' uses it with the yaw-moment and
+                     centre-of-mass terms of `v_curve`.
+    track:   m       l, between the driven wheels.
+    b:       m       centre of mass behind the axle.
+    omega_spin: rad/s   the fastest turn in place (wheel speeds and the centre of mass's
+                     centripetal force).
+    alpha_spin: rad/s^2 yaw acceleration in place from the traction.
+    """
+
+    v_top: float
+    v_free: float
+    a_motor: float
+    a_acc: float
+    a_brk: float
+    a_lat: float
+    track: float
+    b: float
+    omega_spin: float
+    alpha_spin: float
+
+    def accel(self, v: float) -> float:
+        """m/s^2: the forward acceleration available at speed v (m/s, >= 0): traction, or
+        the motors' force, falling linearly with the back-EMF, whichever is less."""
+        return max(0.0, min(self.a_acc, self.a_motor * (1.0 - v / self.v_free)))
+
+    def v_curve(self, kappa: float) -> float:
+        """m/s: the fastest O' may go on a path of curvature kappa (1/m): the outer wheel
+        at v_top, v (1 + |kappa| l / 2) <= v_top, and the friction of the driven wheels,
+        v^2 |kappa| sqrt(1 + (2 b / l)^2 + (b kappa)^2) <= a_lat (the lateral force at
+        the axle, the wheels' force difference that balances its yaw moment about the
+        centre of mass b behind it, and that centre's centripetal pull along the axis)."""
+        k = abs(kappa)
+        v = self.v_top / (1.0 + 0.5 * k * self.track)
+        if k > 0.0:
+            grip = self.a_lat / (k * math.sqrt(1.0 + (2.0 * self.b / self.track) ** 2
+                                               + (self.b * k) ** 2))
+            v = min(v, math.sqrt(grip))
+        return v
+
+    def spin_time(self, angle: float) -> float:
+        """s to turn in place by `angle` (rad) from rest to rest: yaw accelerating at
+        alpha_spin up to omega_spin, then braking."""
+        a = abs(angle)
+        w, al = self.omega_spin, self.alpha_spin
+        if a <= w * w / al:                       # never reaches omega_spin
+            return 2.0 * math.sqrt(a / al)
+        return a / w + w / al

@@ -8,11 +8,12 @@ from pathlib import Path
 
 PKG = Path(__file__).resolve().parents[1] / "beaconbot"
 
-BOTTOM = {"errors", "params", "config", "geometry", "crlb"}
+BOTTOM = {"errors", "params", "config", "geometry", "crlb", "raceline"}
 #: layer -> the layers it may import (besides itself)
 ALLOWED = {
     "errors": set(), "params": {"errors"}, "crlb": set(),
     "config": {"errors"}, "geometry": {"config", "errors"},
+    "raceline": {"params", "geometry", "config", "errors"},
     "reference": {"params", "errors"},
     "sensors": BOTTOM,
     "sim": BOTTOM | {"sensors"},

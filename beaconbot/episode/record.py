@@ -96,7 +96,8 @@ class EpisodeRecord:
     wall_time: float = 0.0
     camera_d: float = 0.0
     rejected: dict = field(default_factory=dict)
-    lower_bound: float | None = None              # s, TaskRules.lower_bound
+    lower_bound: float | None = None              # s, TaskRules.lower_bound (cruise speed)
+    min_time: float | None = None                 # s, TaskRules.min_time_bound
     faults: list = field(default_factory=list)    # what was injected and what it did
     reacquired: int = 0                           # driving-filter tracks restarted
     active: dict | None = None                    # [control] active: what the planner drove
@@ -149,9 +150,15 @@ class EpisodeRecord:
             "measurements": len(self.measurements),
             "rejected_measurements": self.rejected,
             "camera_offset_d": self.camera_d,
-            "lower_bound_time": None if self.lower_bound is None else round(self.lower_bound, 6),
-            "time_over_lower_bound": (None if (time is None or not self.lower_bound)
-                                      else round(float(time) / self.lower_bound, 4)),
+            # the minimum-time bound (the robot's limits, the layout known), and the
+            # shortest path at the cruise speed it replaced, for comparison
+            "lower_bound_time": None if self.min_time is None else round(self.min_time, 6),
+            "time_over_lower_bound": (None if (time is None or not self.min_time)
+                                      else round(float(time) / self.min_time, 4)),
+            "cruise_bound_time": (None if self.lower_bound is None
+                                  else round(self.lower_bound, 6)),
+            "time_over_cruise_bound": (None if (time is None or not self.lower_bound)
+                                       else round(float(time) / self.lower_bound, 4)),
         }
 
 

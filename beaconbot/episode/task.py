@@ -183,11 +183,12 @@ class EpisodeTask(control.Task):
         """The record of the episode so far. robot: the autopilot's report (rejected,
         reacquired, and optionally map, active)."""
         sc = self.sc
+        hull = self.physics.world.hull
         rec = EpisodeRecord(sc, self.seed, self.cfg, self.rec.traj, referee=self.referee,
                             camera_d=self.camera_d, rules=self.rules,
                             lower_bound=self.rules.lower_bound(
-                                touch_reach(self.physics.world.hull), self.cfg.v_max,
-                                self.cfg.omega_max))
+                                touch_reach(hull), self.cfg.v_max, self.cfg.omega_max),
+                            min_time=self.rules.min_time_bound(hull, self.physics.limits))
         self.rec.close(rec, self.k, self.shown)
         rec.images = self.images
         rec.map_rows = robot.get("map")

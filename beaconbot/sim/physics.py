@@ -39,6 +39,7 @@ with warnings.catch_warnings():
 from beaconbot.config.load import ScenarioError
 from beaconbot.config.schema import ControlConfig, Scenario
 from beaconbot.sim.extract import extract_params
+from beaconbot.sim.limits import extract_limits
 from beaconbot.sim.model import WHEEL_BODIES, wheel_geom
 from beaconbot.sim.robot import Robot
 from beaconbot.sim.world import World, build_world
@@ -86,6 +87,8 @@ class Physics(_DMPhysics):
         self.start = tuple(start)
         self.robot = Robot(world.model, self.data.ptr)
         self.params = extract_params(world.model, source=world.source)
+        #: the robot's DriveLimits, from the model as built (before any fault acts)
+        self.limits = extract_limits(world.model, source=world.source)
         self._m, self._d = world.model, self.data.ptr
         self.model_raw = world.model
         self._occluder = RayOccluder(world, self.robot)

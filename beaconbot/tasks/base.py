@@ -26,6 +26,15 @@ import numpy as np
 from beaconbot.config.arena import BEACON_RADIUS, CONTACT_DISTANCE
 from beaconbot.config.schema import Beacon, RobotConfig, Scenario, Stage
 from beaconbot.geometry import Footprint
+from beaconbot.params import DriveLimits
+from beaconbot.raceline.course import Course, solve
+from beaconbot.raceline.legs import gate_leg, touch_leg
+
+#: m: the clearance the minimum-time bound keeps from a post it must not touch: the
+#: judges' CONTACT_DISTANCE and what sampling the swept hull every 2 cm may miss
+BOUND_MARGIN = CONTACT_DISTANCE + 0.005
+#: the minimum-time bounds computed, by layout (TaskRules.min_time_bound)
+_BOUNDS: dict = {}
 
 #: dm_env reward of each event kind (beaconbot.make_env)
 REWARDS = {"touch": 1.0, "gate": 1.0, "lap": 1.0, "collision": -1.0}
@@ -289,6 +298,45 @@ class TaskRules:
     def _extra_path(self, v_max: float, omega_max: float) -> float:
         """m of path the stages' shortest path leaves out (figure eight: the loops)."""
         return 0.0
+
+    # ---- the minimum time
+    def min_time_bound(self, hull: Footprint, limits: DriveLimits) -> float | None:
+        """s: the least time the robot needs for the task, knowing the layout: the fastest
+        path through the task's goals that keeps the hull off every post it must not
+        touch, at the speed profile the robot's limits allow (`raceline.course.solve`:
+        touches at `raceline.legs.touch_speed` at most, from rest at the start pose);
+        None for a task without a goal. Memoised per layout."""
+        key = (type(self).__name__, self.sc.robot.start, self.sc.laps,
+               tuple(b.pos for b in self.sc.beacons), tuple(s.beacons for s in self.sc.stages),
+               hull, limits)
+        if key not in _BOUNDS:
+            if len(_BOUNDS) > 4096:
+                _BOUNDS.clear()
+            _BOUNDS[key] = self._min_time(hull, limits)
+        return _BOUNDS[key]
+
+    def _min_time(self, hull: Footprint, limits: DriveLimits) -> float | None:
+        """Base: the stages in order -- a touch of each single beacon with the hull's
+        front, a pass between each gate's posts (in the sense away from the goal before),
+        clear of every beacon that is not the goal and was not touched before."""
+        sc = self.sc
+        pos = np.array([b.pos for b in sc.beacons], float).reshape(-1, 2)
+        legs, cur, touched = [], np.array(sc.robot.start[:2], float), set()
+        for st in sc.stages:
+            goal = set(st.beacons) if len(st.beacons) == 1 else set()
+            avoid = tuple(i for i in range(len(pos)) if i not in touched | goal)
+            if goal:
+                legs.append(touch_leg(pos[st.beacons[0]], hull, limits, avoid))
+                touched |= goal
+                cur = pos[st.beacons[0]]
+            else:
+                a, b = pos[st.beacons[0]], pos[st.beacons[1]]
+                legs.append(gate_leg(a, b, hull, cur, avoid, margin=BOUND_MARGIN))
+                cur = 0.5 * (a + b)
+        return solve(self._course(legs, pos), limits, hull).time if legs else None
+
+    def _course(self, legs, pos) -> Course:
+        return Course(tuple(self.sc.robot.start), legs, pos, np.full(len(pos), BOUND_MARGIN))
 
     # ---- random layouts
     @staticmethod

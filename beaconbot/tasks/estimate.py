@@ -70,6 +70,9 @@ class EstimateRules(TaskRules):
     def lower_bound(self, reach: float, v_max: float, omega_max: float) -> None:
         return None
 
+    def min_time_bound(self, hull, limits) -> None:
+        return None
+
     def random_episode(self, seed: int):
         """This scenario with every beacon at a uniform range in LAYOUT_RANGE from the
         start and a uniform bearing within +-LAYOUT_BEARING_DEG of the start heading,

@@ -6,7 +6,11 @@ from __future__ import annotations
 
 import math
 
-from beaconbot.tasks.base import Event, Referee, TaskRules, dead_lamps
+import numpy as np
+
+from beaconbot.raceline.course import solve_any
+from beaconbot.raceline.legs import figure_eight_legs
+from beaconbot.tasks.base import BOUND_MARGIN, Event, Referee, TaskRules, dead_lamps
 
 
 class FigureEightReferee(Referee):
@@ -41,6 +45,17 @@ class FigureEightRules(TaskRules):
         v_max / omega_max (two loops a lap)."""
         r_turn = max(v_max / omega_max, 0.0)
         return (self.sc.laps or 1) * 2 * 2 * math.pi * r_turn
+
+    def _min_time(self, hull, limits) -> float:
+        """Through the gate, round one post and back through it, round the other and
+        back, `laps` times (`raceline.legs.figure_eight_legs`), round either post first:
+        the faster."""
+        sc = self.sc
+        pos = np.array([b.pos for b in sc.beacons], float)
+        a, b = sc.stages[0].beacons
+        return solve_any([self._course(figure_eight_legs(
+            pos[a], pos[b], sc.laps or 1, hull, sc.robot.start[:2], tuple(range(len(pos))),
+            first=first, margin=BOUND_MARGIN), pos) for first in (0, 1)], limits, hull).time
 
     def shortfall(self, rec) -> str:
         return (f"time limit reached after {rec.referee.laps} of {self.sc.laps} laps"

@@ -7,8 +7,13 @@ import math
 
 import numpy as np
 
-from beaconbot.geometry import plan_order
+from beaconbot.geometry import plan_order, ranked_orders
+from beaconbot.raceline.course import solve_any
+from beaconbot.raceline.legs import touch_leg
 from beaconbot.tasks.base import Referee, TaskRules, dead_lamps, far_enough
+
+#: orders of the heap solved in full for the minimum-time bound
+HEAP_ORDERS = 6
 
 
 class HeapReferee(Referee):
@@ -43,6 +48,17 @@ class HeapRules(TaskRules):
             length += max(0.0, d - (reach if k == 0 else 2 * reach))
             cur = body[i]
         return length / v_max
+
+    def _min_time(self, hull, limits) -> float:
+        """The fastest of the HEAP_ORDERS orders that rank best by path length and
+        turning (`geometry.ranked_orders`: every order up to 8 beacons; the two fastest
+        of a rough search solved in full); every beacon may be brushed (a lit one is a
+        touch, a dark one done with)."""
+        sc = self.sc
+        pos = np.array([b.pos for b in sc.beacons], float)
+        return solve_any([self._course([touch_leg(pos[i], hull, limits) for i in order], pos)
+                          for order in ranked_orders(sc.robot.start, pos, HEAP_ORDERS)],
+                         limits, hull, keep=2).time
 
     def shortfall(self, rec) -> str:
         return (f"time limit reached with {int(rec.referee.lit.sum())} beacon(s) not touched"

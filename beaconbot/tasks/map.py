@@ -59,6 +59,9 @@ class MapRules(TaskRules):
     def lower_bound(self, reach: float, v_max: float, omega_max: float) -> None:
         return None
 
+    def min_time_bound(self, hull, limits) -> None:
+        return None
+
     @staticmethod
     def draw_layout(rng) -> dict:
         """Twelve beacons in a 6 m x 6 m arena around the start, 0.6 m apart and 0.7 m

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from beaconbot.geometry import touch_reach
+
 from beaconbot.tasks.base import Referee, TaskRules, dead_lamps
 
 
@@ -40,6 +42,11 @@ class MovingBeaconRules(TaskRules):
             else:
                 lo = mid
         return hi
+
+    def _min_time(self, hull, limits) -> float:
+        """The beacon's straight-line motion met at the top speed (`lower_bound` at
+        limits.v_top; the acceleration left out)."""
+        return self.lower_bound(touch_reach(hull), limits.v_top, limits.omega_spin)
 
     def shortfall(self, rec) -> str:
         return "time limit reached" + dead_lamps(rec)
