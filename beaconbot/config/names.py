@@ -12,7 +12,9 @@ runs.
   (`beaconbot.onboard.planning.<module>`), and the facts the loader checks a scenario
   against (stages, laps, [motion], moving beacons, anonymous detections).
 - FILTERS: the beacon filters (`beaconbot.onboard.estimation.filters`), N rows each.
-- AUTOPILOTS: the robot's computer as a whole (`beaconbot.onboard.autopilot`).
+- AUTOPILOTS: the robot's computer as a whole: the paper's control system
+  (`beaconbot.onboard.autopilot`, the default) and the racing autopilot
+  (`beaconbot.onboard.racing`).
 - ASSOCIATORS: the data associators of the anonymous-bearings tracker.
 - FAULTS: world-side faults and camera reporters, in the order `summary.json` lists them.
 """
@@ -52,24 +54,27 @@ class TaskEntry:
     anonymous: bool = False
     goal: bool = True
     binding: str = "card"
+    race: str | None = None
 
 
-_T, _P = "beaconbot.tasks.", "beaconbot.onboard.planning."
+_T, _P, _R = "beaconbot.tasks.", "beaconbot.onboard.planning.", "beaconbot.onboard.racing.course:"
 #: in the order `beaconbot --help` and error messages list them
 TASKS: dict[str, TaskEntry] = {
     "estimate": TaskEntry(_T + "estimate:EstimateRules", _P + "estimate:EstimatePlanner",
                           motion=True, estimate=True, goal=False),
     "beacon": TaskEntry(_T + "beacon:BeaconRules", _P + "stages:StagePlanner", stages="required",
-                        stage_sizes=(1,)),
+                        stage_sizes=(1,), race=_R + "RaceCourse"),
     "gates": TaskEntry(_T + "gates:GatesRules", _P + "stages:StagePlanner", stages="required",
-                       gates_checked=True),
+                       gates_checked=True, race=_R + "RaceCourse"),
     "figure_eight": TaskEntry(_T + "figure_eight:FigureEightRules",
                               _P + "figure_eight:FigureEightPlanner", stages="required",
-                              stage_sizes=(2,), one_gate=True, gates_checked=True, laps=True),
+                              stage_sizes=(2,), one_gate=True, gates_checked=True, laps=True,
+                              race=_R + "FigureEightCourse"),
     "snake": TaskEntry(_T + "snake:SnakeRules", _P + "snake:SnakePlanner", stages="required",
-                       stage_sizes=(2,), gates_checked=True, anonymous=True, binding="gates"),
+                       stage_sizes=(2,), gates_checked=True, anonymous=True, binding="gates",
+                       race=_R + "SnakeCourse"),
     "heap": TaskEntry(_T + "heap:HeapRules", _P + "heap:HeapPlanner", anonymous=True,
-                      binding="free"),
+                      binding="free", race=_R + "HeapCourse"),
     "moving_beacon": TaskEntry(_T + "moving_beacon:MovingBeaconRules",
                                _P + "moving:MovingBeaconPlanner", moving="required"),
     "map": TaskEntry(_T + "map:MapRules", _P + "map:MapPlanner", goal=False),
@@ -79,7 +84,8 @@ _E = "beaconbot.onboard.estimation.filters:"
 FILTERS: dict[str, str] = {"paper": _E + "PaperBatch", "ekf": _E + "EKFBatch",
                            "ukf": _E + "UKFBatch", "mpekf": _E + "MPEKFBatch"}
 
-AUTOPILOTS: dict[str, str] = {"paper": "beaconbot.onboard.autopilot:Autopilot"}
+AUTOPILOTS: dict[str, str] = {"paper": "beaconbot.onboard.autopilot:Autopilot",
+                               "racer": "beaconbot.onboard.racing.autopilot:Racer"}
 
 ASSOCIATORS: dict[str, str] = {
     "gnn": "beaconbot.onboard.tracking.associator:GlobalNearestNeighbour"}

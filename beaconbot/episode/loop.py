@@ -49,7 +49,7 @@ def build_autopilot(scenario: Scenario, me: Self, name: str | None = None):
 def robot_facts(scenario: Scenario, physics, task: EpisodeTask, filters=()) -> Self:
     """What the robot knows of itself, from the compiled model and the task's timing."""
     return Self(physics.params, physics.world.hull, task.camera_d, task.dt, task.cfg,
-                tuple(filters or ()))
+                tuple(filters or ()), physics.limits)
 
 
 class Episode:

@@ -26,7 +26,7 @@ from typing import NamedTuple
 
 from beaconbot.config.schema import ControlConfig, Scenario
 from beaconbot.geometry import Footprint
-from beaconbot.params import RobotParams
+from beaconbot.params import DriveLimits, RobotParams
 from beaconbot.sensors.observation import Action, Observation, Telemetry
 
 _NAN5 = (math.nan,) * 5
@@ -35,7 +35,8 @@ _NAN5 = (math.nan,) * 5
 class Self(NamedTuple):
     """What the robot knows of itself: params (from the compiled MJCF), hull footprint,
     camera_d (m, behind the axle), dt (s, control period), control (the loop settings),
-    filters (extra filter names to run for the record)."""
+    filters (extra filter names to run for the record), limits (its `DriveLimits`, from
+    the compiled MJCF; the racer needs them)."""
 
     params: RobotParams
     hull: Footprint
@@ -43,6 +44,7 @@ class Self(NamedTuple):
     dt: float
     control: ControlConfig
     filters: tuple[str, ...] = ()
+    limits: DriveLimits | None = None
 
 
 class Autopilot:

@@ -75,7 +75,9 @@ def build_parts(scenario, me, *, tracked: bool | None = None, associator=None) -
 
 def tracked_beacons(scenario, me, geom, planner, associator=None):
     """The tracker and its binding, for anonymous bearings; associator: an object with
-    the associator's method (default: `[control] associator` from the registry)."""
+    the associator's method (default: `[control] associator` from the registry);
+    planner: the paper's planner, whose search turn is slowed for the tracker (None: no
+    such planner)."""
     from beaconbot.onboard.tracking.binding import TrackerEstimates
     from beaconbot.onboard.tracking.estimator import TrackedBeacons
     from beaconbot.onboard.tracking.tracker import Tracker
@@ -90,9 +92,16 @@ def tracked_beacons(scenario, me, geom, planner, associator=None):
                       associator=associator or lookup(ASSOCIATORS, cfg.associator)())
     binder = TrackerEstimates.for_scenario(scenario, camera_d=me.camera_d,
                                            fov_half=geom.half_fov, p_detect=tracker.p_detect)
-    search_omega = 2 * geom.half_fov * cam.rate_hz / (2 * (tracker.confirm[1] + 2))
-    planner.SEARCH_PSI = min(planner.SEARCH_PSI, search_omega / cfg.k_psi)
+    if planner is not None:
+        planner.SEARCH_PSI = min(planner.SEARCH_PSI, search_omega(tracker, geom, cam.rate_hz)
+                                 / cfg.k_psi)
     return TrackedBeacons(tracker, binder, len(scenario.beacons), identities=cam.identities)
+
+
+def search_omega(tracker, geom, rate_hz: float) -> float:
+    """rad/s: the fastest turn that keeps a beacon in view for the tracker's M-of-N
+    confirmation (about N frames, twice over): fov * rate / (2 (N + 2))."""
+    return 2 * geom.half_fov * rate_hz / (2 * (tracker.confirm[1] + 2))
 
 
 def _active(scenario, me, geom):

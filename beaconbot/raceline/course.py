@@ -94,13 +94,15 @@ class Leg:
 @dataclass
 class Course:
     """start (x, y, heading), v0 (m/s), posts (P, 2) m, margins (P,) m (clearance each
-    post keeps from the hull), legs in order."""
+    post keeps from the hull), legs in order; spin_start: the path may begin with a turn
+    in place (the robot is at rest) -- nowhere else does it turn in place."""
 
     start: tuple[float, float, float]
     legs: list[Leg]
     posts: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
     margins: np.ndarray = field(default_factory=lambda: np.zeros(0))
     v0: float = 0.0
+    spin_start: bool = True
 
 
 @dataclass
@@ -124,7 +126,7 @@ class Plan:
 
 def _radius(rho: float) -> float:
     r = math.exp(rho)
-    return 0.0 if r < R_SPIN else r
+    return 0.0 if r < 0.5 * (R_MIN + R_SPIN) else r
 
 
 def _word_time(segs, lim: DriveLimits) -> float:
@@ -257,12 +259,15 @@ class _Evaluator:
 
 def _bounds(course: Course):
     """(lo, hi) of every variable: q in [-1, 1], a crossing's h in [-1, 1], a touch's h
-    free, radii in [R_MIN, R_MAX] (log)."""
+    free, radii in [R_SPIN, R_MAX] (log) -- the first from R_MIN (a spin below R_SPIN)
+    when the course may start with a turn in place."""
     lo, hi = [], []
     for leg in course.legs:
         h = 1.0 if isinstance(leg.goal, Cross) else math.inf
-        lo += [-1.0, -h, math.log(R_MIN), math.log(R_MIN)]
+        lo += [-1.0, -h, math.log(R_SPIN), math.log(R_SPIN)]
         hi += [1.0, h, math.log(R_MAX), math.log(R_MAX)]
+    if course.spin_start and lo:
+        lo[2] = math.log(R_MIN)
     return np.array(lo), np.array(hi)
 
 

@@ -12,21 +12,32 @@ the points before (after) each point, so they are computed at once (cumulative m
 F and in v^2). The time is the sum over the pieces of ds / mean speed (exact where the
 acceleration is constant) plus each turn in place's `spin_time`.
 
-Left out (so the time is never more than the limits allow): the friction a turn uses
-while accelerating on it (the outer wheel's limit keeps turns well inside the grip) and
-the yaw acceleration needed to enter an arc.
+Each arc is also driven no faster than lets the yaw rate rise and fall within the yaw
+acceleration over its turn (`piece_limit`), so a kink is never cheap. Left out (so the
+time is never more than the limits allow): the friction a turn uses while accelerating
+on it (the outer wheel's limit keeps turns well inside the grip) and the yaw rate's
+continuity between pieces beyond that.
 """
 
 from __future__ import annotations
 
 import math
-from bisect import bisect_right
 from typing import NamedTuple
 
 import numpy as np
 
 from beaconbot.params import DriveLimits
 from beaconbot.raceline.path import SPIN, Path
+
+
+def piece_limit(seg, lim: DriveLimits) -> float:
+    """m/s: the fastest a line or arc may be driven: `v_curve` of its curvature, and no
+    faster than lets the yaw rate rise from zero and fall back within alpha_spin over
+    its turn (a turn of theta takes at least 2 sqrt(|theta| / alpha_spin))."""
+    v = lim.v_curve(seg.kappa)
+    if seg.turn:
+        v = min(v, seg.length / (2.0 * math.sqrt(abs(seg.turn) / lim.alpha_spin)))
+    return v
 
 
 class Profile(NamedTuple):
@@ -45,32 +56,6 @@ class Profile(NamedTuple):
         return float(np.interp(s, self.s, self.t))
 
 
-class _Table:
-    """F(v) = integral_0^v u / accel(u) du (m) tabulated, and its inverse."""
-
-    def __init__(self, lim: DriveLimits, n: int = 256):
-        v = np.linspace(0.0, lim.v_top, n)
-        inv = v / np.maximum([lim.accel(x) for x in v], 1e-6)
-        self.v = v
-        self.f = np.concatenate([[0.0], np.cumsum(0.5 * (inv[1:] + inv[:-1]) * np.diff(v))])
-
-    def F(self, v):
-        return np.interp(v, self.v, self.f)
-
-    def inv(self, f):
-        return np.interp(f, self.f, self.v)
-
-
-_TABLES: dict = {}
-
-
-def _table(lim: DriveLimits) -> _Table:
-    t = _TABLES.get(lim)
-    if t is None:
-        t = _TABLES[lim] = _Table(lim)
-    return t
-
-
 def _points(path: Path, lim: DriveLimits, ds: float):
     """(s, v_limit, dwell) at points every <= ds along the path: the speed limit of the
     pieces either side of each point, and the time a spin spends at it."""
@@ -80,7 +65,7 @@ def _points(path: Path, lim: DriveLimits, ds: float):
             spins.append((len(lens), lim.spin_time(seg.turn)))
         else:
             lens.append(seg.length)
-            caps.append(lim.v_curve(seg.kappa))
+            caps.append(piece_limit(seg, lim))
     n = np.maximum(1, np.ceil(np.array(lens) / ds)).astype(int) if lens else np.zeros(0, int)
     ends = np.concatenate([[0.0], np.cumsum(lens)])
     piece = np.repeat(np.arange(len(lens)), n)                       # piece of each point
@@ -109,11 +94,11 @@ def speed_profile(path: Path, lim: DriveLimits, v0: float = 0.0, caps=(),
     for sc, vc in caps:
         i = int(np.argmin(np.abs(s - sc)))
         vl[i] = min(vl[i], vc)
-    tab = _table(lim)
+    tf, tv, _, _ = kinetics(lim).arrays
     vl[0] = min(max(v0, 0.0), lim.v_top)
     # forward: F(v_i) <= min over j <= i of F(vl_j) + (s_i - s_j)
-    f = np.minimum.accumulate(tab.F(vl) - s) + s
-    v = np.minimum(tab.inv(f), vl)
+    f = np.minimum.accumulate(np.interp(vl, tv, tf) - s) + s
+    v = np.minimum(np.interp(f, tf, tv), vl)
     # backward: v_i^2 <= min over j >= i of v_j^2 + 2 a_brk (s_j - s_i)
     a2 = 2.0 * lim.a_brk
     w = v * v + a2 * s
@@ -132,14 +117,13 @@ __all__ = ["Profile", "speed_profile"]
 
 
 class Kinetics:
-    """The straight-line acceleration of `DriveLimits` in closed form: traction a_acc up
-    to the speed v_k where the motors' force falls below it, then a_motor (1 - v /
-    v_free). F(v): metres from rest to v; T(v): seconds; tabulated finely (1 mm/s) with
-    G(v) = F(v) + v^2 / (2 a_brk) (up to v, then braking) for the inverses. Used by
-    `path_time`, the search's fast timing of a path of whole segments."""
+    """The straight-line acceleration of `DriveLimits` in closed form, tabulated finely
+    (1 mm/s): traction a_acc up to the speed v_k where the motors' force falls below it,
+    then a_motor (1 - v / v_free). arrays = (F, v, T, G): F(v) metres from rest to v,
+    T(v) seconds, G(v) = F(v) + v^2 / (2 a_brk) (up to v, then braking to rest) -- for
+    np.interp either way (all increasing). Used by `pieces_time`."""
 
     def __init__(self, lim: DriveLimits, n: int = 1024):
-        self.lim = lim
         a, vf = lim.a_acc, lim.v_free
         k = lim.a_motor / vf
         vk = min(max(vf * (1.0 - a / lim.a_motor), 0.0), lim.v_top)
@@ -149,48 +133,7 @@ class Kinetics:
             lg = np.log((vf - vk) / (vf - v))
         F = np.where(hi, vk * vk / (2 * a) + ((vk - v) + vf * lg) / k, v * v / (2 * a))
         T = np.where(hi, vk / a + lg / k, v / a)
-        self.v, self.f, self.t = v.tolist(), F.tolist(), T.tolist()
-        self.g = (F + v * v / (2.0 * lim.a_brk)).tolist()
-        self.dv = lim.v_top / (n - 1)
-        #: the tables as arrays for np.interp: (F, v, T, G)
         self.arrays = (F, v, T, F + v * v / (2.0 * lim.a_brk))
-
-    def _at(self, table, v: float) -> float:
-        x = min(max(v, 0.0), self.lim.v_top) / self.dv
-        i = min(int(x), len(table) - 2)
-        return table[i] + (x - i) * (table[i + 1] - table[i])
-
-    def F(self, v: float) -> float:
-        return self._at(self.f, v)
-
-    def T(self, v: float) -> float:
-        return self._at(self.t, v)
-
-    def _inv(self, table, y: float) -> float:
-        i = bisect_right(table, y) - 1
-        if i < 0:
-            return 0.0
-        if i >= len(table) - 1:
-            return self.lim.v_top
-        return self.v[i] + self.dv * (y - table[i]) / max(table[i + 1] - table[i], 1e-15)
-
-    def F_inv(self, f: float) -> float:
-        return self._inv(self.f, f)
-
-    def piece_time(self, u: float, w: float, cap: float, length: float) -> float:
-        """s over a piece of `length` m and speed limit cap, entered at u and left at w
-        (both reachable: the passes made sure): accelerate, hold cap, brake."""
-        if length <= 0.0:
-            return 0.0
-        ab = self.lim.a_brk
-        d_up = self.F(cap) - self.F(u)
-        d_dn = (cap * cap - w * w) / (2.0 * ab)
-        if d_up + d_dn <= length:
-            return self.T(cap) - self.T(u) + (length - d_up - d_dn) / cap + (cap - w) / ab
-        # the peak p: up from u to p, down to w, in `length`: G(p) = L + F(u) + w^2/2a_brk
-        p = self._inv(self.g, length + self.F(u) + w * w / (2.0 * ab))
-        p = min(max(p, u, w), cap)
-        return self.T(p) - self.T(u) + (p - w) / ab
 
 
 _KIN: dict = {}
@@ -222,7 +165,7 @@ def path_pieces(segs, lim: DriveLimits) -> Pieces:
             dwell += lim.spin_time(seg.turn)
             continue
         lens.append(seg.length)
-        lims.append(lim.v_curve(seg.kappa))
+        lims.append(piece_limit(seg, lim))
     return Pieces(lens, lims, stops, dwell)
 
 

@@ -1,0 +1,63 @@
+"""What the racer does while its next target is not known: look for it, hull clear.
+
+The next stage's beacons light up when a touch is done (beacon, gates), a gate's far post
+may be out of view, a heap's beacon not yet seen: the robot turns towards where it may
+be (`side`: past a gate's known post; else the way the last plan was turning) at the
+rate that still shows every beacon it sweeps past in at least `frames` camera frames,
+slowing to a turn in place. It turns only where its hull stays clear of the posts it
+knows and must not touch: the turn in place from the current pose is swept
+(`raceline.clearance.seg_clearance`) against them, and while it would come closer than
+their margins -- just through a gate, the rear still between its posts -- the robot
+drives on straight, slowly, until the turn is clear. That is the post-gate manoeuvre:
+the hull's rear (0.19 m behind O' on the shipped robot) never swings into a post.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from beaconbot.geometry import Footprint
+from beaconbot.params import DriveLimits
+from beaconbot.raceline.clearance import seg_clearance
+from beaconbot.raceline.path import SPIN, Seg
+
+#: m/s while driving on to clear the posts before turning
+CREEP = 0.35
+#: rad: how far the turn in place is swept for the clearance check, each way it turns
+SWEEP = math.pi
+
+
+class Look:
+    """The search turn (see the module docstring). fov: the camera's full field of view
+    (rad); rate: frames per second; frames: frames a beacon must stay in view."""
+
+    def __init__(self, lim: DriveLimits, hull: Footprint, fov: float, rate: float,
+                 frames: float = 1.5, omega_max: float | None = None):
+        self.lim, self.hull = lim, hull
+        w = fov * rate / frames
+        self.omega = min(w, lim.omega_spin, omega_max or math.inf)
+        self.side = 1.0
+        self.reach = math.hypot(max(-hull.x_min, hull.x_max), hull.half_width) + 0.1
+
+    def clear(self, pose, posts, margins, side: float) -> bool:
+        """The turn in place towards `side` from pose keeps every post (P, 2) beyond its
+        margin (P,)."""
+        if not len(posts):
+            return True
+        cl = seg_clearance(pose, Seg(SPIN, 0.0, side * SWEEP), posts, self.hull,
+                           self.reach + float(np.max(margins)))
+        return bool(np.all(cl > margins))
+
+    def __call__(self, pose, posts, margins, side: float | None = None) -> tuple[float, float]:
+        """(v, omega) to look towards side (+1 left, -1 right; default `self.side`)."""
+        s = self.side if side is None else side
+        if self.clear(pose, posts, margins, s):
+            return 0.0, s * self.omega
+        if self.clear(pose, posts, margins, -s):
+            return 0.0, -s * self.omega
+        return CREEP, 0.0
+
+
+__all__ = ["Look", "CREEP"]
