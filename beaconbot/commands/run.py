@@ -1,5 +1,6 @@
-"""`beaconbot run SCENARIO --out DIR [--video] [--seed N]`: one closed-loop episode on
-MuJoCo. Writes summary.json, trajectory.csv, measurements.csv, estimates.csv, episode.rrd
+"""`beaconbot run SCENARIO --out DIR [--video] [--seed N] [--autopilot NAME]`: one
+closed-loop episode on MuJoCo, driven by the scenario's autopilot or by NAME (the flag
+wins over `[control] autopilot`). Writes summary.json, trajectory.csv, measurements.csv, estimates.csv, episode.rrd
 (and map.csv for task map, episode.mp4 with --video) into DIR.
 
 Exit status: 0 the task was achieved; 1 it ran but was not achieved (the reason is in
@@ -36,7 +37,29 @@ def add_parser(sub) -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=None, help="override the scenario's seed")
     p.add_argument("--video", action="store_true", help="also render episode.mp4")
     p.add_argument("--model", type=Path, default=None, help="MJCF scene (default models/scene.xml)")
+    p.add_argument("--autopilot", default=None, metavar="NAME",
+                   help="the robot's computer, overriding the scenario's [control] autopilot: "
+                   "paper (the paper's steering law, the default), racer (the racing "
+                   "autopilot) or a plug-in module:Class")
     return p
+
+
+def with_autopilot(sc, name: str | None):
+    """The scenario `sc` driven by the autopilot `name` (None: its own); a name that is
+    neither registered nor an importable "module:Class" is one line and exit 2."""
+    if name is None:
+        return sc
+    from dataclasses import replace
+
+    from beaconbot.config.names import AUTOPILOTS, check_plugin, is_plugin
+    if is_plugin(name):
+        why = check_plugin(name)
+        if why is not None:
+            raise BeaconbotError(f"--autopilot: {why}")
+    elif name not in AUTOPILOTS:
+        raise BeaconbotError(f"--autopilot: unknown autopilot {name!r}; choose from "
+                             f"{', '.join(AUTOPILOTS)} or give a module:Class")
+    return replace(sc, control={**sc.control, "autopilot": name})
 
 
 def run(args) -> int:
@@ -61,7 +84,7 @@ def _run(args, caught: list[str]) -> int:
 
     if args.seed is not None and args.seed < 0:
         raise BeaconbotError(f"--seed: must be >= 0, got {args.seed}")
-    sc = load_scenario(args.scenario)
+    sc = with_autopilot(load_scenario(args.scenario), args.autopilot)
     folder = OutputFolder(args.out, EPISODE_OUTPUTS).check()
     # the whole set-up (model, timing, parts) before anything is written: bad input in it
     # is one line and exit 2 with the folder untouched

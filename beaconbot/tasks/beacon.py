@@ -49,6 +49,23 @@ class StagedRules(TaskRules):
 
 class BeaconRules(StagedRules):
     referee_class = StageReferee
+    LAYOUT_STREAM = 5
+
+    @staticmethod
+    def draw_layout(rng) -> dict:
+        """3-5 beacons, one a stage, uniform (in area) in the annulus LAYOUT_RANGE m round
+        the start (at the origin heading +x), LAYOUT_SPACING m apart; 20 s plus 10 s a
+        stage."""
+        n = int(rng.integers(3, 6))
+        lo, hi = LAYOUT_RANGE
+        pts: list[tuple[float, float]] = []
+        while len(pts) < n:
+            r = math.sqrt(rng.uniform(lo * lo, hi * hi))
+            a = rng.uniform(-math.pi, math.pi)
+            p = (r * math.cos(a), r * math.sin(a))
+            if all(math.dist(p, q) >= LAYOUT_SPACING for q in pts):
+                pts.append(p)
+        return {"beacons": pts, "stages": [[i] for i in range(n)], "duration": 20.0 + 10.0 * n}
 
     def random_episode(self, seed: int) -> Scenario:
         """This scenario with a random start and beacons, drawn from

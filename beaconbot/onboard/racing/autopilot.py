@@ -55,8 +55,10 @@ SPIN_BELOW = 0.15
 #: m: a touch is probed for (straight on at the touch speed) only where the range is
 #: known this well; a poorer range is firmed up on the way (`_parallax`)
 PROBE_SIGMA = 0.15
+#: the touch speed holds from K_CAP standard deviations of range short of the estimate
+K_CAP = 2.0
 #: the aim beside a beacon whose range is poor: K_PARALLAX sigma, at most PARALLAX_MAX m
-K_PARALLAX, PARALLAX_MAX = 1.0, 0.35
+K_PARALLAX, PARALLAX_MAX, PARALLAX_ANGLE = 1.0, 0.6, 0.45
 
 
 def plan_limits(lim):
@@ -85,6 +87,7 @@ class Racer:
         self._x0 = None                  # the last plan's variables (a warm start)
         self._goals = None               # the goals the last plan went through
         self._aim = (math.nan,) * 6
+        self._left, self._t_plan = math.inf, 0.0    # the last plan's time, and when
         self.plans = 0
 
     @classmethod
@@ -130,7 +133,7 @@ class Racer:
             v, om = 0.0, 0.0
         else:
             if obs.frames or self.course.changed or self.follower.done:
-                self._plan(seen, pose, v_now)
+                self._plan(obs.t, seen, pose, v_now)
             v, om = self._command(seen, pose, v_now)
         w_ref = self.drive(v, om)
         u = self.wheels.drive(w_ref, obs.wheel_speeds, self.drive.a, self.drive.alpha)
@@ -160,7 +163,7 @@ class Racer:
                     missed, view & np.asarray(est.known, bool), sig_r)
 
     # ---- planning
-    def _plan(self, seen: Seen, pose, v_now: float) -> None:
+    def _plan(self, t: float, seen: Seen, pose, v_now: float) -> None:
         goals = self.course.goals()
         if (goals and goals[0].kind == "touch" and seen.known[goals[0].beacons[0]]
                 and self._at_touch(goals[0].beacons[0], seen, pose)):
@@ -180,9 +183,20 @@ class Racer:
         course = Course(tuple(pose), legs, seen.pos, margins, v0=max(v_now, 0.0),
                         spin_start=v_now < SPIN_BELOW)
         key = tuple(goals[:len(legs)])
-        x0 = self._x0 if self._goals == key else None
-        plan = solve(course, self.lim, self.hull, x0=x0, steps=(0.1, 0.03) if x0 is not None
-                     else (0.3, 0.1, 0.03), starts=0 if x0 is not None else 2, repairs=1)
+        warm = self._x0 if self._goals == key else None
+        plan = None
+        if warm is not None:
+            plan = solve(course, self.lim, self.hull, x0=warm, steps=(0.1, 0.03), starts=0,
+                         repairs=1)
+        # a warm start follows its last plan into a local optimum: search afresh when
+        # the goals changed, or when the plan got much slower than the last one's rest
+        left = self._left - (t - self._t_plan)
+        if plan is None or plan.time > 1.2 * left + 0.3 or not plan.feasible:
+            fresh = solve(course, self.lim, self.hull, steps=(0.3, 0.1, 0.03), starts=2,
+                          repairs=1)
+            if plan is None or (fresh.feasible, -fresh.time) > (plan.feasible, -plan.time):
+                plan = fresh
+        self._left, self._t_plan = plan.time, t
         self.plans += 1
         self._x0, self._goals = plan.x, key
         self.follower.set(plan.path, plan.profile)
@@ -225,13 +239,14 @@ class Racer:
 
     def _parallax(self, i: int, seen: Seen, pose) -> np.ndarray:
         """Where to aim for beacon i: its estimate, put aside across the line of sight by
-        K_PARALLAX times its range's standard deviation (at most PARALLAX_MAX m) on the
+        K_PARALLAX times its range's standard deviation (at most PARALLAX_MAX m, or
+        PARALLAX_ANGLE times its range) on the
         side the robot heads to -- driving at a beacon shows no parallax, so while its
         range is poor the path passes beside it and bends in as the range firms up."""
         p = seen.pos[i]
         dx, dy = p[0] - pose[0], p[1] - pose[1]
         r = math.hypot(dx, dy)
-        off = min(PARALLAX_MAX, K_PARALLAX * seen.sigma_range[i])
+        off = min(PARALLAX_MAX, K_PARALLAX * seen.sigma_range[i], PARALLAX_ANGLE * r)
         if r < 0.5 or off < 0.01:
             return p
         side = math.copysign(1.0, dx * math.sin(pose[2]) - dy * math.cos(pose[2]) or 1.0)
@@ -250,10 +265,12 @@ class Racer:
             self.mode = "look"
         if self.mode == "look":
             goals = self.course.goals()
-            idx = [i for i in range(len(seen.known)) if seen.known[i]
-                   and i not in self.course.touched]
+            idx = [i for i in range(len(seen.known)) if seen.known[i]]
             posts = seen.pos[idx]
-            margins = self._margins(seen.sigma[idx])
+            # a touched beacon may be brushed, but not swept by the rear: the contact
+            # distance only (MARGIN and the uncertainty would push the robot off far)
+            margins = np.array([CONTACT_DISTANCE if i in self.course.touched
+                                else self._margins(seen.sigma[i]) for i in idx])
             side = self._look_side(goals[0] if goals else None, seen, pose)
             self._aim = (math.nan,) * 6
             return self.look(pose, posts, margins, side)
@@ -268,7 +285,7 @@ class Racer:
             return math.inf
         i = goals[0].beacons[0]
         d = math.hypot(seen.pos[i, 0] - pose[0], seen.pos[i, 1] - pose[1])
-        gap = d - front_reach(self.hull, 0.0) - 2.0 * seen.sigma[i]
+        gap = d - front_reach(self.hull, 0.0) - K_CAP * seen.sigma_range[i]
         return math.sqrt(self.v_touch ** 2 + 2.0 * self.lim.a_brk * max(gap, 0.0))
 
     def _look_side(self, g: Goal | None, seen: Seen, pose) -> float:

@@ -9,7 +9,9 @@ knows and must not touch: the turn in place from the current pose is swept
 (`raceline.clearance.seg_clearance`) against them, and while it would come closer than
 their margins -- just through a gate, the rear still between its posts -- the robot
 drives on straight, slowly, until the turn is clear. That is the post-gate manoeuvre:
-the hull's rear (0.19 m behind O' on the shipped robot) never swings into a post.
+the hull's rear (0.19 m behind O' on the shipped robot) never swings into a post. Where
+the nearest post is ahead (a beacon just touched, kept clear too: the camera on its mast
+at the rear would otherwise look out from inside its lamp) the robot backs off instead.
 """
 
 from __future__ import annotations
@@ -57,7 +59,19 @@ class Look:
             return 0.0, s * self.omega
         if self.clear(pose, posts, margins, -s):
             return 0.0, -s * self.omega
-        return CREEP, 0.0
+        return self.away(pose, posts), 0.0
+
+    @staticmethod
+    def away(pose, posts) -> float:
+        """m/s: CREEP straight away from the nearest post -- on past one beside or behind
+        the hull (through a gate), back off one ahead (just touched: a turn in place there
+        would swing the rear, camera mast and all, into it)."""
+        posts = np.asarray(posts, float).reshape(-1, 2)
+        x, y, th = pose
+        dx, dy = posts[:, 0] - x, posts[:, 1] - y
+        j = int(np.argmin(np.hypot(dx, dy)))
+        ahead = math.cos(th) * dx[j] + math.sin(th) * dy[j]
+        return -CREEP if ahead > 0.0 else CREEP
 
 
 __all__ = ["Look", "CREEP"]
