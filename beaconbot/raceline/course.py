@@ -309,6 +309,22 @@ def initial_guesses(course: Course) -> list[np.ndarray]:
     return out
 
 
+def _memo(f):
+    """f remembered by its argument's bytes (the search comes back to the same points;
+    f is deterministic, so the result is the same, only sooner)."""
+    if hasattr(f, "memo"):
+        return f
+    seen: dict = {}
+
+    def g(x):
+        key = np.asarray(x, float).tobytes()
+        if key not in seen:
+            seen[key] = f(x)
+        return seen[key]
+    g.memo = seen
+    return g
+
+
 def pattern_search(f, x, course: Course, steps=(0.4, 0.2, 0.1, 0.05, 0.02),
                    sweeps: int = 6):
     """Coordinate pattern search on f from x: each free variable (a tied leg's follow
@@ -316,6 +332,7 @@ def pattern_search(f, x, course: Course, steps=(0.4, 0.2, 0.1, 0.05, 0.02),
     step halved when a sweep finds nothing; returns (x, f(x))."""
     lo, hi = _bounds(course)
     x = _clip(x, course)
+    f = _memo(f)
     fx = f(x)
     copies = {}                                       # variable -> tied copies of it
     for k, leg in enumerate(course.legs):
@@ -349,7 +366,8 @@ def solve(course: Course, lim: DriveLimits, hull: Footprint, *, x0=None,
     guesses; steps: the pattern search's steps, coarse to fine; repairs: rounds of
     growing a keep-out disc where the swept hull came closer than its margin, and
     searching again with the finest steps."""
-    f = _Evaluator(course, lim, hull)
+    full = _Evaluator(course, lim, hull)
+    f = _memo(full)
     tries = ([] if x0 is None else [np.asarray(x0, float)]) + initial_guesses(course)[:starts]
     best = None
     for x in tries:
@@ -358,13 +376,14 @@ def solve(course: Course, lim: DriveLimits, hull: Footprint, *, x0=None,
             best = (xs, fx)
     xs, _ = pattern_search(f, best[0], course, steps=steps)
     for _ in range(repairs):
-        short = {key: v for key, v in f.clearance(xs).items() if v < 0.0}
+        short = {key: v for key, v in full.clearance(xs).items() if v < 0.0}
         if not short:
             break
         for (k, j), v in short.items():
-            f.grow(k, j, -v + 0.005)
+            full.grow(k, j, -v + 0.005)
+        f = _memo(full)                  # the keep-out discs changed f
         xs, _ = pattern_search(f, xs, course, steps=steps[-2:])
-    return f(xs, full=True)[1]
+    return full(xs, full=True)[1]
 
 
 def solve_any(courses, lim: DriveLimits, hull: Footprint, *, keep: int = 1, **kw) -> Plan:

@@ -6,7 +6,8 @@ Each control step, from what the robot senses:
     estimator  bearings -> beacon estimates (the filter bank with identities, the tracker
                and its binding without), turned into the odometry frame (`Seen`)
     course     the task's goals and the robot's beliefs (touched, passed, the stage)
-    plan       at each camera frame, or when a goal is done: the fastest path from here
+    plan       at a camera frame that moved an estimate (`_still`: REPLAN_SHIFT), or
+               when a goal is done: the fastest path from here
                through the next HORIZON goals it knows (`raceline.course.solve`, warm
                started from the last plan), within `PLAN` of the robot's limits, each
                post kept MARGIN + K_SIGMA sigma from the swept hull (margins shrink as
@@ -55,6 +56,9 @@ SPIN_BELOW = 0.15
 #: m: a touch is probed for (straight on at the touch speed) only where the range is
 #: known this well; a poorer range is firmed up on the way (`_parallax`)
 PROBE_SIGMA = 0.15
+#: m, m: a camera frame re-plans only where an estimate moved this much or a margin
+#: changed this much since the plan being followed was made
+REPLAN_SHIFT, REPLAN_MARGIN = 0.02, 0.01
 #: the touch speed holds from K_CAP standard deviations of range short of the estimate
 K_CAP = 2.0
 #: the aim beside a beacon whose range is poor: K_PARALLAX sigma, at most PARALLAX_MAX m
@@ -88,6 +92,7 @@ class Racer:
         self._goals = None               # the goals the last plan went through
         self._aim = (math.nan,) * 6
         self._left, self._t_plan = math.inf, 0.0    # the last plan's time, and when
+        self._basis = None               # what the last plan rested on (`_still`)
         self.plans = 0
 
     @classmethod
@@ -111,8 +116,15 @@ class Racer:
                              robust=cam.outlier_probability > 0 or cam.clutter_rate > 0,
                              with_cov=True)
         else:
-            est = tracked_beacons(scenario, me, geom)
-        return cls(scenario, me, est, course, start=scenario.robot.start)
+            est = tracked_beacons(scenario, me, geom, None)
+        racer = cls(scenario, me, est, course, start=scenario.robot.start)
+        if not cam.identities:
+            # the tracker confirms a track in M of N frames: the look turn slows to
+            # keep a beacon in view that long
+            from beaconbot.onboard.build import search_omega
+            racer.look.omega = min(racer.look.omega,
+                                   search_omega(est.tracker, geom, cam.rate_hz))
+        return racer
 
     def reset(self, wheel_angles) -> None:
         self.odometry.reset(wheel_angles)
@@ -130,7 +142,11 @@ class Racer:
         p = self.me.params
         v_now = 0.5 * p.rho * (obs.wheel_speeds[0] + obs.wheel_speeds[1])
         if self.course.finished():
-            v, om = 0.0, 0.0
+            # believed done, yet the judges let the run go on: a touch was believed
+            # from the estimate alone; look round (backing off first) for a beacon
+            # still lit, which takes the touch back (`RaceCourse._untouch`)
+            self.mode = "look"
+            v, om = self._command(seen, pose, v_now)
         else:
             if obs.frames or self.course.changed or self.follower.done:
                 self._plan(obs.t, seen, pose, v_now)
@@ -169,6 +185,8 @@ class Racer:
                 and self._at_touch(goals[0].beacons[0], seen, pose)):
             self.mode = "probe"
             return
+        if self._still(goals, seen):
+            return
         legs = []
         for k, g in enumerate(goals[:HORIZON]):
             if not seen.known[list(g.beacons)].all():
@@ -197,10 +215,28 @@ class Racer:
             if plan is None or (fresh.feasible, -fresh.time) > (plan.feasible, -plan.time):
                 plan = fresh
         self._left, self._t_plan = plan.time, t
+        self._basis = (key, seen.known.copy(), seen.pos.copy(), margins.copy())
         self.plans += 1
         self._x0, self._goals = plan.x, key
         self.follower.set(plan.path, plan.profile)
         self.mode = "follow"
+
+    def _still(self, goals, seen: Seen) -> bool:
+        """True while the plan being followed still holds: the same goals, the same
+        beacons known, none of their estimates moved REPLAN_SHIFT m nor any margin
+        REPLAN_MARGIN m since it was made (a new frame that changes nothing the plan
+        rests on is not worth a search)."""
+        if self.mode != "follow" or self.follower.done or self._basis is None:
+            return False
+        key, known, pos, margins = self._basis
+        if tuple(goals[:len(key)]) != key or not np.array_equal(known, seen.known):
+            return False
+        k = np.flatnonzero(known)
+        if not len(k):
+            return False
+        shift = float(np.max(np.hypot(*(seen.pos[k] - pos[k]).T)))
+        dm = float(np.max(np.abs(self._margins(seen.sigma[k]) - margins[k])))
+        return shift < REPLAN_SHIFT and dm < REPLAN_MARGIN
 
     def _at_touch(self, i: int, seen: Seen, pose) -> bool:
         """O' is where the touch should be (within the estimate's range uncertainty): from
