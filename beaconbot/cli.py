@@ -14,7 +14,7 @@ import sys
 from beaconbot.errors import BeaconbotError
 
 # Order is the order `beaconbot --help` lists them in.
-COMMANDS = ["demo", "run", "validate", "montecarlo", "layouts", "view", "bench", "sweep"]
+COMMANDS = ["demo", "run", "validate", "montecarlo", "layouts", "race", "view", "bench", "sweep"]
 
 EPILOG = """examples:
   beaconbot demo                      the main job: reference models, validation, an episode

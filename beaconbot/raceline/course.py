@@ -32,6 +32,9 @@ from beaconbot.raceline.profile import Pieces, path_pieces, pieces_time, speed_p
 
 #: turn radii the search may use (m): below R_SPIN a turn is a turn in place
 R_MIN, R_MAX, R_SPIN = 0.02, 4.0, 0.03
+#: m a repair grows a keep-out disc beyond the intrusion it found (the search settles
+#: against the grown disc, so a little more than the intrusion is what clears it)
+REPAIR_STEP = 0.015
 #: s of time per metre a post is inside its margin (a soft wall for the search; a plan
 #: that keeps every margin has none of it)
 WALL = 60.0
@@ -380,7 +383,7 @@ def solve(course: Course, lim: DriveLimits, hull: Footprint, *, x0=None,
         if not short:
             break
         for (k, j), v in short.items():
-            full.grow(k, j, -v + 0.005)
+            full.grow(k, j, -v + REPAIR_STEP)
         f = _memo(full)                  # the keep-out discs changed f
         xs, _ = pattern_search(f, xs, course, steps=steps[-2:])
     return full(xs, full=True)[1]

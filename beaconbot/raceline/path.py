@@ -46,6 +46,8 @@ def advance(pose, seg: Seg, s: float) -> tuple[float, float, float]:
     if seg.kind == SPIN:
         return x, y, th + s * seg.turn
     k = seg.kappa
+    if k == 0.0:                           # an arc of no turn (or no length): a line
+        return x + s * math.cos(th), y + s * math.sin(th), th
     th1 = th + k * s
     return x + (math.sin(th1) - math.sin(th)) / k, y - (math.cos(th1) - math.cos(th)) / k, th1
 

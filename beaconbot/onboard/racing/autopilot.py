@@ -6,8 +6,7 @@ Each control step, from what the robot senses:
     estimator  bearings -> beacon estimates (the filter bank with identities, the tracker
                and its binding without), turned into the odometry frame (`Seen`)
     course     the task's goals and the robot's beliefs (touched, passed, the stage)
-    plan       at a camera frame that moved an estimate (`_still`: REPLAN_SHIFT), or
-               when a goal is done: the fastest path from here
+    plan       at each camera frame, or when a goal is done: the fastest path from here
                through the next HORIZON goals it knows (`raceline.course.solve`, warm
                started from the last plan), within `PLAN` of the robot's limits, each
                post kept MARGIN + K_SIGMA sigma from the swept hull (margins shrink as
@@ -38,7 +37,7 @@ from beaconbot.onboard.control.watchdog import StuckWatch
 from beaconbot.onboard.odometry import Odometry
 from beaconbot.onboard.racing.course import DARK_RANGE, Goal, Seen
 from beaconbot.onboard.racing.follow import Drive, Follower
-from beaconbot.onboard.racing.look import Look
+from beaconbot.onboard.racing.look import CREEP, Look
 from beaconbot.onboard.racing.wheels import RacingWheels
 from beaconbot.raceline.course import Course, solve
 from beaconbot.raceline.legs import front_reach, gate_leg, loop_leg, touch_leg, touch_speed
@@ -56,9 +55,9 @@ SPIN_BELOW = 0.15
 #: m: a touch is probed for (straight on at the touch speed) only where the range is
 #: known this well; a poorer range is firmed up on the way (`_parallax`)
 PROBE_SIGMA = 0.15
-#: m, m: a camera frame re-plans only where an estimate moved this much or a margin
-#: changed this much since the plan being followed was made
-REPLAN_SHIFT, REPLAN_MARGIN = 0.02, 0.01
+#: m: how far the robot drives for a new view after a whole turn without its goal,
+#: and how near a known post that drive may take O'
+SEE_STEP, SEE_CLEAR = 0.6, 0.45
 #: the touch speed holds from K_CAP standard deviations of range short of the estimate
 K_CAP = 2.0
 #: the aim beside a beacon whose range is poor: K_PARALLAX sigma, at most PARALLAX_MAX m
@@ -92,7 +91,8 @@ class Racer:
         self._goals = None               # the goals the last plan went through
         self._aim = (math.nan,) * 6
         self._left, self._t_plan = math.inf, 0.0    # the last plan's time, and when
-        self._basis = None               # what the last plan rested on (`_still`)
+        self._look_goal, self._looked = None, 0.0   # the goal looked for, rad turned
+        self._see_from = None            # where to drive for a new view (`_move_to_see`)
         self.plans = 0
 
     @classmethod
@@ -185,8 +185,6 @@ class Racer:
                 and self._at_touch(goals[0].beacons[0], seen, pose)):
             self.mode = "probe"
             return
-        if self._still(goals, seen):
-            return
         legs = []
         for k, g in enumerate(goals[:HORIZON]):
             if not seen.known[list(g.beacons)].all():
@@ -214,29 +212,19 @@ class Racer:
                           repairs=1)
             if plan is None or (fresh.feasible, -fresh.time) > (plan.feasible, -plan.time):
                 plan = fresh
+        if plan.clearance < -0.5 * MARGIN:
+            # the clearance check on the planned path (the hull footprint swept along
+            # it): a plan that eats more than half the buffer beyond the contact
+            # distance is repaired further before it is driven
+            fixed = solve(course, self.lim, self.hull, x0=plan.x, steps=(0.03, 0.01),
+                          starts=0, repairs=4)
+            if fixed.clearance > plan.clearance:
+                plan = fixed
         self._left, self._t_plan = plan.time, t
-        self._basis = (key, seen.known.copy(), seen.pos.copy(), margins.copy())
         self.plans += 1
         self._x0, self._goals = plan.x, key
         self.follower.set(plan.path, plan.profile)
         self.mode = "follow"
-
-    def _still(self, goals, seen: Seen) -> bool:
-        """True while the plan being followed still holds: the same goals, the same
-        beacons known, none of their estimates moved REPLAN_SHIFT m nor any margin
-        REPLAN_MARGIN m since it was made (a new frame that changes nothing the plan
-        rests on is not worth a search)."""
-        if self.mode != "follow" or self.follower.done or self._basis is None:
-            return False
-        key, known, pos, margins = self._basis
-        if tuple(goals[:len(key)]) != key or not np.array_equal(known, seen.known):
-            return False
-        k = np.flatnonzero(known)
-        if not len(k):
-            return False
-        shift = float(np.max(np.hypot(*(seen.pos[k] - pos[k]).T)))
-        dm = float(np.max(np.abs(self._margins(seen.sigma[k]) - margins[k])))
-        return shift < REPLAN_SHIFT and dm < REPLAN_MARGIN
 
     def _at_touch(self, i: int, seen: Seen, pose) -> bool:
         """O' is where the touch should be (within the estimate's range uncertainty): from
@@ -307,9 +295,15 @@ class Racer:
             # distance only (MARGIN and the uncertainty would push the robot off far)
             margins = np.array([CONTACT_DISTANCE if i in self.course.touched
                                 else self._margins(seen.sigma[i]) for i in idx])
-            side = self._look_side(goals[0] if goals else None, seen, pose)
+            g = goals[0] if goals else None
+            side = self._look_side(g, seen, pose)
             self._aim = (math.nan,) * 6
-            return self.look(pose, posts, margins, side)
+            moved = self._move_to_see(g, seen, pose, posts)
+            if moved is not None:
+                return moved
+            v, om = self.look(pose, posts, margins, side)
+            self._looked += abs(om) * self.me.dt
+            return v, om
         v, om = self.follower(pose, v_now, self.drive.omega)
         return min(v, self._touch_cap(seen, pose)), om
 
@@ -325,14 +319,44 @@ class Racer:
         return math.sqrt(self.v_touch ** 2 + 2.0 * self.lim.a_brk * max(gap, 0.0))
 
     def _look_side(self, g: Goal | None, seen: Seen, pose) -> float:
-        """+1 to look left, -1 right: past a gate's known post, else the last side."""
-        if g is not None:
-            known = [i for i in g.beacons if seen.known[i]]
+        """+1 to look left, -1 right: past a gate's known post, else the last side --
+        chosen once per goal (turning back each time the post crosses the heading
+        would only rock the robot on the spot)."""
+        if g != self._look_goal:
+            self._look_goal, self._looked = g, 0.0
+            known = [] if g is None else [i for i in g.beacons if seen.known[i]]
             if known:
                 q = seen.pos[known[0]]
                 brg = math.atan2(q[1] - pose[1], q[0] - pose[0]) - pose[2]
                 self.look.side = math.copysign(1.0, math.remainder(brg, 2 * math.pi))
         return self.look.side
+
+    def _move_to_see(self, g: Goal | None, seen: Seen, pose, posts):
+        """(v, omega) after a whole turn round without the goal found: the rest of it
+        is hidden (behind another post, say), so drive on slowly beside its known post
+        (or ahead) for a new point of view, and turn again once there; None to turn."""
+        if self._looked < 2.0 * math.pi:
+            return None
+        if self._see_from is None:
+            known = [] if g is None else [i for i in g.beacons if seen.known[i]]
+            x, y, th = pose
+            if known:
+                q = seen.pos[known[0]]
+                dx, dy = q[0] - x, q[1] - y
+                r = max(math.hypot(dx, dy), 1e-6)
+                step = min(SEE_STEP, 0.5 * r)
+                self._see_from = (x + step * (dx - 0.5 * dy) / r, y + step * (dy + 0.5 * dx) / r)
+            else:
+                self._see_from = (x + SEE_STEP * math.cos(th), y + SEE_STEP * math.sin(th))
+        tx, ty = self._see_from
+        d = math.hypot(tx - pose[0], ty - pose[1])
+        near = len(posts) and float(np.min(np.hypot(posts[:, 0] - pose[0],
+                                                     posts[:, 1] - pose[1]))) < SEE_CLEAR
+        if d < 0.05 or near:
+            self._see_from, self._looked = None, 0.0
+            return None
+        err = math.remainder(math.atan2(ty - pose[1], tx - pose[0]) - pose[2], 2 * math.pi)
+        return CREEP * max(math.cos(err), 0.0), 3.0 * err
 
     def report(self) -> dict:
         out = self.estimator.report()
