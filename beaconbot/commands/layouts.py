@@ -49,18 +49,32 @@ def run_one(task: str, seed: int, camera: dict | None = None) -> dict:
             "n_beacons": len(sc.beacons), "n_stages": len(sc.stages)}
 
 
-def run(args) -> int:
-    tasks = [t for t in args.tasks.split(",") if t]
-    for t in tasks:
-        if t not in TASKS:
-            raise BeaconbotError(f"--tasks: unknown task {t!r}; choose from {', '.join(TASKS)}")
+def choose(text: str, allowed, flag: str, what: str) -> list[str]:
+    """The comma-separated names of `text`, each one of `allowed` (else one line)."""
+    names = [t for t in text.split(",") if t]
+    for t in names:
+        if t not in allowed:
+            raise BeaconbotError(f"{flag}: unknown {what} {t!r}; choose from {', '.join(allowed)}")
+    return names
+
+
+def seed_list(args) -> list[int]:
+    """--seeds (comma-separated) or 0..--n-1."""
     if args.n < 1:
         raise BeaconbotError(f"--n: must be >= 1, got {args.n}")
     try:
-        seeds = [int(s) for s in args.seeds.split(",")] if args.seeds else list(range(args.n))
+        return [int(s) for s in args.seeds.split(",")] if args.seeds else list(range(args.n))
+    except ValueError as err:
+        raise BeaconbotError(f"--seeds: {err}") from None
+
+
+def run(args) -> int:
+    tasks = choose(args.tasks, TASKS, "--tasks", "task")
+    seeds = seed_list(args)
+    try:
         camera = json.loads(args.camera) if args.camera else None
     except ValueError as err:
-        raise BeaconbotError(f"--seeds/--camera: {err}") from None
+        raise BeaconbotError(f"--camera: {err}") from None
     jobs = [(t, s) for t in tasks for s in seeds]
     rows = []
     quiet = args.quiet

@@ -16,7 +16,6 @@ import os
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
-from beaconbot.errors import BeaconbotError
 
 
 def _case_names():
@@ -45,21 +44,11 @@ def _job(args):
 
 def run(args) -> int:
     from beaconbot.studies.racing import AUTOPILOTS
+    from beaconbot.commands.layouts import choose, seed_list
     names = _case_names()
-    picked = [c for c in (args.cases or ",".join(names)).split(",") if c]
-    for c in picked:
-        if c not in names:
-            raise BeaconbotError(f"--cases: unknown case {c!r}; choose from {', '.join(names)}")
-    aps = [a for a in args.autopilots.split(",") if a]
-    for a in aps:
-        if a not in AUTOPILOTS:
-            raise BeaconbotError(f"--autopilots: unknown {a!r}; choose from {', '.join(AUTOPILOTS)}")
-    if args.n < 1:
-        raise BeaconbotError(f"--n: must be >= 1, got {args.n}")
-    try:
-        seeds = [int(s) for s in args.seeds.split(",")] if args.seeds else list(range(args.n))
-    except ValueError as err:
-        raise BeaconbotError(f"--seeds: {err}") from None
+    picked = choose(args.cases or ",".join(names), tuple(names), "--cases", "case")
+    aps = choose(args.autopilots, AUTOPILOTS, "--autopilots", "autopilot")
+    seeds = seed_list(args)
     jobs = [(*names[c], a, s) for s in seeds for c in picked for a in aps]
     per_seed = len(picked) * len(aps)
     command = ("beaconbot race " + (f"--cases {','.join(picked)} " if args.cases else "")
