@@ -29,6 +29,7 @@ import numpy as np
 
 from beaconbot.errors import BeaconbotError
 from beaconbot.sim.extract import extract_params
+from beaconbot.sim.limits import extract_limits
 from beaconbot.sim.model import WHEEL_BODIES, check_model, wheel_geom
 from beaconbot.sim.robot import Robot
 from beaconbot.sim.world import build_world
@@ -51,6 +52,7 @@ class BatchPhysics:
         model = self.model_raw = self.world.model
         self.ids = check_model(model)
         self.params = extract_params(model, source=self.world.source)
+        self.limits = extract_limits(model, source=self.world.source)
         self.robot = Robot(model)               # the accessors' layout, and a probe
         if not self.robot._fast:
             raise BeaconbotError("the batch needs the chassis frame at the axle midpoint "
@@ -118,6 +120,7 @@ class LanePhysics:
     def __init__(self, bp: BatchPhysics, e: int):
         self.bp, self.e = bp, e
         self.world, self.params, self.model_raw = bp.world, bp.params, bp.model_raw
+        self.limits = bp.limits
         self.robot = bp.robot
 
     def sample(self) -> tuple:
