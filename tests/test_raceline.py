@@ -167,8 +167,10 @@ def test_single_touch_matches_brute_force(robot, r, bearing):
 
 def _gate_then_behind():
     """A gate 0.8 m wide across the start's heading, then a touch 0.6 m behind it
-    (back towards the start): the robot must turn round after the gate."""
-    return [(1.5, 0.4), (1.5, -0.4), (0.9, 0.25)]
+    (back towards the start) and beyond its left post: the robot must turn round that
+    post after the gate. (The touch's beacon is dark until the gate is passed, so the
+    robot cannot see it: it stands off the way to the gate.)"""
+    return [(1.5, 0.4), (1.5, -0.4), (0.9, 0.7)]
 
 
 def test_touch_behind_gate_is_planned_clear(robot):

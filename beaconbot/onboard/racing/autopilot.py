@@ -56,8 +56,8 @@ SPIN_BELOW = 0.15
 #: known this well; a poorer range is firmed up on the way (`_parallax`)
 PROBE_SIGMA = 0.15
 #: m: how far the robot drives for a new view after a whole turn without its goal,
-#: and how near a known post that drive may take O'
-SEE_STEP, SEE_CLEAR = 0.6, 0.45
+#: and the gap ahead of its front within which a post makes it back off first
+SEE_STEP, SEE_CLEAR = 0.6, 0.15
 #: the touch speed holds from K_CAP standard deviations of range short of the estimate
 K_CAP = 2.0
 #: the aim beside a beacon whose range is poor: K_PARALLAX sigma, at most PARALLAX_MAX m
@@ -333,29 +333,44 @@ class Racer:
 
     def _move_to_see(self, g: Goal | None, seen: Seen, pose, posts):
         """(v, omega) after a whole turn round without the goal found: the rest of it
-        is hidden (behind another post, say), so drive on slowly beside its known post
-        (or ahead) for a new point of view, and turn again once there; None to turn."""
+        is hidden (behind another post, say), so drive on slowly for a new point of
+        view -- beside the goal's known post, or sideways off the nearest post (a beacon
+        just touched hides what lies beyond it) -- and turn again once there; None to
+        turn."""
         if self._looked < 2.0 * math.pi:
             return None
+        x, y, th = pose
         if self._see_from is None:
             known = [] if g is None else [i for i in g.beacons if seen.known[i]]
-            x, y, th = pose
+            near = (np.hypot(posts[:, 0] - x, posts[:, 1] - y) if len(posts)
+                    else np.zeros(0))
             if known:
                 q = seen.pos[known[0]]
                 dx, dy = q[0] - x, q[1] - y
                 r = max(math.hypot(dx, dy), 1e-6)
                 step = min(SEE_STEP, 0.5 * r)
                 self._see_from = (x + step * (dx - 0.5 * dy) / r, y + step * (dy + 0.5 * dx) / r)
+            elif len(near) and near.min() < 1.5:
+                q = posts[int(np.argmin(near))]
+                dx, dy = q[0] - x, q[1] - y
+                r = max(math.hypot(dx, dy), 1e-6)
+                self._see_from = (x - SEE_STEP * dy / r, y + SEE_STEP * dx / r)
             else:
                 self._see_from = (x + SEE_STEP * math.cos(th), y + SEE_STEP * math.sin(th))
         tx, ty = self._see_from
-        d = math.hypot(tx - pose[0], ty - pose[1])
-        near = len(posts) and float(np.min(np.hypot(posts[:, 0] - pose[0],
-                                                     posts[:, 1] - pose[1]))) < SEE_CLEAR
-        if d < 0.05 or near:
+        if math.hypot(tx - x, ty - y) < 0.05:
             self._see_from, self._looked = None, 0.0
             return None
-        err = math.remainder(math.atan2(ty - pose[1], tx - pose[0]) - pose[2], 2 * math.pi)
+        if len(posts):
+            # a post just ahead of the front: back off it first
+            c, s = math.cos(th), math.sin(th)
+            bx = c * (posts[:, 0] - x) + s * (posts[:, 1] - y)
+            by = -s * (posts[:, 0] - x) + c * (posts[:, 1] - y)
+            ahead = (bx > 0) & (bx < self.hull.x_max + SEE_CLEAR) & (
+                np.abs(by) < self.hull.half_width + 0.05)
+            if ahead.any():
+                return -CREEP, 0.0
+        err = math.remainder(math.atan2(ty - y, tx - x) - th, 2 * math.pi)
         return CREEP * max(math.cos(err), 0.0), 3.0 * err
 
     def report(self) -> dict:

@@ -10,8 +10,10 @@ knows and must not touch: the turn in place from the current pose is swept
 their margins -- just through a gate, the rear still between its posts -- the robot
 drives on straight, slowly, until the turn is clear. That is the post-gate manoeuvre:
 the hull's rear (0.19 m behind O' on the shipped robot) never swings into a post. Where
-the nearest post is ahead (a beacon just touched, kept clear too: the camera on its mast
-at the rear would otherwise look out from inside its lamp) the robot backs off instead.
+the margins forbid a turn both ways, the hull itself is checked (the contact distance);
+where even that is not clear, the robot drives on or backs off, whichever way has the
+more room in its lane (a beacon just touched, kept clear too, is backed off: the camera
+on its mast at the rear would otherwise look out from inside its lamp).
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ import math
 
 import numpy as np
 
+from beaconbot.config.arena import BEACON_RADIUS, CONTACT_DISTANCE
 from beaconbot.geometry import Footprint
 from beaconbot.params import DriveLimits
 from beaconbot.raceline.clearance import seg_clearance
@@ -55,23 +58,32 @@ class Look:
     def __call__(self, pose, posts, margins, side: float | None = None) -> tuple[float, float]:
         """(v, omega) to look towards side (+1 left, -1 right; default `self.side`)."""
         s = self.side if side is None else side
-        if self.clear(pose, posts, margins, s):
-            return 0.0, s * self.omega
-        if self.clear(pose, posts, margins, -s):
-            return 0.0, -s * self.omega
+        # the margins first; where neither way is clear with them, the hull itself
+        # (the judges' contact distance and a centimetre): a turn the uncertainty
+        # margins forbid may still be clear, and driving on may not be
+        for m in (margins, np.minimum(margins, CONTACT_DISTANCE + 0.01)):
+            if self.clear(pose, posts, m, s):
+                return 0.0, s * self.omega
+            if self.clear(pose, posts, m, -s):
+                return 0.0, -s * self.omega
         return self.away(pose, posts), 0.0
 
-    @staticmethod
-    def away(pose, posts) -> float:
-        """m/s: CREEP straight away from the nearest post -- on past one beside or behind
-        the hull (through a gate), back off one ahead (just touched: a turn in place there
-        would swing the rear, camera mast and all, into it)."""
+    def away(self, pose, posts) -> float:
+        """m/s: CREEP straight on or back, whichever way has the more room before a post
+        in the hull's lane (on through a gate, whose posts are beside it; back off a
+        beacon just touched: a turn in place there would swing the rear, camera mast
+        and all, into it); on where no post is in the lane."""
         posts = np.asarray(posts, float).reshape(-1, 2)
         x, y, th = pose
-        dx, dy = posts[:, 0] - x, posts[:, 1] - y
-        j = int(np.argmin(np.hypot(dx, dy)))
-        ahead = math.cos(th) * dx[j] + math.sin(th) * dy[j]
-        return -CREEP if ahead > 0.0 else CREEP
+        c, s = math.cos(th), math.sin(th)
+        bx = c * (posts[:, 0] - x) + s * (posts[:, 1] - y)
+        by = -s * (posts[:, 0] - x) + c * (posts[:, 1] - y)
+        lane = np.abs(by) < self.hull.half_width + BEACON_RADIUS + CONTACT_DISTANCE
+        ahead = bx[lane & (bx > 0)] - self.hull.x_max
+        behind = -bx[lane & (bx <= 0)] + self.hull.x_min
+        room_on = float(ahead.min()) if len(ahead) else math.inf
+        room_back = float(behind.min()) if len(behind) else math.inf
+        return CREEP if room_on >= room_back else -CREEP
 
 
 __all__ = ["Look", "CREEP"]
