@@ -84,7 +84,7 @@ def _run(args, caught: list[str]) -> int:
 
     if args.seed is not None and args.seed < 0:
         raise BeaconbotError(f"--seed: must be >= 0, got {args.seed}")
-    sc = with_autopilot(load_scenario(args.scenario), args.autopilot)
+    sc = with_autopilot(load_scenario(args.scenario), getattr(args, "autopilot", None))
     folder = OutputFolder(args.out, EPISODE_OUTPUTS).check()
     # the whole set-up (model, timing, parts) before anything is written: bad input in it
     # is one line and exit 2 with the folder untouched
