@@ -14,8 +14,8 @@ import sys
 from beaconbot.errors import BeaconbotError
 
 # Order is the order `beaconbot --help` lists them in.
-COMMANDS = ["demo", "run", "play", "plot", "validate", "montecarlo", "layouts", "view", "bench",
-            "sweep"]
+COMMANDS = ["demo", "run", "play", "plot", "validate", "montecarlo", "layouts", "race", "view",
+            "bench", "sweep"]
 
 EPILOG = """examples:
   beaconbot demo                      the main job: reference models, validation, an episode

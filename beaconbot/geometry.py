@@ -11,7 +11,8 @@ Frames and sign conventions (docs/estimation.md):
 - The robot's hull seen from above is a rectangle in the body frame: `Footprint`
   (computed from the MJCF by `beaconbot.sim.world`).
 - Tours through points in the body frame (the heap's visiting order and its lower
-  bound): `tour_cost`, `plan_order`, in `beaconbot.tours` (re-exported here).
+  bound): `tour_cost`, `plan_order`, `ranked_orders`, in `beaconbot.tours` (re-exported
+  here).
 
 Nothing here imports MuJoCo; units are metres, seconds and radians.
 """
@@ -23,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from beaconbot.tours import _all_tour_costs, plan_order, tour_cost  # noqa: F401
+from beaconbot.tours import _all_tour_costs, plan_order, ranked_orders, tour_cost  # noqa: F401
 
 
 def wrap_angle(a):

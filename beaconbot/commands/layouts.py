@@ -52,11 +52,31 @@ def run_one(task: str, seed: int, camera: dict | None = None) -> dict:
             "n_beacons": len(sc.beacons), "n_stages": len(sc.stages)}
 
 
+def choose(text: str, allowed, flag: str, what: str) -> list[str]:
+    """The comma-separated names of `text`, each one of `allowed` (else one line)."""
+    names = [t for t in text.split(",") if t]
+    for t in names:
+        if t not in allowed:
+            raise BeaconbotError(f"{flag}: unknown {what} {t!r}; choose from {', '.join(allowed)}")
+    return names
+
+
+def seed_list(args) -> list[int]:
+    """--seeds (comma-separated, each >= 0) or 0..--n-1."""
+    if args.n < 1:
+        raise BeaconbotError(f"--n: must be >= 1, got {args.n}")
+    try:
+        seeds = [int(s) for s in args.seeds.split(",")] if args.seeds else list(range(args.n))
+    except ValueError as err:
+        raise BeaconbotError(f"--seeds: {err}") from None
+    bad = [s for s in seeds if not 0 <= s < 2**63]
+    if bad:
+        raise BeaconbotError(f"--seeds: must be >= 0, got {bad[0]}")
+    return seeds
+
+
 def run(args) -> int:
-    tasks = [t for t in args.tasks.split(",") if t]
-    for t in tasks:
-        if t not in TASKS:
-            raise BeaconbotError(f"--tasks: unknown task {t!r}; choose from {', '.join(TASKS)}")
+    tasks = choose(args.tasks, TASKS, "--tasks", "task")
     seeds, camera = _seeds_and_camera(args, tasks)
     folder = OutputFolder(args.out, ("layouts.csv", "layouts.md")).check()
     with folder:
@@ -76,17 +96,9 @@ def _seeds_and_camera(args, tasks: list[str]) -> tuple[list[int], dict | None]:
     from beaconbot.config.checker import ScenarioError
     from beaconbot.studies.layouts import random_layout
 
-    if args.n < 1:
-        raise BeaconbotError(f"--n: must be >= 1, got {args.n}")
     if args.jobs < 1:
         raise BeaconbotError(f"--jobs: must be >= 1, got {args.jobs}")
-    try:
-        seeds = [int(s) for s in args.seeds.split(",")] if args.seeds else list(range(args.n))
-    except ValueError as err:
-        raise BeaconbotError(f"--seeds: {err}") from None
-    bad = [s for s in seeds if not 0 <= s < 2**63]
-    if bad:
-        raise BeaconbotError(f"--seeds: must be >= 0, got {bad[0]}")
+    seeds = seed_list(args)
     camera = None
     if args.camera:
         try:

@@ -85,7 +85,8 @@ def _bank(scenario, me, geom, planner):
 
 def _tracker(scenario, me, geom, planner, associator=None):
     """The anonymous-bearings tracker; the planner's search slowed so that a lamp stays
-    in view for the tracker's M-of-N confirmation."""
+    in view for the tracker's M-of-N confirmation (planner: the paper's planner; None:
+    no such planner)."""
     from beaconbot.onboard.tracking.tracker import Tracker
     check_anonymous(scenario)
     cfg, cam = me.control, scenario.camera
@@ -96,14 +97,17 @@ def _tracker(scenario, me, geom, planner, associator=None):
                       p_detect=min(max(cam.detection_probability, 0.05), 0.99),
                       clutter_density=max(cam.clutter_rate, 0.1) / (2 * geom.half_fov),
                       associator=associator or lookup(ASSOCIATORS, cfg.associator)())
-    search_omega = 2 * geom.half_fov * cam.rate_hz / (2 * (tracker.confirm[1] + 2))
-    planner.SEARCH_PSI = min(planner.SEARCH_PSI, search_omega / cfg.k_psi)
+    if planner is not None:
+        planner.SEARCH_PSI = min(planner.SEARCH_PSI, search_omega(tracker, geom, cam.rate_hz)
+                                 / cfg.k_psi)
     return tracker
 
 
 def tracked_beacons(scenario, me, geom, planner, associator=None):
     """The tracker and its binding, for anonymous bearings; associator: an object with
-    the associator's method (default: `[control] associator` from the registry)."""
+    the associator's method (default: `[control] associator` from the registry);
+    planner: the paper's planner, whose search turn is slowed for the tracker (None: no
+    such planner)."""
     from beaconbot.onboard.tracking.binding import TrackerEstimates
     from beaconbot.onboard.tracking.estimator import TrackedBeacons
     tracker = _tracker(scenario, me, geom, planner, associator)
@@ -127,6 +131,12 @@ def map_builder(scenario, me, geom, planner, bank=None, associator=None):
     tracker = _tracker(scenario, me, geom, planner, associator)
     planner.LOOK_PSI = min(planner.LOOK_PSI, planner.SEARCH_PSI)
     return MapBuilder(lm, tracker=tracker)
+
+
+def search_omega(tracker, geom, rate_hz: float) -> float:
+    """rad/s: the fastest turn that keeps a beacon in view for the tracker's M-of-N
+    confirmation (about N frames, twice over): fov * rate / (2 (N + 2))."""
+    return 2 * geom.half_fov * rate_hz / (2 * (tracker.confirm[1] + 2))
 
 
 def _active(scenario, me, geom):

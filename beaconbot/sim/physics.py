@@ -41,6 +41,7 @@ with warnings.catch_warnings():
 from beaconbot.config.load import ScenarioError
 from beaconbot.config.schema import ControlConfig, Scenario
 from beaconbot.sim.extract import extract_params
+from beaconbot.sim.limits import extract_limits
 from beaconbot.sim.model import WHEEL_BODIES, wheel_geom
 from beaconbot.sim.robot import Robot
 from beaconbot.sim.sight import Sight
@@ -90,6 +91,8 @@ class Physics(_DMPhysics):
         model = self.model_raw = world.dynamics or world.model     # what is stepped
         self.robot = Robot(model, self.data.ptr)
         self.params = extract_params(model, source=world.source)
+        #: the robot's DriveLimits, from the model as built (before any fault acts)
+        self.limits = extract_limits(model, source=world.source)
         self._m, self._d = model, self.data.ptr
         self.sight = Sight(world, self._d)
         #: the robot as the camera sees it: its poses in the whole arena's data
