@@ -43,3 +43,14 @@ def test_version_names_the_installed_package(capsys):
         main(["--version"])
     assert exit_.value.code == 0
     assert capsys.readouterr().out.strip() == f"beaconbot {version('beaconbot')}"
+
+
+def test_run_of_an_estimate_scenario_prints_each_filters_final_error(tmp_path, capsys):
+    from pathlib import Path
+    fig6 = Path(__file__).resolve().parents[1] / "scenarios" / "fig6-spin.toml"
+    assert main(["run", str(fig6), "--out", str(tmp_path / "f6")]) == 0
+    out = capsys.readouterr().out
+    assert "final estimate error per beacon (% of its true range):" in out
+    lines = [x.strip() for x in out.splitlines() if x.startswith("  ")]
+    assert any(x.startswith("mpekf (drives): 0: ") and x.endswith(" %") for x in lines)
+    assert {x.split(":")[0].split()[0] for x in lines} >= {"paper", "ekf", "ukf", "mpekf"}

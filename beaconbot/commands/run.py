@@ -133,11 +133,28 @@ def _run(args, caught: list[str]) -> int:
         print(f"outputs: {args.out}/summary.json, trajectory.csv, measurements.csv, estimates.csv")
         for label, path in media:
             print(f"{label}: {path}")
+        for line in _estimation_lines(rec):
+            print(line)
     if not summary["success"]:
         print(f"beaconbot: {sc.name}: the task was not achieved: {summary['failure']}",
               file=sys.stderr)
         return 1
     return 0
+
+
+def _estimation_lines(rec) -> list[str]:
+    """For a task that locates beacons (its rules have `located`: task estimate), each
+    recorded filter's final error per beacon in % of the beacon's true range."""
+    located = getattr(rec.rules, "located", None)
+    if located is None or not len(rec.estimates):
+        return []
+    lines = ["final estimate error per beacon (% of its true range):"]
+    for name in dict.fromkeys(row[2] for row in rec.estimates):
+        errs = [f"{i}: " + ("never estimated" if e is None else f"{100 * e / r:.2f} %")
+                for i, e, r in located(rec, name)]
+        drives = " (drives)" if name == rec.control.filter else ""
+        lines.append(f"  {name}{drives}: " + ", ".join(errs))
+    return lines
 
 
 def _warn_ignored(sc, episode) -> None:

@@ -32,12 +32,13 @@ class EstimateReferee(Referee):
 class EstimateRules(TaskRules):
     referee_class = EstimateReferee
 
-    def located(self, rec) -> list[tuple[int, float | None, float]]:
-        """(beacon, final error of the driving filter (m; None: never estimated), true
-        range (m)) per beacon, at the last estimate row of each."""
+    def located(self, rec, filter_name: str | None = None) -> list[tuple[int, float | None, float]]:
+        """(beacon, final error of the driving filter -- or of `filter_name` -- (m; None:
+        never estimated), true range (m)) per beacon, at the last estimate row of each."""
+        name = filter_name or rec.control.filter
         last: dict[int, tuple] = {}
         for row in rec.estimates:
-            if row[2] == rec.control.filter:
+            if row[2] == name:
                 last[row[1]] = row
         out = []
         for i, b in enumerate(self.sc.beacons):
