@@ -118,8 +118,9 @@ def test_swept_clearance_equals_dense_sweep(robot, kind, length, turn, posts):
     for g, d in zip(got, dense):
         if math.isfinite(g):
             # never more clearance than there is, beyond the arcs' and spins' sampling
-            # (exact for lines); within it either way
-            assert g <= d + (1e-9 if kind == LINE else 0.002)
+            # (exact for lines; up to the 5 mm the bound's margin allows for it,
+            # tasks.base.BOUND_MARGIN); within it either way
+            assert g <= d + (1e-9 if kind == LINE else 0.005)
             assert g >= d - 0.01
         else:
             assert d > reach - hull.half_width - 1.0   # only far posts are skipped

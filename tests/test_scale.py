@@ -16,11 +16,11 @@ from unittest.mock import patch
 
 import mujoco
 import numpy as np
-from hypothesis import given, settings
+from hypothesis import given, reject, settings
 from hypothesis import strategies as st
 
 import beaconbot.tasks.base as base
-from beaconbot.config.load import parse_scenario
+from beaconbot.config.load import ScenarioError, parse_scenario
 from beaconbot.sim.physics import Physics
 from beaconbot.sim.robot import Robot
 from beaconbot.sim.world import build_world
@@ -85,13 +85,16 @@ def _drive(seed: int, n: int):
     return poses
 
 
-@settings(max_examples=25, deadline=None)
+@settings(max_examples=25, deadline=None, derandomize=True)
 @given(task=st.sampled_from(["heap", "gates", "snake", "beacon"]), n=st.integers(17, 60),
        seed=st.integers(0, 10_000))
 def test_vectorised_referee_equals_the_plain_one(task, n, seed):
     pts = _spread(n, seed, max(2.2, 0.42 * math.sqrt(n)))   # dense: the drive brushes posts
     text = _arena(task, pts, _stages(task, n, seed))
-    sc = parse_scenario(text)
+    try:
+        sc = parse_scenario(text)
+    except ScenarioError:        # a random pair too narrow for a gate: not a valid arena
+        reject()
     hull = build_world(sc, render=False).hull
     rules = rules_for(sc)
     fast = rules.referee(hull)

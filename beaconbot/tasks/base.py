@@ -33,6 +33,8 @@ from beaconbot.raceline.legs import gate_leg, touch_leg
 #: m: the clearance the minimum-time bound keeps from a post it must not touch: the
 #: judges' CONTACT_DISTANCE and what sampling the swept hull every 2 cm may miss
 BOUND_MARGIN = CONTACT_DISTANCE + 0.005
+#: arenas with more beacons than this get no minimum-time bound (TaskRules.min_time_bound)
+MIN_TIME_MAX_BEACONS = 30
 #: the minimum-time bounds computed, by layout (TaskRules.min_time_bound)
 _BOUNDS: dict = {}
 
@@ -332,7 +334,12 @@ class TaskRules:
         path through the task's goals that keeps the hull off every post it must not
         touch, at the speed profile the robot's limits allow (`raceline.course.solve`:
         touches at `raceline.legs.touch_speed` at most, from rest at the start pose);
-        None for a task without a goal. Memoised per layout."""
+        None for a task without a goal, and beyond MIN_TIME_MAX_BEACONS beacons (the
+        solver's cost grows faster than the arena: 100 beacons take about 30 s, so a
+        large arena would spend minutes on its bound after the run). Memoised per
+        layout."""
+        if len(self.sc.beacons) > MIN_TIME_MAX_BEACONS:
+            return None
         key = (type(self).__name__, self.sc.robot.start, self.sc.laps,
                tuple(b.pos for b in self.sc.beacons), tuple(s.beacons for s in self.sc.stages),
                hull, limits)
