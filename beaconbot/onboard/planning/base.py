@@ -28,6 +28,18 @@ from beaconbot.geometry import Footprint, touch_reach
 from beaconbot.onboard.belief import Estimates
 
 
+def lit_stage(lit: set, stages, current: int) -> int | None:
+    """Where only the current stage is lit (tasks beacon and gates): the stage holding
+    every beacon seen lit, the nearest to `current` first; None when none is seen or no
+    stage holds them all."""
+    if not lit:
+        return None
+    for j in sorted(range(len(stages)), key=lambda j: abs(j - current)):
+        if lit <= set(stages[j].beacons):
+            return j
+    return None
+
+
 @dataclass
 class Planner:
     """Turns estimates into a heading error psi (rad) and a speed scale (base: stop).
@@ -199,17 +211,10 @@ class Planner:
         sees which ones are: if what it sees lit right now belongs to another stage, that
         one is the current stage (a wrongly believed -- or missed -- completion)."""
         seen = {i for i in range(len(est.last_seen)) if t - est.last_seen[i] < self.SEEN_RECENTLY}
-        if not seen:
-            return
-        stages = self.scenario.stages
-        if self.stage < len(stages) and seen <= set(stages[self.stage].beacons):
-            return
-        for j in sorted(range(len(stages)), key=lambda j: abs(j - self.stage)):
-            if seen <= set(stages[j].beacons):
-                if j != self.stage:
-                    self.stage = j
-                    self._gate_prev_x = None
-                return
+        j = lit_stage(seen, self.scenario.stages, self.stage)
+        if j is not None and j != self.stage:
+            self.stage = j
+            self._gate_prev_x = None
 
 
 __all__ = ["Planner"]

@@ -28,6 +28,7 @@ from typing import NamedTuple
 import numpy as np
 
 from beaconbot.geometry import ranked_orders
+from beaconbot.onboard.planning.base import lit_stage
 from beaconbot.raceline.legs import front_reach
 
 #: s a bearing stays "recent" (a lamp seen this recently is lit)
@@ -160,23 +161,18 @@ class RaceCourse:
         touched since) tell the stage."""
         lit = {i for i in range(self.n) if t - seen.last_seen[i] < RECENT
                and not (i in self.touched and seen.last_seen[i] <= self.touched_at[i] + RECENT)}
-        if not lit:
+        j = lit_stage(lit, self.sc.stages, self.stage)
+        if j is None or j == self.stage:
             return
         stages = self.sc.stages
-        if self.stage < len(stages) and lit <= set(stages[self.stage].beacons):
-            return
-        for j in sorted(range(len(stages)), key=lambda j: abs(j - self.stage)):
-            if lit <= set(stages[j].beacons):
-                if j != self.stage:
-                    for k in range(self.stage, j):       # stages skipped: done
-                        for i in stages[k].beacons:
-                            if len(stages[k].beacons) == 1:
-                                self.touched.add(i)
-                                self.touched_at.setdefault(i, t)
-                    self.stage = j
-                    self._side = None
-                    self.changed = True
-                return
+        for k in range(self.stage, j):       # stages skipped: done
+            for i in stages[k].beacons:
+                if len(stages[k].beacons) == 1:
+                    self.touched.add(i)
+                    self.touched_at.setdefault(i, t)
+        self.stage = j
+        self._side = None
+        self.changed = True
 
     def _segment(self, g: Goal, seen: Seen):
         """(a, b, sense or None) of the segment goal g crosses, odometry frame."""
