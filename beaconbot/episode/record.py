@@ -13,7 +13,9 @@ axle midpoint, heading; v, omega in the body frame).
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
@@ -107,7 +109,11 @@ class EpisodeRecord:
     camera_d: float = 0.0
     rejected: dict = field(default_factory=dict)
     lower_bound: float | None = None              # s, TaskRules.lower_bound (cruise speed)
-    min_time: float | None = None                 # s, TaskRules.min_time_bound
+    # () -> s, TaskRules.min_time_bound for this layout. Called on the first use of
+    # min_time (the summary), not at the episode's end: the bound scores the layout
+    # (0.3-2.5 s of solver for a shipped scenario, memoised per layout) and is no part of
+    # the closed loop, so a caller that never asks for it never pays for it.
+    bound: Callable[[], float | None] | None = None
     faults: list = field(default_factory=list)    # what was injected and what it did
     reacquired: int = 0                           # driving-filter tracks restarted
     active: dict | None = None                    # [control] active: what the planner drove
@@ -119,6 +125,11 @@ class EpisodeRecord:
     traction: np.ndarray | None = None            # (K, 2) tyre friction use (NaN: not sampled)
     rules: object = None                          # the task's rules (beaconbot.tasks)
     first_row: int = 0                            # step of traj[0] (> 0: earlier rows streamed out)
+
+    @cached_property
+    def min_time(self) -> float | None:
+        """s: the minimum-time bound of the task on this layout (None: no bound)."""
+        return None if self.bound is None else self.bound()
 
     def map_quality(self) -> dict | None:
         """Task map: the map scored against the truth (tasks.map.MapRules.quality)."""

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from functools import partial
 
 import numpy as np
 
@@ -195,7 +196,8 @@ class EpisodeTask(control.Task):
                             camera_d=self.camera_d, rules=self.rules,
                             lower_bound=self.rules.lower_bound(
                                 touch_reach(hull), self.cfg.v_max, self.cfg.omega_max),
-                            min_time=self.rules.min_time_bound(hull, self.physics.limits))
+                            bound=partial(self.rules.min_time_bound, hull,
+                                          self.physics.limits))
         self.rec.close(rec, self.k, self.shown)
         rec.images = self.images
         rec.map_rows = robot.get("map")

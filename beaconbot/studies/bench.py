@@ -10,8 +10,9 @@ peak resident memory is its own and one section's caches do not speed up the nex
 - geometric: the closed loop (`episode.loop.run_episode`) on a scenario with the geometric
              camera: simulated s per wall s, and that as a fraction of the bare-physics
              limit at the same timestep (steps/s x timestep), measured just before it in
-             the same process. A cProfile pass follows (not timed) and its top entries
-             land in bench.json.
+             the same process. After a warm-up episode, five (episode, replay) pairs,
+             interleaved: the median pair's figures. A cProfile pass follows (not timed)
+             and its top entries land in bench.json.
 - pixels:    the same with `[camera] mode = "pixels"` (160 x 120 render at the scenario's
              rate), against real time and against the bare-physics limit.
 - montecarlo: `montecarlo.run_montecarlo` of the Fig. 6 scenario (estimator only, no
@@ -76,6 +77,7 @@ class BenchConfig:
 
     physics_steps: int = 100_000
     geometric_duration: float | None = None     # s of simulated time (None: the scenario's)
+    geometric_rounds: int = 5       # (episode, replay) pairs after a warm-up; the median
     pixels_duration: float = 20.0
     mc_runs: int = 10_000
     mc_reference_episodes: int = 2
@@ -107,7 +109,8 @@ class BenchConfig:
                    batch_duration=1.0, batch_rounds=1, batch_estimate_duration=1.0,
                    batch_estimate_one_by_one=4, batch_loop_rounds=1, outputs_long_s=12.0,
                    outputs_short_s=3.0, outputs_rounds=1, soak_s=30.0, soak_short_s=3.0,
-                   beacon_sizes=(5, 50), beacon_sim_s=1.0, startup_rounds=1)
+                   beacon_sizes=(5, 50), beacon_sim_s=1.0, startup_rounds=1,
+                   geometric_rounds=1)
 
 
 # --------------------------------------------------------------------------- helpers
@@ -199,13 +202,40 @@ def _section_physics(cfg: BenchConfig) -> dict:
     return bare_physics(world.dynamics, cfg.physics_steps)     # the model that is stepped
 
 
-def _closed_loop(sc, cfg_steps: int, *, profile: bool = False) -> dict:
-    """One run_episode of sc timed, against bare mj_step replaying its voltages in the
-    same process (and with constant voltages); the loop alone from the progress ticks."""
+def _closed_loop(sc, cfg_steps: int, *, profile: bool = False, rounds: int = 1) -> dict:
+    """run_episode of sc timed, against bare mj_step replaying its voltages in the same
+    process (and with constant voltages); the loop alone from the progress ticks.
+
+    rounds > 1: a first episode warms the process (imports, first-use caches: the start-up
+    section measures those), then `rounds` pairs of (episode, replay) interleaved; the
+    figures are those of the round with the median fraction of physics, so that a burst
+    of load on a shared machine moves one round, not the figure. The cold first episode's
+    wall time is kept (cold_wall_s)."""
     from beaconbot.episode.loop import run_episode
     from beaconbot.sim.world import build_world
 
     model = build_world(sc).dynamics          # the model that is stepped
+    cold = None
+    if rounds > 1:
+        t0 = time.perf_counter()
+        run_episode(sc)
+        cold = time.perf_counter() - t0
+    outs = [_closed_loop_round(sc, model, cfg_steps) for _ in range(max(1, rounds))]
+    outs.sort(key=lambda o: o["fraction_of_physics"])
+    out = outs[len(outs) // 2]
+    out.update(rounds=len(outs), fractions_of_physics=[o["fraction_of_physics"] for o in outs])
+    if cold is not None:
+        out["cold_wall_s"] = cold
+    out["constant_voltage_physics"] = bare_physics(model, cfg_steps, out["nsub"])
+    if profile:
+        out["profile"] = profile_episode(sc)
+    return out
+
+
+def _closed_loop_round(sc, model, cfg_steps: int) -> dict:
+    """One timed run_episode of sc and the bare mj_step replay of its voltages."""
+    from beaconbot.episode.loop import run_episode
+
     ticks = []          # (sim s, wall s) about once per simulated second: the loop alone
     t0 = time.perf_counter()
     rec = run_episode(sc, progress=lambda t: ticks.append((t, time.perf_counter())))
@@ -217,14 +247,11 @@ def _closed_loop(sc, cfg_steps: int, *, profile: bool = False) -> dict:
     out = dict(reference=ref, sim_s=sim, wall_s=wall, sim_per_wall=sim / wall,
                physics_limit_sim_per_wall=limit, fraction_of_physics=(sim / wall) / limit,
                stop_reason=rec.stop_reason, success=rec.summary()["success"],
-               control_steps=len(rec.traj) - 1,
-               constant_voltage_physics=bare_physics(model, cfg_steps, nsub))
+               control_steps=len(rec.traj) - 1, nsub=nsub)
     if len(ticks) >= 2:     # without the set-up (world compile, parameters, renderer)
         (s0, w0), (s1, w1) = ticks[0], ticks[-1]
         out["loop_sim_per_wall"] = (s1 - s0) / (w1 - w0)
         out["setup_wall_s"] = ticks[0][1] - t0 - ticks[0][0] / out["loop_sim_per_wall"]
-    if profile:
-        out["profile"] = profile_episode(sc)
     return out
 
 
@@ -257,7 +284,7 @@ def _section_geometric(cfg: BenchConfig) -> dict:
     sc = load_scenario(GEOMETRIC_SCENARIO)
     if cfg.geometric_duration is not None:
         sc = replace(sc, duration=min(sc.duration, cfg.geometric_duration))
-    out = _closed_loop(sc, cfg.physics_steps, profile=True)
+    out = _closed_loop(sc, cfg.physics_steps, profile=True, rounds=cfg.geometric_rounds)
     out["scenario"] = sc.name
     return out
 

@@ -156,10 +156,7 @@ class Referee:
         the exact value would (both lie above the floor). So the cost per step is one
         pass over the arena plus the few posts near the hull."""
         if self.n <= VECTOR_BEYOND:
-            pts = beacons_world.tolist()
-            if self._all_far(pts, pose):
-                return None
-            return np.array(self._clearances(pts, pose))
+            return self._clearances_near_plain(beacons_world.tolist(), pose)
         x, y = float(pose[0]), float(pose[1])
         bound = (np.hypot(beacons_world[:, 0] - x, beacons_world[:, 1] - y)
                  - self._hull_reach - BEACON_RADIUS)
@@ -172,6 +169,22 @@ class Referee:
             return None
         bound[near] = self._clearances(beacons_world[near].tolist(), pose)
         return bound
+
+    def _clearances_near_plain(self, pts, pose) -> np.ndarray | None:
+        """`_clearances_near` for a small arena, in plain floats: the bound of every post
+        against one floor (min_clearance, at least 2 * CONTACT_DISTANCE: the highest of
+        the per-post floors, so every post the numpy pass would judge exactly is judged
+        exactly here too), the exact clearance where the bound is not above it."""
+        reach = self._hull_reach
+        x, y = float(pose[0]), float(pose[1])
+        floor = max(self.min_clearance, 2 * CONTACT_DISTANCE)
+        bound = [math.hypot(bx - x, by - y) - reach - BEACON_RADIUS for bx, by in pts]
+        near = [i for i, b in enumerate(bound) if b <= floor]
+        if not near:
+            return None if not self._any_contact else np.array(bound)
+        for i, c in zip(near, self._clearances([pts[i] for i in near], pose)):
+            bound[i] = c
+        return np.array(bound)
 
     def _clearances(self, pts, pose) -> list[float]:
         """Exact clearances (m) of the posts from the hull, plain floats (the footprint in
@@ -203,21 +216,6 @@ class Referee:
                 self._goal_touched(t, int(i))
             elif self.judges_collisions and not self.touched[i]:
                 self.events.append(Event(t, "collision", [int(i)]))
-
-    def _all_far(self, pts, pose) -> bool:
-        """Fast path (plain floats): True when no beacon can be within contact of the hull
-        and none can lower min_clearance -- then the exact footprint test is skipped.
-        Lower bound of the clearance: distance to O' minus the hull's reach from O' minus
-        the post radius. pts: the beacons' positions as a list of (x, y)."""
-        if self._any_contact:
-            return False
-        reach = self._hull_reach
-        x, y = float(pose[0]), float(pose[1])
-        floor = max(self.min_clearance, 2 * CONTACT_DISTANCE)
-        for bx, by in pts:
-            if math.hypot(bx - x, by - y) - reach - BEACON_RADIUS <= floor:
-                return False
-        return True
 
     def _check_gate(self, t, beacons_world, pose, prev_pose) -> None:
         if not (self.has_gates and self.stage < len(self.sc.stages)):

@@ -94,9 +94,9 @@ class BeaconRules(StagedRules):
 class BeaconRefereeN:
     """`StageReferee`'s twin for task beacon, N episodes at once (the batch engine).
 
-    The same judging on the same footprint test, vectorised; its fast path
-    (`Referee._all_far`) is skipped -- the full footprint test gives the same events and
-    min_clearance whenever the fast path would have skipped it."""
+    The same judging on the same footprint test, vectorised; the scalar referee's
+    shortcut (`Referee._clearances_near`: the exact test only for posts near the hull) is
+    skipped -- the full footprint test gives the same events and min_clearance."""
 
     def __init__(self, scenario: Scenario, hull, n: int):
         self.hull, self.N = hull, n

@@ -31,6 +31,7 @@ from beaconbot.config.names import FILTERS, lookup
 from beaconbot.geometry import pose_compose
 from beaconbot.onboard.belief import Estimates
 from beaconbot.onboard.estimation.core import prior_from_bearing
+from beaconbot.onboard.estimation.filters import predict_together
 from beaconbot.onboard.estimation.moving import MovingBeaconEKF
 
 #: chi2(1) quantile 0.999: a bearing whose innovation^2/S exceeds it is an outlier.
@@ -86,10 +87,8 @@ class FilterBank:
         if not obs.bearings:
             return []
         Phi, u = odo.pending()
-        for fl in self.filters.values():
-            for f in fl:
-                if f is not None:
-                    f.predict_transition(Phi, u)
+        for fl in self.filters.values():      # every beacon's filter in one pass
+            predict_together([f for f in fl if f is not None], Phi, u)
         odo.take()
         rows = []
         for m in obs.bearings:

@@ -46,6 +46,11 @@ class BatchFilter:
     name = "base"
     #: the arrays that hold the N rows' state (what `keep_rows` / `set_rows` touch)
     STATE = ("x", "P")
+    #: the arrays `_predict` reads and writes, all (N, ...) row by row, nothing else of
+    #: the filter but `camera`: filters of one class and camera can then be predicted as
+    #: one stack of rows (`predict_together`); None (a subclass that does not say): one
+    #: at a time
+    PREDICT_STATE: tuple[str, ...] | None = None
 
     def __init__(self, mean, cov, camera: CameraGeometry, *, gate_nis: float | None = None):
         self.camera = camera
@@ -154,6 +159,7 @@ class PaperBatch(BatchFilter):
     """
 
     name = "paper"
+    PREDICT_STATE = ("x", "P")
 
     def _predict(self, phi, u):
         self.x = _apply_phi(phi, self.x) + u
@@ -190,6 +196,7 @@ class EKFBatch(BatchFilter):
     prediction, angle-wrapped innovation, Joseph-form covariance (as filterpy's EKF)."""
 
     name = "ekf"
+    PREDICT_STATE = ("x", "P")
 
     def _predict(self, phi, u):
         self.x = _apply_phi(phi, self.x) + u
@@ -221,6 +228,7 @@ class UKFBatch(BatchFilter):
     linear, so the unscented predict equals Phi x + u, Phi P Phi^T (done exactly here)."""
 
     name = "ukf"
+    PREDICT_STATE = ("x", "P")
 
     def __init__(self, mean, cov, camera, *, gate_nis=None, alpha=1.0, beta=2.0, kappa=1.0):
         super().__init__(mean, cov, camera, gate_nis=gate_nis)
@@ -286,6 +294,7 @@ class MPEKFBatch(BatchFilter):
 
     name = "mpekf"
     STATE = ("q", "Q")
+    PREDICT_STATE = ("q", "Q")
     RHO_MIN = 1e-4  # 1/m: ranges beyond 10 km are clamped
 
     def _init(self, mean, cov):
@@ -360,6 +369,38 @@ class MPEKFBatch(BatchFilter):
         Q = IKH @ self.Q @ np.swapaxes(IKH, -1, -2) + sigma ** 2 * K[:, :, None] * K[:, None, :]
         self.q = np.where(m[:, None], q, self.q)
         self.Q = np.where(m[:, None, None], _sym(Q), self.Q)
+
+
+def predict_together(filters: list, phi, u) -> None:
+    """`predict_transition(phi, u)` of every filter in `filters` (a bank's filters, one
+    per beacon): those of one class (with PREDICT_STATE) and one camera are stacked into
+    one filter of all their rows, predicted in one numpy pass and split back -- the
+    arithmetic of each row is that of its own filter, the cost is one pass instead of one
+    per beacon. Shared (2, 2) phi and (2,) u only."""
+    phi, u = np.asarray(phi, float), np.asarray(u, float)
+    groups: dict[tuple, list] = {}
+    for f in filters:
+        names = getattr(f, "PREDICT_STATE", None)
+        if names is None or len(filters) == 1 or np.ndim(f.camera.offset_d) != 0:
+            f.predict_transition(phi, u)
+        else:
+            groups.setdefault((type(f), id(f.camera)), []).append(f)
+    for group in groups.values():
+        f0 = group[0]
+        if len(group) == 1:
+            f0.predict_transition(phi, u)
+            continue
+        stack = copy.copy(f0)
+        names = f0.PREDICT_STATE
+        for n in names:
+            setattr(stack, n, np.concatenate([getattr(f, n) for f in group]))
+        stack.predict_transition(phi, u)
+        at = 0
+        for f in group:
+            k = getattr(f, names[0]).shape[0]
+            for n in names:
+                setattr(f, n, getattr(stack, n)[at:at + k])
+            at += k
 
 
 def make_batch_filter(name: str, mean, cov, camera: CameraGeometry, **opts) -> BatchFilter:
