@@ -28,6 +28,8 @@ import numpy as np
 
 #: up to this many points plan_order searches every order
 EXACT_UP_TO = 8
+#: m: the least saving of a local-search move (`plan_order`'s min_gain); below, rounding
+MIN_GAIN = 1e-12
 _PERMS: dict[int, np.ndarray] = {}
 
 
@@ -61,13 +63,19 @@ def _all_tour_costs(points: np.ndarray, perms: np.ndarray, turn_radius: float) -
 
 def plan_order(points: np.ndarray, *, turn_radius: float = 0.0,
                exact_up_to: int = EXACT_UP_TO,
-               neighbours: int = 10, start: list[int] | None = None) -> list[int]:
+               neighbours: int = 10, start: list[int] | None = None,
+               min_gain: float = MIN_GAIN, max_tries: int | None = None) -> list[int]:
     """Visiting order of `points` (N, 2) minimising `tour_cost` (see the module doc).
 
     start: an earlier order to improve (indices into points; those missing are inserted
     where they lengthen it least, those out of range dropped): only the inserted points
     and their neighbours are searched from at first. Ignored up to exact_up_to points,
-    where the order is the exhaustive optimum."""
+    where the order is the exhaustive optimum. min_gain (m): the local search takes a
+    move only if it saves more (a re-plan on wandering estimates: moves that save less
+    than the estimates' noise are noise, and chasing them costs most of a re-plan).
+    max_tries: look from at most this many points (None: until no move helps) -- a
+    re-plan's budget; with `start`, the search begins at the tour's near end, the part
+    the robot drives next, and the next re-plan goes on from its result."""
     n = len(points)
     if n <= 1:
         return list(range(n))
@@ -81,7 +89,8 @@ def plan_order(points: np.ndarray, *, turn_radius: float = 0.0,
         tour, active = _Tour(pts, _nearest_neighbour_order(pts), turn_radius), None
     else:
         tour, active = _Tour.from_start(pts, start, turn_radius)
-    tour.improve(_Near(pts, min(neighbours, n - 1)), active)
+    tour.min_gain = float(min_gain)
+    tour.improve(_Near(pts, min(neighbours, n - 1)), active, max_tries)
     return tour.order
 
 
@@ -131,6 +140,7 @@ class _Tour:
         self.y = [float(v) for v in pts[:, 1]] + [0.0]
         self.S = len(pts)
         self.r = float(turn_radius)
+        self.min_gain = MIN_GAIN      # m: a move must save more than this to be taken
         self.seq = [self.S] + list(order)
         self.pos = [0] * (len(pts) + 1)
         self._reindex(0, len(self.seq) - 1)
@@ -149,7 +159,7 @@ class _Tour:
         for v in missing:
             active.update(tour.neighbours(v))
         active.discard(tour.S)
-        return tour, sorted(active)
+        return tour, sorted(active, key=tour.pos.__getitem__)   # the near end first
 
     @property
     def order(self) -> list[int]:
@@ -210,22 +220,25 @@ class _Tour:
 
     def delta_move(self, v: int, w: int) -> float:
         """Change of cost of moving point v to just after w (w neither v nor the point
-        before v): the edges a-v, v-b, w-c become a-b, w-v, v-c."""
+        before v): the edges a-v, v-b, w-c become a-b, w-v, v-c. The turns change only at
+        a, v, b, w and c: each is the turn between its new neighbours less the one
+        between its old."""
         a, b, c = self._before(v), self._after(v), self._after(w)
-        removed = [e for e in ((a, v), (v, b), (w, c)) if None not in e]
-        added = [e for e in ((a, b), (w, v), (v, c)) if None not in e]
-        d = sum(self._len(p, q) for p, q in added) - sum(self._len(p, q) for p, q in removed)
+        L = self._len
+        d = L(a, b) + L(w, v) + L(v, c) - L(a, v) - L(v, b) - L(w, c)
         if not self.r:
             return d
-        for u in {x for e in removed + added for x in e}:
-            old = self.neighbours(u)
-            new = list(old)
-            for p, q in removed:
-                if u in (p, q):
-                    new.remove(q if p == u else p)
-            new += [q if p == u else p for p, q in added if u in (p, q)]
-            old, new = old + [None, None], new + [None, None]
-            d += self.r * (self._turn(new[0], u, new[1]) - self._turn(old[0], u, old[1]))
+
+        def new_prev(x):
+            return a if x == b else w if x == v else v if x == c else self._before(x)
+
+        def new_next(x):
+            return b if x == a else v if x == w else c if x == v else self._after(x)
+
+        T = self._turn
+        for u in dict.fromkeys(x for x in (a, v, b, w, c) if x is not None):
+            d += self.r * (T(new_prev(u), u, new_next(u))
+                           - T(self._before(u), u, self._after(u)))
         return d
 
     # ---- moves
@@ -258,7 +271,7 @@ class _Tour:
         for c in near[v]:
             pv, pc = self.pos[v], self.pos[c]
             i, j = (pv + 1, pc) if pc > pv else (pc + 1, pv)
-            if j > i and self.delta_reverse(i, j) < -1e-12:
+            if j > i and self.delta_reverse(i, j) < -self.min_gain:
                 touched = [self.seq[k] for k in (i - 1, i, j, j + 1) if k < len(self.seq)]
                 self.reverse(i, j)
                 return touched
@@ -267,17 +280,21 @@ class _Tour:
         for w in near[v]:
             if w == self._before(v):
                 continue
-            if self.delta_move(v, w) < -1e-12:
+            if self.delta_move(v, w) < -self.min_gain:
                 touched = self.neighbours(v) + [w] + [u for u in [self._after(w)] if u is not None]
                 self.move(v, w)
                 return touched + [v]
         return None
 
-    def improve(self, near: _Near, active: list[int] | None = None) -> None:
-        """Apply improving moves until none is left from any point still to look at."""
+    def improve(self, near: _Near, active: list[int] | None = None,
+                max_tries: int | None = None) -> None:
+        """Apply improving moves until none is left from any point still to look at, or
+        max_tries points have been looked at."""
         queue = deque(range(self.S + 1) if active is None else active)
         waiting = set(queue)
-        while queue:
+        tries = 0
+        while queue and (max_tries is None or tries < max_tries):
+            tries += 1
             v = queue.popleft()
             waiting.discard(v)
             touched = self._try(v, near)

@@ -197,3 +197,34 @@ def test_crlb_closed_form_for_a_static_camera():
     # standing still, range is never learned: the bound along the line of sight stays at the prior
     los = np.array([s[0] + 0.2, s[1]]) / np.hypot(s[0] + 0.2, s[1])
     assert los @ bound[-1] @ los == pytest.approx(0.04, rel=1e-6)
+
+
+@pytest.mark.parametrize("name", FILTER_NAMES)
+def test_predict_together_equals_one_at_a_time(name):
+    """A bank's filters predicted as one stack of rows give each filter the same numbers,
+    bit for bit, as its own predict (filters.predict_together), after updates too."""
+    import copy
+
+    from beaconbot.onboard.estimation.filters import predict_together
+
+    rng = np.random.default_rng(3)
+    alone, together = [], []
+    for k in range(7):
+        alpha = rng.uniform(-0.6, 0.6)
+        mean, cov = prior_from_bearing(alpha, CAM, rng.uniform(1, 4), 1.0, 0.01)
+        f = make_batch_filter(name, mean, cov, CAM)
+        for _ in range(k % 3):       # different histories (mle: stored bearings differ)
+            f.update(alpha + rng.normal(0, 0.01), 0.01)
+        alone.append(f)
+        together.append(copy.deepcopy(f))
+    for step in range(4):
+        phi, u = transition(rng.uniform(0, 1), rng.uniform(-2, 2), 0.2)
+        for f in alone:
+            f.predict_transition(phi, u)
+        predict_together(together, phi, u)
+        for a, b in zip(alone, together):
+            for n in a.STATE:
+                assert np.array_equal(getattr(a, n), getattr(b, n)), (name, step, n)
+        for a, b in zip(alone, together):    # updates after a stacked predict
+            z = rng.uniform(-0.5, 0.5)
+            assert np.array_equal(a.update(z, 0.01), b.update(z, 0.01))

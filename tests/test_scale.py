@@ -123,3 +123,38 @@ def _stages(task: str, n: int, seed: int) -> str:
     picks = rng.choice(n, size=min(n, 3 * k), replace=False).tolist()
     return "".join(f"[[stages]]\nbeacons = {picks[i:i + k]}\n"
                    for i in range(0, len(picks) - k + 1, k))
+
+
+def test_bank_moves_a_large_arenas_means_as_the_plain_loop_does():
+    """Beyond the bank's VECTOR_BEYOND the planner's means come from one numpy pass: the
+    episode (a 40-beacon heap, 3 s) is bit-identical to the plain loop's."""
+    import dataclasses
+
+    import beaconbot.onboard.estimation.bank as bank
+    from beaconbot.episode.loop import run_episode
+
+    sc = parse_scenario(_arena("heap", _spread(40, 4, 4.0)))
+    sc = dataclasses.replace(sc, duration=3.0)
+    vec = run_episode(sc)
+    with patch.object(bank, "VECTOR_BEYOND", 10**9):
+        plain = run_episode(sc)
+    assert np.array_equal(vec.traj, plain.traj)
+    assert vec.summary() == plain.summary()
+
+
+def test_a_twenty_beacon_heap_is_finished():
+    """A heap of 20 beacons is touched to the last: the robot no longer stands for ever on
+    the estimate of a beacon that went dark unnoticed (`Planner._standing_on`); in this
+    arena it stood from 50 s on, 13 of 20 touched."""
+    import tempfile
+    from pathlib import Path
+
+    from beaconbot.config.load import load_scenario
+    from beaconbot.episode.loop import run_episode
+    from beaconbot.studies.bench_scale import heap_arena
+
+    with tempfile.TemporaryDirectory() as tmp:
+        sc = load_scenario(heap_arena(20, Path(tmp) / "heap20.toml", seed=2))
+    s = run_episode(sc).summary()
+    assert s["success"], s["failure"]
+    assert s["collisions"] == 0

@@ -40,6 +40,9 @@ GATE_NIS = 10.83
 #: (GATE_REACQUIRE_YOUNG while the track has fewer than TRACK_MATURE accepted bearings: a
 #: track started from an outlier is caught fast).
 GATE_REACQUIRE, GATE_REACQUIRE_YOUNG, TRACK_MATURE = 5, 2, 5
+#: banks of more beacons than this move the planner's means with numpy (one pass over the
+#: arena, not a Python loop; the same products and sums, so the same numbers)
+VECTOR_BEYOND = 16
 
 
 class FilterBank:
@@ -167,12 +170,21 @@ class FilterBank:
             self.known = np.array([f is not None for f in drv], bool)
             self._means = [(i, *drv[i].mean[0].tolist()) for i in range(self.B)
                            if drv[i] is not None]
+            if self.B > VECTOR_BEYOND:
+                m = np.array(self._means, float).reshape(-1, 3)
+                self._means_v = (m[:, 0].astype(int), m[:, 1], m[:, 2])
         c, s = math.cos(odo.acc_th), math.sin(odo.acc_th)
         au0, au1 = odo.au0, odo.au1
-        rows_m = [(0.0, 0.0)] * self.B        # unknown beacons: 0
-        for i, mx, my in self._means:
-            rows_m[i] = (c * mx + s * my + au0, -s * mx + c * my + au1)
-        means = np.array(rows_m) if self.B else np.zeros((0, 2))
+        if self.B > VECTOR_BEYOND:    # the same arithmetic in numpy, element by element
+            idx, mx, my = self._means_v
+            means = np.zeros((self.B, 2))
+            means[idx, 0] = c * mx + s * my + au0
+            means[idx, 1] = -s * mx + c * my + au1
+        else:
+            rows_m = [(0.0, 0.0)] * self.B        # unknown beacons: 0
+            for i, mx, my in self._means:
+                rows_m[i] = (c * mx + s * my + au0, -s * mx + c * my + au1)
+            means = np.array(rows_m) if self.B else np.zeros((0, 2))
         self.means = means
         velocity = None
         if self.moving is not None:

@@ -62,11 +62,13 @@ class Planner:
     touched_at: dict = field(default_factory=dict)
     map_done: bool = False
     _gate_prev_x: float | None = None
+    _at: tuple | None = None          # (beacon, since when O' is within reach of it)
 
     REPLAN_S = 0.5        # s between heap re-plans (estimates change at the camera rate)
     LOST_RANGE = 1.0      # m: only a beacon believed this close can have been touched
     LOST_AFTER = 0.6      # s without a bearing while it should be visible: beacon went dark
     LOST_FRAMES = 3       # ... and in at least this many frames that arrived
+    AT_TARGET_S = 3.0     # s within reach of a target's estimate, unseen: it went dark
     SEARCH_PSI = math.radians(80)
     HOLD_RANGE = 0.15       # m: inside the gate, hold the course
     APPROACH_RANGE = 1.3    # m: beyond this a gate is approached via a point before it
@@ -159,6 +161,19 @@ class Planner:
     def _search(self):
         return self.SEARCH_PSI, 0.0
 
+    def _standing_on(self, i: int, dist: float, est: Estimates, t: float) -> bool:
+        """True when O' has been within reach of beacon i's estimate for AT_TARGET_S and
+        the lamp has not been seen for longer than `_lost` looks: it went dark unnoticed
+        (hidden, or out of view in `_lost`'s window), and standing there teaches nothing
+        more -- without this a robot stood on a dark beacon's estimate to the end. (Close
+        to a beacon it is often out of view, so a pass over the estimate is not enough.)"""
+        if dist > self.reach:
+            self._at = None
+            return False
+        if self._at is None or self._at[0] != i:
+            self._at = (i, t)
+        return t - self._at[1] >= self.AT_TARGET_S and t - est.last_seen[i] > self.LOST_AFTER + 3.0
+
     def _lost(self, i: int, est: Estimates, t: float) -> bool:
         """The beacon should be in the camera's view (camera at x' = -camera_d) but has
         not been seen for LOST_AFTER: it went dark. Only for beacons seen recently, so a
@@ -200,6 +215,8 @@ class Planner:
         p = est.mean[i]
         dist = math.hypot(p[0], p[1])
         if self._lost(i, est, t):
+            return "done"
+        if self._standing_on(i, dist, est, t):
             return "done"
         self.plan = (1, float(p[0]), float(p[1]), math.nan, math.nan)
         psi = math.atan2(p[1], p[0])

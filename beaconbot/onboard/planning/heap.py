@@ -14,6 +14,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+import numpy as np
+
 from beaconbot.tours import EXACT_UP_TO, plan_order, tour_cost
 from beaconbot.onboard.belief import Estimates
 from beaconbot.onboard.planning.base import Planner
@@ -23,6 +25,15 @@ from beaconbot.onboard.planning.base import Planner
 #: turning happens on the move). Small enough that the chosen path stays within 5% of
 #: the shortest order (tests/test_closed_loop.py).
 HEAP_TURN_COST = 0.08
+#: m: the least saving for which a re-plan changes the order (`tours.plan_order`): below
+#: the range estimates' wander between re-plans (centimetres), so a smaller saving is
+#: noise -- and chasing such moves through a large heap was most of a re-plan's cost.
+#: Exhaustive orders (up to EXACT_UP_TO beacons) are not affected.
+HEAP_MIN_GAIN = 0.005
+#: a re-plan looks from at most this many beacons (`tours.plan_order`'s max_tries), the
+#: tour's near end first: a heap of hundreds re-planned in full every REPLAN_S took most
+#: of the run; the next re-plan goes on from this one's order
+HEAP_REPLAN_TRIES = 60
 
 
 @dataclass
@@ -36,11 +47,13 @@ class HeapPlanner(Planner):
         return [i for i in range(len(self.scenario.beacons)) if i not in self.touched]
 
     def _goal_step(self, t: float, est: Estimates):
-        tg = self.targets()
+        # the targets (untouched) as this step began, that it knows of: one numpy pass
+        untouched = np.ones(len(self.scenario.beacons), bool)
+        untouched[list(self.touched)] = False
         for i in list(self.touched):      # seen lit again: it was not touched after all
             if est.last_seen[i] > self.touched_at.get(i, -math.inf) + 0.3:
                 self.touched.discard(i)
-        known = [i for i in tg if est.known[i]]
+        known = np.flatnonzero(np.asarray(est.known, bool) & untouched).tolist()
         if not known:          # nothing left that it knows of: look around
             return self._search()
         i = self._choose(t, known, est.mean[known])
@@ -61,7 +74,8 @@ class HeapPlanner(Planner):
             # from the last order: a re-plan of a big heap improves it, not starts anew
             start = [where[j] for j in self._order if j in where]
             self._order = [known[k] for k in plan_order(pts, turn_radius=HEAP_TURN_COST,
-                                                         start=start)]
+                                                         start=start, min_gain=HEAP_MIN_GAIN,
+                                                         max_tries=HEAP_REPLAN_TRIES)]
             self._replan_at = t + self.REPLAN_S
         if len(known) > EXACT_UP_TO and not replan and self._pick in where:
             return self._pick     # a big heap's choice is revisited at its re-plans only
