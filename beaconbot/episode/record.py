@@ -108,7 +108,9 @@ class EpisodeRecord:
     wall_time: float = 0.0
     camera_d: float = 0.0
     rejected: dict = field(default_factory=dict)
-    lower_bound: float | None = None              # s, TaskRules.lower_bound (cruise speed)
+    # () -> s, TaskRules.lower_bound (the shortest path at the cruise speed), on first use
+    # of lower_bound like `bound` (a heap of 1000 beacons plans a tour for it)
+    cruise: Callable[[], float | None] | None = None
     # () -> s, TaskRules.min_time_bound for this layout. Called on the first use of
     # min_time (the summary), not at the episode's end: the bound scores the layout
     # (0.3-2.5 s of solver for a shipped scenario, memoised per layout) and is no part of
@@ -125,6 +127,11 @@ class EpisodeRecord:
     traction: np.ndarray | None = None            # (K, 2) tyre friction use (NaN: not sampled)
     rules: object = None                          # the task's rules (beaconbot.tasks)
     first_row: int = 0                            # step of traj[0] (> 0: earlier rows streamed out)
+
+    @cached_property
+    def lower_bound(self) -> float | None:
+        """s: the cruise-speed bound of the task on this layout (None: no bound)."""
+        return None if self.cruise is None else self.cruise()
 
     @cached_property
     def min_time(self) -> float | None:

@@ -194,8 +194,8 @@ class EpisodeTask(control.Task):
         hull = self.physics.world.hull
         rec = EpisodeRecord(sc, self.seed, self.cfg, self.rec.traj, referee=self.referee,
                             camera_d=self.camera_d, rules=self.rules,
-                            lower_bound=self.rules.lower_bound(
-                                touch_reach(hull), self.cfg.v_max, self.cfg.omega_max),
+                            cruise=partial(self.rules.lower_bound, touch_reach(hull),
+                                           self.cfg.v_max, self.cfg.omega_max),
                             bound=partial(self.rules.min_time_bound, hull,
                                           self.physics.limits))
         self.rec.close(rec, self.k, self.shown)
