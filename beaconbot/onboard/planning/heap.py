@@ -3,7 +3,8 @@
 The order over the beacons the robot knows of is re-planned every REPLAN_S
 (`tours.plan_order`: exhaustive up to 8 beacons, else a 2-opt / or-opt local search
 from the previous order, on path length plus HEAP_TURN_COST per radian of heading
-change), with hysteresis: the current target is kept unless the new plan is clearly
+change; incremental in a large heap: at most HEAP_REPLAN_TRIES beacons looked from, the
+near end of the tour first, moves saving less than HEAP_MIN_GAIN ignored), with hysteresis: the current target is kept unless the new plan is clearly
 better (range estimates wander; a target flip-flop costs more than a slightly worse
 order). Up to EXACT_UP_TO known beacons the choice is made every step; above, at the
 re-plans only (each step would otherwise cost two tours' worth of arithmetic). A beacon believed touched
