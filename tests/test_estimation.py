@@ -202,10 +202,11 @@ def test_crlb_closed_form_for_a_static_camera():
 @pytest.mark.parametrize("name", FILTER_NAMES)
 def test_predict_together_equals_one_at_a_time(name):
     """A bank's filters predicted as one stack of rows give each filter the same numbers,
-    bit for bit, as its own predict (filters.predict_together), after updates too."""
+    bit for bit, as its own predict (filters.predict_together), after updates too; their
+    means computed on one stack equal each filter's own (filters.means_together)."""
     import copy
 
-    from beaconbot.onboard.estimation.filters import predict_together
+    from beaconbot.onboard.estimation.filters import means_together, predict_together
 
     rng = np.random.default_rng(3)
     alone, together = [], []
@@ -225,6 +226,7 @@ def test_predict_together_equals_one_at_a_time(name):
         for a, b in zip(alone, together):
             for n in a.STATE:
                 assert np.array_equal(getattr(a, n), getattr(b, n)), (name, step, n)
+        assert np.array_equal(means_together(together), np.concatenate([a.mean for a in alone]))
         for a, b in zip(alone, together):    # updates after a stacked predict
             z = rng.uniform(-0.5, 0.5)
             assert np.array_equal(a.update(z, 0.01), b.update(z, 0.01))

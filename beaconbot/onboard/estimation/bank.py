@@ -31,7 +31,7 @@ from beaconbot.config.names import FILTERS, lookup
 from beaconbot.geometry import pose_compose
 from beaconbot.onboard.belief import Estimates
 from beaconbot.onboard.estimation.core import prior_from_bearing
-from beaconbot.onboard.estimation.filters import predict_together
+from beaconbot.onboard.estimation.filters import means_together, predict_together
 from beaconbot.onboard.estimation.moving import MovingBeaconEKF
 
 #: chi2(1) quantile 0.999: a bearing whose innovation^2/S exceeds it is an outlier.
@@ -168,11 +168,14 @@ class FilterBank:
         if fresh or self._means is None:
             drv = self.drive
             self.known = np.array([f is not None for f in drv], bool)
-            self._means = [(i, *drv[i].mean[0].tolist()) for i in range(self.B)
-                           if drv[i] is not None]
-            if self.B > VECTOR_BEYOND:
-                m = np.array(self._means, float).reshape(-1, 3)
-                self._means_v = (m[:, 0].astype(int), m[:, 1], m[:, 2])
+            if self.B > VECTOR_BEYOND:    # every driving filter's mean in one pass
+                ids = [i for i in range(self.B) if drv[i] is not None]
+                m = means_together([drv[i] for i in ids]).reshape(-1, 2)
+                self._means_v = (np.array(ids, int), m[:, 0].copy(), m[:, 1].copy())
+                self._means = True
+            else:
+                self._means = [(i, *drv[i].mean[0].tolist()) for i in range(self.B)
+                               if drv[i] is not None]
         c, s = math.cos(odo.acc_th), math.sin(odo.acc_th)
         au0, au1 = odo.au0, odo.au1
         if self.B > VECTOR_BEYOND:    # the same arithmetic in numpy, element by element

@@ -403,6 +403,34 @@ def predict_together(filters: list, phi, u) -> None:
             at += k
 
 
+def means_together(filters: list) -> np.ndarray:
+    """The means of every filter in `filters`, rows one after the other ((sum of rows, 2),
+    body frame, m): those of one class (with PREDICT_STATE) and one camera computed on
+    one stack of their STATE rows, element by element the same numbers as each filter's
+    own `mean`."""
+    out: list = [None] * len(filters)
+    groups: dict[tuple, list] = {}
+    for k, f in enumerate(filters):
+        if getattr(f, "PREDICT_STATE", None) is None or np.ndim(f.camera.offset_d) != 0:
+            out[k] = f.mean
+        else:
+            groups.setdefault((type(f), id(f.camera)), []).append(k)
+    for ks in groups.values():
+        f0 = filters[ks[0]]
+        if len(ks) == 1:
+            out[ks[0]] = f0.mean
+            continue
+        stack = copy.copy(f0)
+        for n in f0.STATE:
+            setattr(stack, n, np.concatenate([getattr(filters[k], n) for k in ks]))
+        m, at = stack.mean, 0
+        for k in ks:
+            rows = getattr(filters[k], f0.STATE[0]).shape[0]
+            out[k] = m[at:at + rows]
+            at += rows
+    return np.concatenate(out) if out else np.zeros((0, 2))
+
+
 def make_batch_filter(name: str, mean, cov, camera: CameraGeometry, **opts) -> BatchFilter:
     """Build the filter a registry name (config.names.FILTERS) or a plug-in "module:Class"
     names."""
