@@ -14,10 +14,21 @@ from beaconbot.onboard.estimation.core import (
 )
 from beaconbot.config.names import FILTERS
 from beaconbot.onboard.estimation.filters import BatchFilter, make_batch_filter
-from beaconbot.onboard.estimation.single import ADAPTERS, BeaconFilter, make_filter
 
 #: the registry's filter names (config.names.FILTERS)
 FILTER_NAMES = tuple(FILTERS)
+
+#: imported on first use: `single` imports filterpy, which imports scipy.stats (1-2 s),
+#: and the closed loop runs the N-row family only -- a run that never builds a
+#: single-run adapter never pays for it
+_LAZY = {"ADAPTERS", "BeaconFilter", "make_filter"}
+
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        from beaconbot.onboard.estimation import single
+        return getattr(single, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 __all__ = ["BatchFilter", "make_batch_filter", "REJECT_REASONS", "polar_cov",
            "prior_from_bearing", "screen", "transition", "ADAPTERS", "BeaconFilter",

@@ -32,7 +32,6 @@ from beaconbot.geometry import pose_compose
 from beaconbot.onboard.belief import Estimates
 from beaconbot.onboard.estimation.core import prior_from_bearing
 from beaconbot.onboard.estimation.filters import means_together, predict_together
-from beaconbot.onboard.estimation.moving import MovingBeaconEKF
 
 #: chi2(1) quantile 0.999: a bearing whose innovation^2/S exceeds it is an outlier.
 GATE_NIS = 10.83
@@ -66,7 +65,7 @@ class FilterBank:
         self.missed = np.zeros(n_beacons, int)     # frames arrived since the last bearing
         self._gated_run = np.zeros(n_beacons, int)
         self.reacquired: list[tuple[int, float]] = []
-        self.moving: dict[int, MovingBeaconEKF] | None = {} if moving else None
+        self.moving: dict | None = {} if moving else None   # beacon -> MovingBeaconEKF
         self.with_cov = with_cov
         self._means = None                          # driving means at the last update
         self.known = np.zeros(n_beacons, bool)
@@ -156,6 +155,9 @@ class FilterBank:
         i, pose = m.beacon, np.array(odo.pose)
         if i not in self.moving:
             rng, sr, sb = self.prior
+            # imported here: it is filterpy's EKF, and filterpy imports scipy.stats (1-2 s),
+            # which a run without moving beacons does not need
+            from beaconbot.onboard.estimation.moving import MovingBeaconEKF
             self.moving[i] = MovingBeaconEKF(m.bearing, pose, self.geom.offset_d, range0=rng,
                                              sigma_range=sr, sigma_bearing=sb)
             self.moving[i].t = t
