@@ -166,17 +166,19 @@ class BearingSensor:
         pts = np.asarray(beacons_body, float)
         K, B = pts.shape[:2]
         true = g.bearing(pts)
-        meas = np.full((K, B), np.nan)
         vis = g.in_fov(pts)
+        # the draws frame by frame, in frame()'s order; the arithmetic on all frames at
+        # once afterwards (element by element the same numbers)
+        drop = np.empty(K)
+        det, noise, outl, outv = (np.empty((K, B)) for _ in range(4))
         for k in range(K):
-            drop, det, noise, outl, outv, n_clutter = self._draws(B)
+            drop[k], det[k], noise[k], outl[k], outv[k], n_clutter = self._draws(B)
             self.rng.uniform(-1.0, 1.0, n_clutter)
-            self.frames += 1
-            if drop < cfg.dropout_probability:
-                self.dropped_frames += 1
-                continue
-            a = true[k] + cfg.sigma * noise
-            a = np.where(outl < cfg.outlier_probability, outv * g.half_fov, a)
-            ok = vis[k] & (det < cfg.detection_probability)
-            meas[k] = np.where(ok, wrap_angle(a), np.nan)
+        dropped = drop < cfg.dropout_probability
+        self.frames += K
+        self.dropped_frames += int(np.count_nonzero(dropped))
+        a = true + cfg.sigma * noise
+        a = np.where(outl < cfg.outlier_probability, outv * g.half_fov, a)
+        ok = vis & (det < cfg.detection_probability) & ~dropped[:, None]
+        meas = np.where(ok, wrap_angle(a), np.nan)
         return meas, true

@@ -128,7 +128,8 @@ def _start(sc, seeds: list, cam, cfg: ActiveConfig, world, pose):
     N, B = len(seeds), len(world)
     s_start = _world_to_body(world, pose[:1])[0]
     P0 = prior_cov(sc, s_start)
-    streams = [run_streams(sc, s, s_start) for s in seeds]
+    L = np.linalg.cholesky(P0)
+    streams = [run_streams(sc, s, s_start, L) for s in seeds]
     sensors = [st[0] for st in streams]
     m0 = np.stack([st[1] for st in streams])
     filt = [make_batch_filter(cfg.drive_filter, m0[:, b], np.broadcast_to(P0[b], (N, 2, 2)), cam,

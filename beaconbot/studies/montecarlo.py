@@ -110,20 +110,24 @@ def prior_cov(sc: Scenario, s0) -> np.ndarray:
                      sc.estimate.prior_sigma_bearing)
 
 
-def run_streams(sc: Scenario, seed: int, s0: np.ndarray):
+def run_streams(sc: Scenario, seed: int, s0: np.ndarray, L: np.ndarray | None = None):
     """One run's random sources: its camera (a BearingSensor with its own stream) and its
-    prior means (B, 2) drawn around the true initial positions s0 (B, 2).
+    prior means (B, 2) drawn around the true initial positions s0 (B, 2); L: the prior
+    covariance's Cholesky factor at s0, when the caller has it (the same for every run
+    of one motion).
     Stream layout: SeedSequence(seed).spawn(2) -> (camera, prior)."""
     cam_ss, prior_ss = np.random.SeedSequence(seed).spawn(2)
     sensor = BearingSensor(sc.camera, np.random.default_rng(cam_ss))
-    L = np.linalg.cholesky(prior_cov(sc, s0))
+    if L is None:
+        L = np.linalg.cholesky(prior_cov(sc, s0))
     n = np.random.default_rng(prior_ss).standard_normal(np.shape(s0))
     return sensor, s0 + np.einsum("bij,bj->bi", L, n)
 
 
-def draw_run(sc: Scenario, seed: int, truth: np.ndarray):
-    """One run's random inputs: bearings (K, B) (NaN: none), prior means (B, 2)."""
-    sensor, m0 = run_streams(sc, seed, truth[0])
+def draw_run(sc: Scenario, seed: int, truth: np.ndarray, L: np.ndarray | None = None):
+    """One run's random inputs: bearings (K, B) (NaN: none), prior means (B, 2); L as
+    for `run_streams`."""
+    sensor, m0 = run_streams(sc, seed, truth[0], L)
     meas, _ = sensor.measure_sequence(truth)
     return meas, m0
 
@@ -199,10 +203,11 @@ def _draw_runs(sc: Scenario, seeds: list[int], motion, active, per_run: bool):
         return sim.motion, truth_runs.mean(0), truth_runs, sim.meas, sim.m0, sim.P0
     motion = motion if motion is not None else kinematic_motion(sc)
     truth = truth_body(sc, motion)  # (K, B, 2)
-    draws = [draw_run(sc, s, truth) for s in seeds]
+    P0 = prior_cov(sc, truth[0])  # (B, 2, 2), the same for every run
+    L = np.linalg.cholesky(P0)
+    draws = [draw_run(sc, s, truth, L) for s in seeds]
     meas = np.stack([d[0] for d in draws])  # (N, K, B)
     m0 = np.stack([d[1] for d in draws])  # (N, B, 2)
-    P0 = prior_cov(sc, truth[0])  # (B, 2, 2)
     return motion, truth, None, meas, m0, P0
 
 
