@@ -131,10 +131,6 @@ class Referee:
         (sequences of three numbers)."""
         if self.finished_at is not None or self.n == 0:
             return
-        if self.n <= VECTOR_BEYOND:
-            self._judge_plain(t, self._clearances_near_plain(beacons_world.tolist(), pose))
-            self._check_gate(t, beacons_world, pose, prev_pose)
-            return
         clear = self._clearances_near(beacons_world, pose)
         if clear is not None:
             if not self._any_contact and clear.min() > CONTACT_DISTANCE:
@@ -160,8 +156,7 @@ class Referee:
         the exact value would (both lie above the floor). So the cost per step is one
         pass over the arena plus the few posts near the hull."""
         if self.n <= VECTOR_BEYOND:
-            plain = self._clearances_near_plain(beacons_world.tolist(), pose)
-            return None if plain is None else np.array(plain)
+            return self._clearances_near_plain(beacons_world.tolist(), pose)
         x, y = float(pose[0]), float(pose[1])
         bound = (np.hypot(beacons_world[:, 0] - x, beacons_world[:, 1] - y)
                  - self._hull_reach - BEACON_RADIUS)
@@ -175,34 +170,21 @@ class Referee:
         bound[near] = self._clearances(beacons_world[near].tolist(), pose)
         return bound
 
-    def _judge_plain(self, t: float, clear: list | None) -> None:
-        """`update`'s judging of a small arena's clearances (a list, or None), in plain
-        floats where nothing is in contact (the same minimum as numpy's)."""
-        if clear is None:
-            return
-        if not self._any_contact and min(clear) > CONTACT_DISTANCE:
-            skip = (self.meant_to_touch() | self.legit | self.touched).tolist()
-            low = [c for c, sk in zip(clear, skip) if not sk]
-            if low:
-                self.min_clearance = min(self.min_clearance, min(low))
-        else:
-            self._contacts(t, np.array(clear))
-
-    def _clearances_near_plain(self, pts, pose) -> list | None:
-        """`_clearances_near` for a small arena, in plain floats (a list): the bound of
-        every post against one floor (min_clearance, at least 2 * CONTACT_DISTANCE: the
-        highest of the per-post floors, so every post the numpy pass would judge exactly
-        is judged exactly here too), the exact clearance where the bound is not above it."""
+    def _clearances_near_plain(self, pts, pose) -> np.ndarray | None:
+        """`_clearances_near` for a small arena, in plain floats: the bound of every post
+        against one floor (min_clearance, at least 2 * CONTACT_DISTANCE: the highest of
+        the per-post floors, so every post the numpy pass would judge exactly is judged
+        exactly here too), the exact clearance where the bound is not above it."""
         reach = self._hull_reach
         x, y = float(pose[0]), float(pose[1])
         floor = max(self.min_clearance, 2 * CONTACT_DISTANCE)
         bound = [math.hypot(bx - x, by - y) - reach - BEACON_RADIUS for bx, by in pts]
         near = [i for i, b in enumerate(bound) if b <= floor]
         if not near:
-            return None if not self._any_contact else bound
+            return None if not self._any_contact else np.array(bound)
         for i, c in zip(near, self._clearances([pts[i] for i in near], pose)):
             bound[i] = c
-        return bound
+        return np.array(bound)
 
     def _clearances(self, pts, pose) -> list[float]:
         """Exact clearances (m) of the posts from the hull, plain floats (the footprint in
