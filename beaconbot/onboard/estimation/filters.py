@@ -371,6 +371,32 @@ class MPEKFBatch(BatchFilter):
         self.Q = np.where(m[:, None, None], _sym(Q), self.Q)
 
 
+def _stackable(filters: list) -> tuple[list[int], list[list[int]]]:
+    """Split `filters` into those taken one at a time (indices) and groups of two or more
+    of one class (with PREDICT_STATE) and one camera (a single offset) that can be
+    stacked into one filter of all their rows (lists of indices)."""
+    alone: list[int] = []
+    groups: dict[tuple, list[int]] = {}
+    for k, f in enumerate(filters):
+        if getattr(f, "PREDICT_STATE", None) is None or np.ndim(f.camera.offset_d) != 0:
+            alone.append(k)
+        else:
+            groups.setdefault((type(f), id(f.camera)), []).append(k)
+    for ks in [g for g in groups.values() if len(g) == 1]:
+        alone += ks
+    return alone, [g for g in groups.values() if len(g) > 1]
+
+
+def _stack(group: list, names: tuple[str, ...]):
+    """One filter holding the rows of every filter in `group` (arrays `names` joined in
+    order; everything else shared with the first), and each filter's first row in it."""
+    stack = copy.copy(group[0])
+    for n in names:
+        setattr(stack, n, np.concatenate([getattr(f, n) for f in group]))
+    starts = np.cumsum([0] + [getattr(f, names[0]).shape[0] for f in group])
+    return stack, starts
+
+
 def predict_together(filters: list, phi, u) -> None:
     """`predict_transition(phi, u)` of every filter in `filters` (a bank's filters, one
     per beacon): those of one class (with PREDICT_STATE) and one camera are stacked into
@@ -378,29 +404,17 @@ def predict_together(filters: list, phi, u) -> None:
     arithmetic of each row is that of its own filter, the cost is one pass instead of one
     per beacon. Shared (2, 2) phi and (2,) u only."""
     phi, u = np.asarray(phi, float), np.asarray(u, float)
-    groups: dict[tuple, list] = {}
-    for f in filters:
-        names = getattr(f, "PREDICT_STATE", None)
-        if names is None or len(filters) == 1 or np.ndim(f.camera.offset_d) != 0:
-            f.predict_transition(phi, u)
-        else:
-            groups.setdefault((type(f), id(f.camera)), []).append(f)
-    for group in groups.values():
-        f0 = group[0]
-        if len(group) == 1:
-            f0.predict_transition(phi, u)
-            continue
-        stack = copy.copy(f0)
-        names = f0.PREDICT_STATE
-        for n in names:
-            setattr(stack, n, np.concatenate([getattr(f, n) for f in group]))
+    alone, groups = _stackable(filters)
+    for k in alone:
+        filters[k].predict_transition(phi, u)
+    for ks in groups:
+        group = [filters[k] for k in ks]
+        names = group[0].PREDICT_STATE
+        stack, starts = _stack(group, names)
         stack.predict_transition(phi, u)
-        at = 0
-        for f in group:
-            k = getattr(f, names[0]).shape[0]
+        for f, a, b in zip(group, starts[:-1], starts[1:]):
             for n in names:
-                setattr(f, n, getattr(stack, n)[at:at + k])
-            at += k
+                setattr(f, n, getattr(stack, n)[a:b])
 
 
 def means_together(filters: list) -> np.ndarray:
@@ -409,25 +423,15 @@ def means_together(filters: list) -> np.ndarray:
     one stack of their STATE rows, element by element the same numbers as each filter's
     own `mean`."""
     out: list = [None] * len(filters)
-    groups: dict[tuple, list] = {}
-    for k, f in enumerate(filters):
-        if getattr(f, "PREDICT_STATE", None) is None or np.ndim(f.camera.offset_d) != 0:
-            out[k] = f.mean
-        else:
-            groups.setdefault((type(f), id(f.camera)), []).append(k)
-    for ks in groups.values():
-        f0 = filters[ks[0]]
-        if len(ks) == 1:
-            out[ks[0]] = f0.mean
-            continue
-        stack = copy.copy(f0)
-        for n in f0.STATE:
-            setattr(stack, n, np.concatenate([getattr(filters[k], n) for k in ks]))
-        m, at = stack.mean, 0
-        for k in ks:
-            rows = getattr(filters[k], f0.STATE[0]).shape[0]
-            out[k] = m[at:at + rows]
-            at += rows
+    alone, groups = _stackable(filters)
+    for k in alone:
+        out[k] = filters[k].mean
+    for ks in groups:
+        group = [filters[k] for k in ks]
+        stack, starts = _stack(group, group[0].STATE)
+        m = stack.mean
+        for k, a, b in zip(ks, starts[:-1], starts[1:]):
+            out[k] = m[a:b]
     return np.concatenate(out) if out else np.zeros((0, 2))
 
 
