@@ -67,7 +67,9 @@ class FilterBank:
         self.reacquired: list[tuple[int, float]] = []
         self.moving: dict | None = {} if moving else None   # beacon -> MovingBeaconEKF
         self.with_cov = with_cov
-        self._means = None                          # driving means at the last update
+        # driving means at the last update: [(beacon, x, y)], or beyond VECTOR_BEYOND
+        # beacons (beacons, x, y) as arrays
+        self._means = None
         self.known = np.zeros(n_beacons, bool)
 
     @property
@@ -173,15 +175,14 @@ class FilterBank:
             if self.B > VECTOR_BEYOND:    # every driving filter's mean in one pass
                 ids = [i for i in range(self.B) if drv[i] is not None]
                 m = means_together([drv[i] for i in ids]).reshape(-1, 2)
-                self._means_v = (np.array(ids, int), m[:, 0].copy(), m[:, 1].copy())
-                self._means = True
+                self._means = (np.array(ids, int), m[:, 0].copy(), m[:, 1].copy())
             else:
                 self._means = [(i, *drv[i].mean[0].tolist()) for i in range(self.B)
                                if drv[i] is not None]
         c, s = math.cos(odo.acc_th), math.sin(odo.acc_th)
         au0, au1 = odo.au0, odo.au1
         if self.B > VECTOR_BEYOND:    # the same arithmetic in numpy, element by element
-            idx, mx, my = self._means_v
+            idx, mx, my = self._means
             means = np.zeros((self.B, 2))
             means[idx, 0] = c * mx + s * my + au0
             means[idx, 1] = -s * mx + c * my + au1
