@@ -57,10 +57,24 @@ def _inv2(M):
 
 
 def _atan2_hessian(x, y, r2):
-    """Hessian of atan2(y, x) in (x, y): [[2xy, y^2 - x^2], [y^2 - x^2, -2xy]] / r^4."""
-    off = (y * y - x * x) / (r2 * r2)
-    dia = 2 * x * y / (r2 * r2)
-    return np.stack([np.stack([dia, off], -1), np.stack([off, -dia], -1)], -2)
+    """Hessian of atan2(y, x) in (x, y): [[2xy, y^2 - x^2], [y^2 - x^2, -2xy]] / r^4, as
+    its two distinct entries (diagonal h = 2xy / r^4, off-diagonal o = (y^2 - x^2) / r^4)."""
+    r4 = r2 * r2
+    return 2 * x * y / r4, (y * y - x * x) / r4
+
+
+def _sandwich(G, M):
+    """G^T M G for (N, 2, 2) G and symmetric M given by its entries (m00, m01, m11) (N,):
+    an information in p carried to q = p^-1 (entries written out, no small-matrix calls)."""
+    m00, m01, m11 = M
+    g00, g01, g10, g11 = G[:, 0, 0], G[:, 0, 1], G[:, 1, 0], G[:, 1, 1]
+    out = np.empty_like(G)
+    a0, a1 = m00 * g00 + m01 * g10, m00 * g01 + m01 * g11     # (M G) row 0
+    b0, b1 = m01 * g00 + m11 * g10, m01 * g01 + m11 * g11     # (M G) row 1
+    out[:, 0, 0] = g00 * a0 + g10 * b0
+    out[:, 0, 1] = out[:, 1, 0] = g00 * a1 + g10 * b1
+    out[:, 1, 1] = g01 * a1 + g11 * b1
+    return out
 
 
 def _whitening(cov):
@@ -136,7 +150,12 @@ class MLEBatch(BatchFilter):
         return f
 
     def _d(self, n=None):
-        return np.broadcast_to(np.asarray(self.camera.offset_d, float), (n or self.n,))
+        """The camera offset d (m) per row (N,), kept: the geometry never changes."""
+        n = n or self.n
+        d = self.__dict__.get("_dn")
+        if d is None or d.shape[0] != n:
+            d = self._dn = np.broadcast_to(np.asarray(self.camera.offset_d, float), (n,))
+        return d
 
     @property
     def n(self) -> int:
@@ -152,22 +171,45 @@ class MLEBatch(BatchFilter):
         """p (N, 2) m in the anchor frame and G = dp/dq (N, 2, 2) for q (N, 2)."""
         b, rho = q[:, 0], q[:, 1]
         cb, sb = np.cos(b), np.sin(b)
-        p = np.stack([cb / rho - self._d(), sb / rho], -1)
-        G = np.stack([np.stack([-sb / rho, -cb / rho ** 2], -1),
-                      np.stack([cb / rho, -sb / rho ** 2], -1)], -2)
+        rho2 = rho ** 2
+        p = np.empty_like(q)
+        p[:, 0], p[:, 1] = cb / rho - self._d(), sb / rho
+        G = np.empty((len(q), 2, 2))
+        G[:, 0, 0], G[:, 0, 1] = -sb / rho, -cb / rho2
+        G[:, 1, 0], G[:, 1, 1] = cb / rho, -sb / rho2
         return p, G
+
+    def _camera_xy(self, p):
+        """(cx, cy) (N, W): every stored bearing's beacon position from its camera,
+        s_k = A_k p + c_k moved by the offset d (component arithmetic: the (N, W, 2, 2)
+        products written out are several times faster than their einsum)."""
+        Ak, ck = self.Ak, self.ck
+        px, py = p[:, 0, None], p[:, 1, None]
+        cx = Ak[..., 0, 0] * px + Ak[..., 0, 1] * py + ck[..., 0] + self._d()[:, None]
+        cy = Ak[..., 1, 0] * px + Ak[..., 1, 1] * py + ck[..., 1]
+        return cx, cy
+
+    def _bearing_rows(self, cx, cy):
+        """(f0, f1) (N, W): each whitened bearing residual's gradient in p (its Jacobian
+        row F_k = -(wt ok) (d alpha / d s) A_k), zero where a bearing does not count."""
+        r2 = cx * cx + cy * cy
+        w = -(self.wt * self.ok) / r2
+        ex, ey = -cy * w, cx * w                          # -(wt ok) d alpha / d s
+        Ak = self.Ak
+        return ex * Ak[..., 0, 0] + ey * Ak[..., 1, 0], ex * Ak[..., 0, 1] + ey * Ak[..., 1, 1]
 
     def _evaluate(self, q, *, jac: bool):
         """cost (N,), and with jac the gradient g = J^T r (N, 2) and the Fisher information
-        J^T J (N, 2, 2) of the whitened residuals at q."""
+        J^T J (N, 2, 2) of the whitened residuals at q. The bearings' part is summed in p
+        (J_k = F_k G: g = G^T sum F_k^T r_k, J^T J = G^T (sum F_k^T F_k) G)."""
         p, G = self._point(q)
         e = np.where(self.polar0[:, None], q - self.z0, p - self.z0)
         e[:, 0] = np.where(self.polar0, wrap_angle(e[:, 0]), e[:, 0])
         r0 = np.einsum("nij,nj->ni", self.W0, e)
         cost = np.sum(r0 * r0, -1)
-        if self.al.shape[1]:
-            s = np.einsum("nwij,nj->nwi", self.Ak, p) + self.ck
-            cx, cy = s[..., 0] + self._d()[:, None], s[..., 1]
+        stored = self.al.shape[1] > 0
+        if stored:
+            cx, cy = self._camera_xy(p)
             res = np.where(self.ok, wrap_angle(self.al - np.arctan2(cy, cx)), 0.0) * self.wt
             cost = cost + np.sum(res * res, -1)
         if not jac:
@@ -175,13 +217,13 @@ class MLEBatch(BatchFilter):
         J0 = np.where(self.polar0[:, None, None], self.W0, self.W0 @ G)
         g = np.einsum("nji,nj->ni", J0, r0)
         info = np.swapaxes(J0, -1, -2) @ J0
-        if self.al.shape[1]:
-            r2 = cx * cx + cy * cy
-            ds = np.stack([-cy / r2, cx / r2], -1)                      # d alpha / d s
-            dq = np.einsum("nwi,nwij,njk->nwk", ds, self.Ak, G)         # d alpha / d q
-            Jk = -dq * (self.wt * self.ok)[..., None]
-            g = g + np.einsum("nwi,nw->ni", Jk, res)
-            info = info + np.einsum("nwi,nwj->nij", Jk, Jk)
+        if stored:
+            f0, f1 = self._bearing_rows(cx, cy)
+            gp0, gp1 = np.sum(f0 * res, -1), np.sum(f1 * res, -1)
+            g = g + np.stack([G[:, 0, 0] * gp0 + G[:, 1, 0] * gp1,
+                              G[:, 0, 1] * gp0 + G[:, 1, 1] * gp1], -1)
+            info = info + _sandwich(G, (np.sum(f0 * f0, -1), np.sum(f0 * f1, -1),
+                                        np.sum(f1 * f1, -1)))
         return cost, g, info
 
     def _prior_curvature(self, q):
@@ -194,11 +236,12 @@ class MLEBatch(BatchFilter):
         cb, sb = np.cos(b), np.sin(b)
         r0 = np.einsum("nij,nj->ni", self.W0, p - self.z0)
         lam = np.einsum("ni,nij->nj", r0, self.W0)            # weights of d2 p_x, d2 p_y
-        hx = np.stack([np.stack([-cb / rho, sb / rho ** 2], -1),
-                       np.stack([sb / rho ** 2, 2 * cb / rho ** 3], -1)], -2)
-        hy = np.stack([np.stack([-sb / rho, -cb / rho ** 2], -1),
-                       np.stack([-cb / rho ** 2, 2 * sb / rho ** 3], -1)], -2)
-        curv = lam[:, 0, None, None] * hx + lam[:, 1, None, None] * hy
+        lx, ly = lam[:, 0], lam[:, 1]
+        rho2, rho3 = rho ** 2, rho ** 3
+        curv = np.empty((len(q), 2, 2))
+        curv[:, 0, 0] = lx * (-cb / rho) + ly * (-sb / rho)
+        curv[:, 0, 1] = curv[:, 1, 0] = lx * (sb / rho2) + ly * (-cb / rho2)
+        curv[:, 1, 1] = lx * (2 * cb / rho3) + ly * (2 * sb / rho3)
         return np.where(self.polar0[:, None, None], 0.0, curv)
 
     def _clamp(self, q):
@@ -248,28 +291,38 @@ class MLEBatch(BatchFilter):
         d = self._d()
         F0 = np.where(self.polar0[:, None, None], self.W0 @ _inv2(G), self.W0)
         info = np.swapaxes(F0, -1, -2) @ F0
-        v = p + np.stack([d, np.zeros_like(d)], -1)          # from the anchor camera
-        vx, vy = v[:, 0], v[:, 1]
+        vx, vy = p[:, 0] + d, p[:, 1]                         # from the anchor camera
         r2 = vx * vx + vy * vy
         r = np.sqrt(r2)
-        Hb = _atan2_hessian(vx, vy, r2)                       # d2 beta / dp2
+        hb, ob = _atan2_hessian(vx, vy, r2)                   # d2 beta / dp2
+        Hb = np.stack([np.stack([hb, ob], -1), np.stack([ob, -hb], -1)], -2)
+        v = np.stack([vx, vy], -1)
         Hr = -np.eye(2) / (r2 * r)[:, None, None] + 3 * v[:, :, None] * v[:, None, :] / (
             r2 * r2 * r)[:, None, None]                       # d2 rho / dp2
         H0 = (self.W0[:, :, 0, None, None] * Hb[:, None] + self.W0[:, :, 1, None, None]
               * Hr[:, None]) * self.polar0[:, None, None, None]
-        vec = None
-        if self.al.shape[1]:
-            s = np.einsum("nwij,nj->nwi", self.Ak, p) + self.ck
-            cx, cy = s[..., 0] + d[:, None], s[..., 1]
-            r2k = cx * cx + cy * cy
-            w = self.wt * self.ok
-            F = np.einsum("nwi,nwij->nwj", np.stack([-cy / r2k, cx / r2k], -1), self.Ak) * w[..., None]
-            Hk = np.swapaxes(self.Ak, -1, -2) @ _atan2_hessian(cx, cy, r2k) @ self.Ak * w[..., None, None]
-            info = info + np.einsum("nwi,nwj->nij", F, F)
+        stored = self.al.shape[1] > 0
+        if stored:
+            cx, cy = self._camera_xy(p)
+            f0, f1 = self._bearing_rows(cx, cy)
+            info = info + _sandwich(np.broadcast_to(np.eye(2), G.shape),
+                                    (np.sum(f0 * f0, -1), np.sum(f0 * f1, -1),
+                                     np.sum(f1 * f1, -1)))
         Ii = _inv2(info)
         vec = np.einsum("nij,ni->nj", F0, np.einsum("nkl,nilk->ni", Ii, H0))
-        if self.al.shape[1]:
-            vec = vec + np.einsum("nwj,nw->nj", F, np.einsum("nkl,nwlk->nw", Ii, Hk))
+        if stored:
+            # tr(I^-1 H_k), H_k = A_k^T (d2 alpha / ds2) A_k (wt ok): its entries written
+            # out over the W bearings (the same sums in components)
+            h, o = _atan2_hessian(cx, cy, cx * cx + cy * cy)
+            w = self.wt * self.ok
+            Ak = self.Ak
+            a, b, c, e = Ak[..., 0, 0], Ak[..., 0, 1], Ak[..., 1, 0], Ak[..., 1, 1]
+            k00 = h * (a * a - c * c) + 2 * o * a * c
+            k01 = h * (a * b - c * e) + o * (a * e + b * c)
+            k11 = h * (b * b - e * e) + 2 * o * b * e
+            tr = (Ii[:, 0, 0, None] * k00 + 2 * Ii[:, 0, 1, None] * k01
+                  + Ii[:, 1, 1, None] * k11) * w
+            vec = vec - np.stack([np.sum(f0 * tr, -1), np.sum(f1 * tr, -1)], -1)   # F = -f
         b = -0.5 * np.einsum("nij,nj->ni", Ii, vec)
         m2 = np.einsum("ni,nij,nj->n", b, info, b)
         b = b / np.sqrt(np.maximum(m2, 1.0))[:, None]
@@ -368,10 +421,8 @@ class MLEBatch(BatchFilter):
     def residuals(self) -> np.ndarray:
         """(N, W) normalised bearing residuals wrap(alpha - h) / sigma at the solution (0
         where a bearing does not count)."""
-        p, _ = self._point(self.q)
-        s = np.einsum("nwij,nj->nwi", self.Ak, p) + self.ck
-        h = np.arctan2(s[..., 1], s[..., 0] + self._d()[:, None])
-        return np.where(self.ok, wrap_angle(self.al - h), 0.0) * self.wt
+        cx, cy = self._camera_xy(self._point(self.q)[0])
+        return np.where(self.ok, wrap_angle(self.al - np.arctan2(cy, cx)), 0.0) * self.wt
 
     # ------------------------------------------------------------------ rows
     def state(self) -> dict:
