@@ -202,11 +202,11 @@ def test_crlb_closed_form_for_a_static_camera():
 @pytest.mark.parametrize("name", FILTER_NAMES)
 def test_predict_together_equals_one_at_a_time(name):
     """A bank's filters predicted as one stack of rows give each filter the same numbers,
-    bit for bit, as its own predict (filters.predict_together), after updates too; their
-    means computed on one stack equal each filter's own (filters.means_together)."""
+    bit for bit, as its own predict (together.predict_together), after updates too; their
+    means computed on one stack equal each filter's own (together.means_together)."""
     import copy
 
-    from beaconbot.onboard.estimation.filters import means_together, predict_together
+    from beaconbot.onboard.estimation.together import means_together, predict_together
 
     rng = np.random.default_rng(3)
     alone, together = [], []
@@ -218,6 +218,7 @@ def test_predict_together_equals_one_at_a_time(name):
             f.update(alpha + rng.normal(0, 0.01), 0.01)
         alone.append(f)
         together.append(copy.deepcopy(f))
+        together[-1].camera = CAM        # one camera, as in a bank: the stack is taken
     for step in range(4):
         phi, u = transition(rng.uniform(0, 1), rng.uniform(-2, 2), 0.2)
         for f in alone:
@@ -230,3 +231,53 @@ def test_predict_together_equals_one_at_a_time(name):
         for a, b in zip(alone, together):    # updates after a stacked predict
             z = rng.uniform(-0.5, 0.5)
             assert np.array_equal(a.update(z, 0.01), b.update(z, 0.01))
+
+
+@pytest.mark.parametrize("name", FILTER_NAMES)
+@pytest.mark.parametrize("gate", [None, 3.0])
+def test_update_together_equals_one_at_a_time(name, gate):
+    """A bank's filters of the beacons seen in one frame updated as one stack
+    (together.update_together) end bit for bit where each filter's own update leaves it,
+    with the same accepted mask and the same counts -- bearings gated on their NIS,
+    outside the field of view or NaN among them; covariances on one stack equal each
+    filter's own (together.covs_together)."""
+    import copy
+
+    from beaconbot.onboard.estimation.together import covs_together, update_together
+
+    rng = np.random.default_rng(11)
+    for trial in range(6):
+        alone, together = [], []
+        for k in range(int(rng.integers(1, 8))):
+            alpha = rng.uniform(-0.6, 0.6)
+            mean, cov = prior_from_bearing(alpha, CAM, rng.uniform(1, 4), 1.0, 0.02)
+            f = make_batch_filter(name, mean, cov, CAM, gate_nis=gate)
+            for _ in range(k % 3):
+                f.update(alpha + rng.normal(0, 0.01), 0.01)
+            alone.append(f)
+            together.append(copy.deepcopy(f))
+            together[-1].camera = CAM
+        z = [f.camera.bearing(f.mean)[0] + rng.normal(0, 0.05) for f in alone]
+        z[0] = [np.nan, 2.0, z[0] + 0.5, z[0]][trial % 4]     # NaN, outside, an outlier
+        ok = [bool(f.update(a, 0.01)[0]) for f, a in zip(alone, z)]
+        assert update_together(together, z, 0.01).tolist() == ok
+        for a, b in zip(alone, together):
+            for n in a.STATE:
+                assert np.array_equal(getattr(a, n), getattr(b, n)), (name, trial, n)
+            assert (a.accepted, a.rejected) == (b.accepted, b.rejected)
+        assert np.array_equal(covs_together(together), np.concatenate([a.cov for a in alone]))
+
+
+def test_bank_waves_keep_each_beacons_bearings_in_order():
+    """The bank applies a step's bearings in waves (estimation.bank._waves): each beacon
+    at most once per wave, one capture time per wave, a beacon's later bearing (two frames
+    arriving in one step) in a later wave; clutter (beacon -1) in none."""
+    from beaconbot.onboard.estimation.bank import _waves
+    from beaconbot.sensors.observation import Bearing
+
+    ms = [Bearing(0.2, 3, 0.1), Bearing(0.2, 1, 0.2), Bearing(0.2, -1, 0.0),
+          Bearing(0.4, 3, 0.3), Bearing(0.4, 2, 0.4), Bearing(0.4, 3, 0.5)]
+    waves = _waves(ms)
+    assert [[k for k, _ in w] for w in waves] == [[0, 1], [4], [3], [5]]
+    for w in waves:
+        assert len({m.beacon for _, m in w}) == len(w) and len({m.t for _, m in w}) == 1

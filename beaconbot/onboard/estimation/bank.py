@@ -2,7 +2,9 @@
 
 Every filter of every beacon is propagated by the odometry accumulated since the last
 bearing (the exact transition of (25), `onboard.odometry`) when a bearing arrives, and
-the bearing's beacon is updated in each named filter. The driving filter
+the bearing's beacon is updated in each named filter -- the beacons of one frame as one
+stack of rows (`together.update_together`: one numpy pass per frame, each filter's own
+numbers bit for bit). The driving filter
 (`[control] filter`) is what the planner sees; the others run for the record. A beacon's
 filters start from `prior_from_bearing` at its first bearing.
 
@@ -31,7 +33,12 @@ from beaconbot.config.names import FILTERS, lookup
 from beaconbot.geometry import pose_compose
 from beaconbot.onboard.belief import Estimates
 from beaconbot.onboard.estimation.core import prior_from_bearing
-from beaconbot.onboard.estimation.filters import means_together, predict_together
+from beaconbot.onboard.estimation.together import (
+    covs_together,
+    means_together,
+    predict_together,
+    update_together,
+)
 
 #: chi2(1) quantile 0.999: a bearing whose innovation^2/S exceeds it is an outlier.
 GATE_NIS = 10.83
@@ -42,6 +49,22 @@ GATE_REACQUIRE, GATE_REACQUIRE_YOUNG, TRACK_MATURE = 5, 2, 5
 #: banks of more beacons than this move the planner's means with numpy (one pass over the
 #: arena, not a Python loop; the same products and sums, so the same numbers)
 VECTOR_BEYOND = 16
+
+
+def _waves(bearings) -> list[list]:
+    """The bearings with identities (index, bearing), in waves that can be applied at
+    once: each beacon at most once per wave, one capture time per wave; a beacon's
+    second bearing of the same step (two frames arriving together) in a later wave, so
+    each beacon takes its bearings in order."""
+    count: dict[int, int] = {}
+    waves: dict[tuple, list] = {}
+    for k, m in enumerate(bearings):
+        if m.beacon < 0:
+            continue
+        r = count.get(m.beacon, 0)
+        count[m.beacon] = r + 1
+        waves.setdefault((r, m.t), []).append((k, m))
+    return [waves[key] for key in sorted(waves, key=lambda key: key[0])]
 
 
 class FilterBank:
@@ -94,64 +117,86 @@ class FilterBank:
         for fl in self.filters.values():      # every beacon's filter in one pass
             predict_together([f for f in fl if f is not None], Phi, u)
         odo.take()
-        rows = []
-        for m in obs.bearings:
-            i = m.beacon
-            if i < 0:
-                continue
+        rows: dict[int, list] = {}
+        for wave in _waves(obs.bearings):
             if self.moving is not None:
-                self._update_moving(obs.t, m, odo)
-            self._update_beacon(obs.t, m, odo)
-            for name, fl in self.filters.items():
-                mu, P = fl[i].mean[0], fl[i].cov[0]
-                rows.append((obs.t, i, name, mu[0], mu[1], P[0, 0], P[0, 1], P[1, 1]))
-        return rows
+                for _, m in wave:
+                    self._update_moving(obs.t, m, odo)
+            self._update_wave(obs.t, [m for _, m in wave], odo)
+            for k in [k for k, _ in wave]:
+                rows[k] = []
+            for name, fl in self.filters.items():      # each filter's estimate after it
+                fs = [fl[m.beacon] for _, m in wave]
+                mu, P = means_together(fs), covs_together(fs)
+                for j, (k, m) in enumerate(wave):
+                    rows[k].append((obs.t, m.beacon, name, mu[j, 0], mu[j, 1], P[j, 0, 0],
+                                    P[j, 0, 1], P[j, 1, 1]))
+        return [r for k in sorted(rows) for r in rows[k]]
 
-    def _update_beacon(self, t: float, m, odo) -> None:
-        """Every named filter of beacon m.beacon takes bearing m (started on its first)."""
-        i = m.beacon
+    def _update_wave(self, t: float, ms: list, odo) -> None:
+        """Every named filter of the beacons of bearings ms (each beacon once, one capture
+        time) takes its bearing -- the beacons seen before in one stacked update
+        (`update_together`), a beacon seen for the first time started from its prior."""
         T = Tb = None
-        if odo.history and t - m.t > 1e-9:
-            T = odo.capture_to_now(m.t)
+        if odo.history and t - ms[0].t > 1e-9:
+            T = odo.capture_to_now(ms[0].t)
             Tb = (T[0].T, -T[0].T @ T[1])
         for name, fl in self.filters.items():
             driving = name == self.driving
             gate = self.gate_nis if self.gate_nis is not None else (
                 GATE_NIS if self.robust and driving else None)
-            if fl[i] is None:
-                fl[i] = self._new(name, m.bearing, gate)
-                if T is not None:
-                    fl[i].predict_transition(*T)
-                ok = True
-            else:
-                ok = self._apply(name, fl, m, t, T, Tb, gate, driving)
-            if driving and ok:
-                self.last_seen[i] = t
-                self.missed[i] = 0
+            seen = [m for m in ms if fl[m.beacon] is not None]
+            for m in ms:
+                if fl[m.beacon] is None:
+                    fl[m.beacon] = self._new(name, m.bearing, gate)
+                    if T is not None:
+                        fl[m.beacon].predict_transition(*T)
+                    if driving:
+                        self._seen(m.beacon, t)
+            if seen:
+                ok = self._apply(name, fl, seen, t, T, Tb, gate, driving)
+                if driving:
+                    for m, good in zip(seen, ok):
+                        if good:
+                            self._seen(m.beacon, t)
 
-    def _apply(self, name, fl, m, t, T, Tb, gate, driving) -> bool:
-        """Update filter fl[m.beacon] with bearing m (in its capture frame with latency);
-        the driving filter restarts a track that keeps rejecting bearings."""
-        i, f = m.beacon, fl[m.beacon]
-        g0 = f.rejected["gated"]
+    def _seen(self, i: int, t: float) -> None:
+        self.last_seen[i] = t
+        self.missed[i] = 0
+
+    def _apply(self, name, fl, ms, t, T, Tb, gate, driving) -> list:
+        """Update the filters fl[m.beacon] with their bearings ms (in their capture frame
+        with latency); the driving filter restarts a track that keeps rejecting
+        bearings. Returns whether each bearing counted."""
+        fs = [fl[m.beacon] for m in ms]
+        g0 = [f.rejected["gated"] for f in fs]
         if Tb is not None:
-            f.predict_transition(*Tb)
-        ok = bool(f.update(m.bearing, self.sigma)[0])
+            predict_together(fs, *Tb)
+        ok = update_together(fs, [m.bearing for m in ms], self.sigma).tolist()
         if T is not None:
-            f.predict_transition(*T)
+            predict_together(fs, *T)
         if driving and gate is not None:
-            self._gated_run[i] = self._gated_run[i] + 1 if f.rejected["gated"] > g0 else 0
-            young = fl[i].accepted < TRACK_MATURE
-            if self._gated_run[i] >= (GATE_REACQUIRE_YOUNG if young else GATE_REACQUIRE):
-                old = f.rejected
-                fl[i] = self._new(name, m.bearing, gate)
-                fl[i].rejected = dict(old)
-                if T is not None:
-                    fl[i].predict_transition(*T)
-                self._gated_run[i] = 0
-                self.reacquired.append((i, t))
-                ok = True
+            for k, (m, f) in enumerate(zip(ms, fs)):
+                if self._gated(name, fl, m, f, g0[k], t, T, gate):
+                    ok[k] = True
         return ok
+
+    def _gated(self, name, fl, m, f, g0: int, t: float, T, gate) -> bool:
+        """The driving filter's gated run of beacon m.beacon: True when this bearing
+        restarts its track (GATE_REACQUIRE gated bearings in a row, GATE_REACQUIRE_YOUNG
+        while the track is young)."""
+        i = m.beacon
+        self._gated_run[i] = self._gated_run[i] + 1 if f.rejected["gated"] > g0 else 0
+        young = f.accepted < TRACK_MATURE
+        if self._gated_run[i] < (GATE_REACQUIRE_YOUNG if young else GATE_REACQUIRE):
+            return False
+        fl[i] = self._new(name, m.bearing, gate)
+        fl[i].rejected = dict(f.rejected)
+        if T is not None:
+            fl[i].predict_transition(*T)
+        self._gated_run[i] = 0
+        self.reacquired.append((i, t))
+        return True
 
     def _update_moving(self, t: float, m, odo) -> None:
         i, pose = m.beacon, np.array(odo.pose)

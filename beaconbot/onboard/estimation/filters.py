@@ -51,6 +51,10 @@ class BatchFilter:
     #: one stack of rows (`predict_together`); None (a subclass that does not say): one
     #: at a time
     PREDICT_STATE: tuple[str, ...] | None = None
+    #: the arrays `update` reads and writes, likewise row by row (with `camera` and
+    #: `gate_nis`): one-row filters of one class, camera and gate can then be updated as
+    #: one stack (`update_together`); None: one at a time
+    UPDATE_STATE: tuple[str, ...] | None = None
 
     def __init__(self, mean, cov, camera: CameraGeometry, *, gate_nis: float | None = None):
         self.camera = camera
@@ -122,21 +126,27 @@ class BatchFilter:
         """
         if not sigma > 0:
             raise ValueError(f"sigma must be > 0, got {sigma!r}")
-        a = np.broadcast_to(np.asarray(bearing, float), (self.n,)).copy()
-        code = screen(a, self.camera, present)
-        ok = code == OK
-        a[~ok] = 0.0  # never feed a bad number into arithmetic, even masked
-        if self.gate_nis is not None and ok.any():
-            nu, S = self._innovation(a, sigma)
-            gated = ok & (nu * nu / S > self.gate_nis)
-            code[gated] = 3
-            ok &= ~gated
+        a, code = self._admit(bearing, sigma, present)
         for i, r in enumerate(REJECT_REASONS):
             self.rejected[r] += int(np.count_nonzero(code == i))
+        ok = code == OK
         self.accepted += int(np.count_nonzero(ok))
         if ok.any():
             self._apply(a, sigma, ok)
         return ok
+
+    def _admit(self, bearing, sigma: float, present=None):
+        """(a, code): the bearings per row with every bad one set to 0 (never feed a bad
+        number into arithmetic, even masked), and each row's code -- OK, the index of its
+        reject reason (screen's, or 3: gated on its NIS), -2 not a measurement."""
+        a = np.broadcast_to(np.asarray(bearing, float), (self.n,)).copy()
+        code = screen(a, self.camera, present)
+        ok = code == OK
+        a[~ok] = 0.0
+        if self.gate_nis is not None and ok.any():
+            nu, S = self._innovation(a, sigma)
+            code[ok & (nu * nu / S > self.gate_nis)] = 3
+        return a, code
 
     def nees(self, truth) -> np.ndarray:
         """Normalised estimation error squared e^T P^-1 e per run, truth (N, 2) or (2,)."""
@@ -160,6 +170,7 @@ class PaperBatch(BatchFilter):
 
     name = "paper"
     PREDICT_STATE = ("x", "P")
+    UPDATE_STATE = ("x", "P")
 
     def _predict(self, phi, u):
         self.x = _apply_phi(phi, self.x) + u
@@ -197,6 +208,7 @@ class EKFBatch(BatchFilter):
 
     name = "ekf"
     PREDICT_STATE = ("x", "P")
+    UPDATE_STATE = ("x", "P")
 
     def _predict(self, phi, u):
         self.x = _apply_phi(phi, self.x) + u
@@ -229,6 +241,9 @@ class UKFBatch(BatchFilter):
 
     name = "ukf"
     PREDICT_STATE = ("x", "P")
+    # no UPDATE_STATE: its weighted sums over the sigma points are matrix-vector
+    # products, whose BLAS kernel rounds differently with one row and with many, so a
+    # stacked update would not be each filter's own to the bit
 
     def __init__(self, mean, cov, camera, *, gate_nis=None, alpha=1.0, beta=2.0, kappa=1.0):
         super().__init__(mean, cov, camera, gate_nis=gate_nis)
@@ -295,6 +310,7 @@ class MPEKFBatch(BatchFilter):
     name = "mpekf"
     STATE = ("q", "Q")
     PREDICT_STATE = ("q", "Q")
+    UPDATE_STATE = ("q", "Q")
     RHO_MIN = 1e-4  # 1/m: ranges beyond 10 km are clamped
 
     def _init(self, mean, cov):
@@ -369,70 +385,6 @@ class MPEKFBatch(BatchFilter):
         Q = IKH @ self.Q @ np.swapaxes(IKH, -1, -2) + sigma ** 2 * K[:, :, None] * K[:, None, :]
         self.q = np.where(m[:, None], q, self.q)
         self.Q = np.where(m[:, None, None], _sym(Q), self.Q)
-
-
-def _stackable(filters: list) -> tuple[list[int], list[list[int]]]:
-    """Split `filters` into those taken one at a time (indices) and groups of two or more
-    of one class (with PREDICT_STATE) and one camera (a single offset) that can be
-    stacked into one filter of all their rows (lists of indices)."""
-    alone: list[int] = []
-    groups: dict[tuple, list[int]] = {}
-    for k, f in enumerate(filters):
-        if getattr(f, "PREDICT_STATE", None) is None or np.ndim(f.camera.offset_d) != 0:
-            alone.append(k)
-        else:
-            groups.setdefault((type(f), id(f.camera)), []).append(k)
-    for ks in [g for g in groups.values() if len(g) == 1]:
-        alone += ks
-    return alone, [g for g in groups.values() if len(g) > 1]
-
-
-def _stack(group: list, names: tuple[str, ...]):
-    """One filter holding the rows of every filter in `group` (arrays `names` joined in
-    order; everything else shared with the first), and each filter's first row in it."""
-    stack = copy.copy(group[0])
-    for n in names:
-        setattr(stack, n, np.concatenate([getattr(f, n) for f in group]))
-    starts = np.cumsum([0] + [getattr(f, names[0]).shape[0] for f in group])
-    return stack, starts
-
-
-def predict_together(filters: list, phi, u) -> None:
-    """`predict_transition(phi, u)` of every filter in `filters` (a bank's filters, one
-    per beacon): those of one class (with PREDICT_STATE) and one camera are stacked into
-    one filter of all their rows, predicted in one numpy pass and split back -- the
-    arithmetic of each row is that of its own filter, the cost is one pass instead of one
-    per beacon. Shared (2, 2) phi and (2,) u only."""
-    phi, u = np.asarray(phi, float), np.asarray(u, float)
-    alone, groups = _stackable(filters)
-    for k in alone:
-        filters[k].predict_transition(phi, u)
-    for ks in groups:
-        group = [filters[k] for k in ks]
-        names = group[0].PREDICT_STATE
-        stack, starts = _stack(group, names)
-        stack.predict_transition(phi, u)
-        for f, a, b in zip(group, starts[:-1], starts[1:]):
-            for n in names:
-                setattr(f, n, getattr(stack, n)[a:b])
-
-
-def means_together(filters: list) -> np.ndarray:
-    """The means of every filter in `filters`, rows one after the other ((sum of rows, 2),
-    body frame, m): those of one class (with PREDICT_STATE) and one camera computed on
-    one stack of their STATE rows, element by element the same numbers as each filter's
-    own `mean`."""
-    out: list = [None] * len(filters)
-    alone, groups = _stackable(filters)
-    for k in alone:
-        out[k] = filters[k].mean
-    for ks in groups:
-        group = [filters[k] for k in ks]
-        stack, starts = _stack(group, group[0].STATE)
-        m = stack.mean
-        for k, a, b in zip(ks, starts[:-1], starts[1:]):
-            out[k] = m[a:b]
-    return np.concatenate(out) if out else np.zeros((0, 2))
 
 
 def make_batch_filter(name: str, mean, cov, camera: CameraGeometry, **opts) -> BatchFilter:
