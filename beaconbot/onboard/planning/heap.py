@@ -69,6 +69,9 @@ class HeapPlanner(Planner):
 
     def _choose(self, t: float, known: list[int], pts) -> int:
         """The next target among the known untouched beacons (positions pts)."""
+        if (len(known) > EXACT_UP_TO and t < self._replan_at and self.target in known
+                and self._pick in known):
+            return self._pick     # a big heap's choice is revisited at its re-plans only
         where = {j: k for k, j in enumerate(known)}
         replan = t >= self._replan_at or self.target not in where
         if replan:
@@ -78,8 +81,6 @@ class HeapPlanner(Planner):
                                                          start=start, min_gain=HEAP_MIN_GAIN,
                                                          max_tries=HEAP_REPLAN_TRIES)]
             self._replan_at = t + self.REPLAN_S
-        if len(known) > EXACT_UP_TO and not replan and self._pick in where:
-            return self._pick     # a big heap's choice is revisited at its re-plans only
         planned = set(self._order)
         order = [where[j] for j in self._order if j in where]
         order += [k for k in range(len(known)) if known[k] not in planned]
