@@ -177,7 +177,7 @@ def _beacons_figures(b: dict) -> list[dict]:
         big = rows[-1]
         out.append(_fig(f"heap_{big['beacons']}_beacons_realtime", big["sim_per_wall"],
                         "sim s / wall s", "real time", 1.0, "sim s / wall s",
-                        target=(">=", 10.0)))
+                        target=(">=", 10.0), note="median of the rounds, by wall time"))
     return out
 
 

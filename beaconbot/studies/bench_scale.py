@@ -3,8 +3,9 @@ a command takes to its first simulated step.
 
 beacons: heap arenas of 5 to 1000 beacons (the geometric camera, the shipped autopilot,
 no outputs), each stepped through `episode.loop.Episode` for the same simulated time
-after its set-up; per size the wall time per control step, simulated s per wall s, and
-bare `mj_step` of the same stepped model replaying the same voltages in the same process
+after its set-up, three fresh episodes per size (this shared machine's speed moves
+between runs); per size the median wall time per control step and simulated s per wall
+s (the rounds' wall and CPU times are in bench.json), and bare `mj_step` of the same stepped model replaying the same voltages in the same process
 (the physics limit). Growth between successive sizes is reported as (per-step cost
 ratio) / (size ratio): at most 1 is no faster than linear. The arenas are drawn once per size from a fixed seed (posts at least 0.35 m
 apart on a square of side max(4, 0.6 sqrt(N)) m, none within 0.6 m of the start), so
@@ -19,6 +20,7 @@ a bare interpreter start measured in the same run; which of the heavy optional l
 from __future__ import annotations
 
 import json
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -52,30 +54,40 @@ def heap_arena(n: int, path: Path, *, seed: int = 0) -> Path:
     return path
 
 
-def _one_size(n: int, sim_s: float, folder: Path, min_steps: int) -> dict:
+def _one_size(n: int, sim_s: float, folder: Path, min_steps: int, rounds: int = 3) -> dict:
+    """One arena size: `rounds` fresh episodes of sim_s (wall and CPU time of each), the
+    median, and the physics limit (bare mj_step replaying the first round's voltages)."""
     from beaconbot.config.load import load_scenario
     from beaconbot.episode.loop import Episode
     from beaconbot.studies.bench import replay_physics
 
     sc = load_scenario(heap_arena(n, folder / f"heap-{n}.toml"))
-    t0 = time.perf_counter()
-    ep = Episode(sc)
-    setup = time.perf_counter() - t0
-    steps = int(round(sim_s / ep.task.dt))
-    t0 = time.perf_counter()
-    done = 0
-    while done < steps and ep.step():
-        done += 1
-    wall = time.perf_counter() - t0
-    rec = ep.finish()
+    per_round, first = [], None
+    for _ in range(rounds):
+        t0 = time.perf_counter()
+        ep = Episode(sc)
+        setup = time.perf_counter() - t0
+        steps = int(round(sim_s / ep.task.dt))
+        t0, c0 = time.perf_counter(), time.process_time()
+        done = 0
+        while done < steps and ep.step():
+            done += 1
+        wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+        rec = ep.finish()
+        per_round.append(dict(setup_wall_s=setup, wall_s=wall, cpu_s=cpu))
+        first = first or (ep, rec, done)
+    ep, rec, done = first
     sim = done * ep.task.dt
+    wall = statistics.median(r["wall_s"] for r in per_round)
+    cpu = statistics.median(r["cpu_s"] for r in per_round)
     ref = replay_physics(ep.physics.model_raw, sc.robot.start, rec.traj[1:, 6:8],
                          ep.task.nsub, min_steps)
     limit = ref["steps_per_s"] * ref["timestep_s"]
-    return dict(beacons=n, setup_wall_s=setup, sim_s=sim, wall_s=wall, control_steps=done,
+    return dict(beacons=n, setup_wall_s=per_round[0]["setup_wall_s"], sim_s=sim, wall_s=wall,
+                cpu_s=cpu, rounds=per_round, control_steps=done,
                 step_ms=1e3 * wall / max(done, 1), sim_per_wall=sim / wall,
-                physics_limit_sim_per_wall=limit, fraction_of_physics=(sim / wall) / limit,
-                stop_reason=ep.reason)
+                sim_per_cpu=sim / cpu, physics_limit_sim_per_wall=limit,
+                fraction_of_physics=(sim / wall) / limit, stop_reason=ep.reason)
 
 
 def beacons(sizes=SIZES, sim_s: float = 10.0, min_steps: int = 20_000) -> dict:
