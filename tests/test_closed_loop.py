@@ -178,6 +178,35 @@ def test_anonymous_snake_passes_every_gate_in_order_without_ids():
     assert gates == [list(st.beacons) for st in sc.stages]
 
 
+@pytest.mark.parametrize("seed", [31, 92])
+def test_the_explorer_maps_arenas_that_once_held_it(seed):
+    """Random map arenas the explorer once left incomplete: seed 31 parked it between
+    posts (standing still was cheaper than turning on the spot, so it stood there for
+    the rest of the run), seed 92 passed a landmark without ever looking back at it. Now
+    every beacon is mapped, no post touched."""
+    rec = run_episode(random_layout("map", seed), filters=())
+    s = rec.summary()
+    assert s["success"] and s["collisions"] == 0, s["map"]
+    assert s["map"]["mapped"] == 12 and s["map"]["duplicates"] == s["map"]["ghosts"] == 0
+
+
+def test_clearance_turns_rather_than_stands_when_the_way_ahead_is_shut():
+    """A post just ahead: going on is not clear, turning on the spot is -- the explorer's
+    clearance turns (or backs up) instead of standing still, its last resort."""
+    from beaconbot.config.schema import ControlConfig
+    from beaconbot.onboard.planning.clearance import Clearance
+    from beaconbot.sim.physics import Physics
+
+    hull = Physics.for_scenario(load_scenario(SCENARIOS / "map.toml")).world.hull
+    cfg = ControlConfig()
+    clear = Clearance(hull, cfg.v_max, cfg.k_psi, cfg.omega_max,
+                      math.radians(cfg.turn_in_place_deg))
+    post = np.array([[hull.x_max + 0.12, 0.0]])
+    psi, scale = clear.steer(0.0, 1.0, post, None)
+    assert (psi, scale) != (0.0, 0.0)
+    assert clear.last_clearance >= Clearance.CLEAR
+
+
 def test_map_task_writes_a_world_map_within_10_cm(tmp_path):
     sc = load_scenario(SCENARIOS / "map.toml")
     rec = run_episode(sc, filters=())

@@ -11,7 +11,8 @@ uncertain is not one point: it is sampled along its covariance's major axis out 
 SPREAD standard deviations (capped at SPREAD_MAX), so the robot keeps clear of where it
 may be, not only of where it probably is (but for the part of that extent the robot
 stands in now: the lamp is not there, or it would have been touched). The candidate nearest the wanted heading among
-those that keep CLEAR wins; when none does, the one that keeps the most.
+those that keep CLEAR wins -- standing still only when no turn on the spot, back-up or
+move does (STILL_COST) --; when none keeps CLEAR, the one that keeps the most.
 
 Body frame O'X'Y' (X' forward, Y' left), m, rad, s.
 """
@@ -35,12 +36,16 @@ class Clearance:
     SPREAD = 2.0           # standard deviations of an uncertain beacon kept clear of
     SPREAD_MAX = 0.6       # m: ... at most this far along its major axis
     PSI = np.linspace(-1.2, 1.2, 13)
+    STILL_COST = 3.0       # the stop's extra cost: above any turn's or back-up's
+    TURNING = 0.5          # rad: a command this sharp is a turn away from the goal ...
+    FLIP_COST = 1.0        # ... and a sharp turn the other way right after it costs this
 
     def __init__(self, hull, v_cruise: float, k_psi: float, omega_max: float,
                  turn_in_place: float):
         self.hull, self.v, self.k = hull, v_cruise, k_psi
         self.omega_max, self.tip = omega_max, turn_in_place
         self.last_clearance = math.inf
+        self._turning = 0.0           # the side of the last sharp turn (+1 left, -1 right)
 
     def points(self, mean, cov) -> np.ndarray:
         """(P, 2) points standing for the believed beacons: each mean, and for each its
@@ -105,11 +110,21 @@ class Clearance:
         ok = clear >= min(self.CLEAR, now)      # inside the margin already: no closer
         if ok.any():
             dev = np.abs(np.angle(np.exp(1j * (psi - psi_goal))))
-            cost = dev + 0.5 * np.abs(sc - scale) + np.where(sc < 0, 1.0, 0.0)
+            # standing still is the last resort, after backing up or turning on the spot:
+            # cheaper than a turn when the goal is straight ahead, it held the robot in
+            # a pocket of posts for the rest of the run (every pass "stalled" in turn)
+            still = (sc == 0) & (psi == 0)
+            # keep turning the way it turned: with the way ahead shut, the nearest clear
+            # heading flips side as the robot turns, and it dithered on the spot
+            flip = (np.sign(psi) * self._turning < 0) & (np.abs(psi) >= self.TURNING)
+            cost = (dev + 0.5 * np.abs(sc - scale) + np.where(sc < 0, 1.0, 0.0)
+                    + np.where(still, self.STILL_COST, 0.0)
+                    + np.where(flip, self.FLIP_COST, 0.0))
             i = int(np.argmin(np.where(ok, cost, np.inf)))
         else:
             i = int(np.argmax(clear))
         self.last_clearance = float(clear[i])
+        self._turning = float(np.sign(psi[i])) if abs(psi[i]) >= self.TURNING else 0.0
         return float(psi[i]), float(sc[i])
 
 

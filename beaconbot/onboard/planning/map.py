@@ -15,7 +15,9 @@ hull clear of every landmark -- certain or suspected, along the extent of its un
   its range. A landmark passed PASSES times, or pursued TARGET_S, without becoming certain
   is given up (a ghost of two lamps' crossing bearings, or clutter: not a lamp); a pass
   whose point comes no nearer (PROGRESS in STALL_S: the clearance keeps the robot off it)
-  counts as one.
+  counts as one; the next pass of the same landmark goes by its other side. After a pass of a landmark still uncertain the robot turns on the spot
+  to face it (FACE_S at most): beside it, it was out of the field of view, and its
+  bearings from the new place are the parallax that fixes it.
 - With anonymous bearings the speed is capped at ANON_V (the tracker's association needs
   its predicted bearings to stay within their gates from frame to frame).
 """
@@ -50,6 +52,7 @@ class MapPlanner(Planner):
     ANON_V = 0.3           # m/s: the cruise speed with anonymous bearings
     PROGRESS = 0.05        # m the pass point must come nearer ...
     STALL_S = 5.0          # s ... within this time, or the pass counts as done
+    FACE_S = 2.0           # s: after a pass, the most spent turning to face the landmark
 
     def _goal_step(self, t: float, est: Estimates):
         return self._map(t, est)
@@ -80,6 +83,9 @@ class MapPlanner(Planner):
         if "looked_at" not in st or t - st["looked_at"] > self.LOOK_EVERY:
             return self._look(t, ids, est)
         cand = self._candidates(t, est, ids)
+        face = self._face(t, cand, est, ids)
+        if face is not None:
+            return face
         if not cand:
             if n_known and st.get("new_in_look") is False:
                 self.map_done = True             # a look found nothing new: all mapped
@@ -89,13 +95,30 @@ class MapPlanner(Planner):
         px, py = float(est.mean[i][0]), float(est.mean[i][1])
         r = max(math.hypot(px, py), 1e-9)
         side = -1.0 if py >= 0 else 1.0          # pass between the robot's line and it
+        if st["passes"].get(int(ids[i]), 0) % 2:  # ... and the next pass on its other side
+            side = -side                         # (a stalled one was blocked on this one)
         wx = px + side * self.PASS_OFFSET * (-py / r)
         wy = py + side * self.PASS_OFFSET * (px / r)
         self.plan = (1, wx, wy, math.nan, math.nan)
         if math.hypot(wx, wy) < self.PASSED or self._stalled(t, math.hypot(wx, wy)):
             st["passes"][int(ids[i])] = st["passes"].get(int(ids[i]), 0) + 1
             st["target"] = None                  # passed it: the next one (or it again)
+            st["face"] = (int(ids[i]), t + self.FACE_S)
         return self._safe(math.atan2(wy, wx), self.speed / self.v_cruise, est)
+
+    def _face(self, t: float, cand, est: Estimates, ids):
+        """Just after a pass of a landmark still uncertain: turn on the spot to face it
+        (for FACE_S at most). Passing beside a landmark takes it out of the field of view
+        before its range is fixed; its bearings from the pass point are the parallax."""
+        face = self._mapping.get("face")
+        if face is None:
+            return None
+        rows = [i for i in cand if int(ids[i]) == face[0]]
+        if t >= face[1] or not rows:
+            self._mapping.pop("face")
+            return None
+        p = est.mean[rows[0]]
+        return self._safe(math.atan2(float(p[1]), float(p[0])), 0.0, est)
 
     def _candidates(self, t: float, est: Estimates, ids) -> list[int]:
         """Rows of the landmarks still to map: not certain, not given up."""
