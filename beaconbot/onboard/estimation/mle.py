@@ -63,6 +63,15 @@ def _atan2_hessian(x, y, r2):
     return 2 * x * y / r4, (y * y - x * x) / r4
 
 
+def _sym22(M):
+    """The (N, 2, 2) symmetric matrices of entries M = (m00, m01, m11), each (N,)."""
+    m00, m01, m11 = M
+    out = np.empty(m00.shape + (2, 2))
+    out[..., 0, 0], out[..., 1, 1] = m00, m11
+    out[..., 0, 1] = out[..., 1, 0] = m01
+    return out
+
+
 def _sandwich(G, M):
     """G^T M G for (N, 2, 2) G and symmetric M given by its entries (m00, m01, m11) (N,):
     an information in p carried to q = p^-1 (entries written out, no small-matrix calls)."""
@@ -305,9 +314,8 @@ class MLEBatch(BatchFilter):
         if stored:
             cx, cy = self._camera_xy(p)
             f0, f1 = self._bearing_rows(cx, cy)
-            info = info + _sandwich(np.broadcast_to(np.eye(2), G.shape),
-                                    (np.sum(f0 * f0, -1), np.sum(f0 * f1, -1),
-                                     np.sum(f1 * f1, -1)))
+            info = info + _sym22((np.sum(f0 * f0, -1), np.sum(f0 * f1, -1),
+                                  np.sum(f1 * f1, -1)))
         Ii = _inv2(info)
         vec = np.einsum("nij,ni->nj", F0, np.einsum("nkl,nilk->ni", Ii, H0))
         if stored:
