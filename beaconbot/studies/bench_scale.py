@@ -5,8 +5,8 @@ beacons: heap arenas of 5 to 1000 beacons (the geometric camera, the shipped aut
 no outputs), each stepped through `episode.loop.Episode` for the same simulated time
 after its set-up, three fresh episodes per size (this shared machine's speed moves
 between runs); per size the median wall time per control step and simulated s per wall
-s (the rounds' wall and CPU times are in bench.json), and bare `mj_step` of the same stepped model replaying the same voltages in the same process
-(the physics limit). Growth between successive sizes is reported as (per-step cost
+s (the rounds' wall and CPU times are in bench.json), and bare `mj_step` of the same
+stepped model replaying the same voltages in the same process (the physics limit). Growth between successive sizes is reported as (per-step cost
 ratio) / (size ratio): at most 1 is no faster than linear. The arenas are drawn once per size from a fixed seed (posts at least 0.35 m
 apart on a square of side max(4, 0.6 sqrt(N)) m, none within 0.6 m of the start), so
 every run of the bench measures the same work.
@@ -56,7 +56,7 @@ def heap_arena(n: int, path: Path, *, seed: int = 0) -> Path:
 
 def _one_size(n: int, sim_s: float, folder: Path, min_steps: int, rounds: int = 3) -> dict:
     """One arena size: `rounds` fresh episodes of sim_s (wall and CPU time of each), the
-    median, and the physics limit (bare mj_step replaying the first round's voltages)."""
+    median wall time, and the physics limit (bare mj_step replaying the first round's voltages)."""
     from beaconbot.config.load import load_scenario
     from beaconbot.episode.loop import Episode
     from beaconbot.studies.bench import replay_physics
@@ -79,14 +79,13 @@ def _one_size(n: int, sim_s: float, folder: Path, min_steps: int, rounds: int = 
     ep, rec, done = first
     sim = done * ep.task.dt
     wall = statistics.median(r["wall_s"] for r in per_round)
-    cpu = statistics.median(r["cpu_s"] for r in per_round)
     ref = replay_physics(ep.physics.model_raw, sc.robot.start, rec.traj[1:, 6:8],
                          ep.task.nsub, min_steps)
     limit = ref["steps_per_s"] * ref["timestep_s"]
     return dict(beacons=n, setup_wall_s=per_round[0]["setup_wall_s"], sim_s=sim, wall_s=wall,
-                cpu_s=cpu, rounds=per_round, control_steps=done,
+                rounds=per_round, control_steps=done,
                 step_ms=1e3 * wall / max(done, 1), sim_per_wall=sim / wall,
-                sim_per_cpu=sim / cpu, physics_limit_sim_per_wall=limit,
+                physics_limit_sim_per_wall=limit,
                 fraction_of_physics=(sim / wall) / limit, stop_reason=ep.reason)
 
 

@@ -123,8 +123,7 @@ class FilterBank:
                 for _, m in wave:
                     self._update_moving(obs.t, m, odo)
             self._update_wave(obs.t, [m for _, m in wave], odo)
-            for k in [k for k, _ in wave]:
-                rows[k] = []
+            rows.update((k, []) for k, _ in wave)
             for name, fl in self.filters.items():      # each filter's estimate after it
                 fs = [fl[m.beacon] for _, m in wave]
                 mu, P = means_together(fs), covs_together(fs)

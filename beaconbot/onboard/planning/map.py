@@ -15,9 +15,10 @@ hull clear of every landmark -- certain or suspected, along the extent of its un
   its range. A landmark passed PASSES times, or pursued TARGET_S, without becoming certain
   is given up (a ghost of two lamps' crossing bearings, or clutter: not a lamp); a pass
   whose point comes no nearer (PROGRESS in STALL_S: the clearance keeps the robot off it)
-  counts as one; the next pass of the same landmark goes by its other side. After a pass of a landmark still uncertain the robot turns on the spot
-  to face it (FACE_S at most): beside it, it was out of the field of view, and its
-  bearings from the new place are the parallax that fixes it.
+  counts as one; the next pass of the same landmark goes by its other side. After a
+  pass of a landmark still uncertain the robot turns on the spot to face it (FACE_S at
+  most): beside it, it was out of the field of view, and its bearings from the new place
+  are the parallax that fixes it.
 - With anonymous bearings the speed is capped at ANON_V (the tracker's association needs
   its predicted bearings to stay within their gates from frame to frame).
 """
