@@ -190,6 +190,22 @@ def test_the_explorer_maps_arenas_that_once_held_it(seed):
     assert s["map"]["mapped"] == 12 and s["map"]["duplicates"] == s["map"]["ghosts"] == 0
 
 
+def test_the_map_takes_anonymous_lamps():
+    """`[camera] identities = false` for the map (60 deg field of view, P_D 0.9, one
+    clutter bearing a frame): the loader takes it, every bearing is anonymous, and an
+    arena where the explorer once ran out of its 120 s with 11 of 12 beacons mapped (seed
+    100) is mapped complete, no post touched."""
+    from beaconbot.config.load import check_anonymous
+    sc = random_layout("map", 100, camera={"identities": False, "fov_deg": 60.0,
+                                            "detection_probability": 0.9, "clutter_rate": 1.0})
+    check_anonymous(sc)
+    rec = run_episode(sc, filters=())
+    assert rec.measurements and all(m[1] == -1 for m in rec.measurements)
+    s = rec.summary()
+    assert s["success"] and s["collisions"] == 0, s["map"]
+    assert s["map"]["mapped"] == 12 and s["map"]["duplicates"] == s["map"]["ghosts"] == 0
+
+
 def test_clearance_turns_rather_than_stands_when_the_way_ahead_is_shut():
     """A post just ahead: going on is not clear, turning on the spot is -- the explorer's
     clearance turns (or backs up) instead of standing still, its last resort."""

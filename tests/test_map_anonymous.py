@@ -167,3 +167,43 @@ def test_the_maps_covariance_holds_the_odometrys_drift():
     (lm,) = mb.lm.certain()
     extra = mb.lm.world_cov(lm) - lm.cov
     assert np.all(np.linalg.eigvalsh(extra) >= -1e-15) and np.trace(extra) > 0
+
+
+def bearings_of(lamps, pose, rng, p_detect=1.0):
+    """The anonymous bearings (rad) of the lamps (K, 2) seen from pose, noise SIGMA."""
+    cam = CameraGeometry(D, FOV)
+    x, y, h = pose
+    c, s = math.cos(h), math.sin(h)
+    out = []
+    for bx, by in np.asarray(lamps, float).reshape(-1, 2):
+        a = math.atan2(-s * (bx - x) + c * (by - y), c * (bx - x) + s * (by - y) + D)
+        if abs(a) < cam.half_fov and rng.random() < p_detect:
+            out.append(a + rng.normal(0.0, SIGMA))
+    return out
+
+
+@settings(max_examples=25, deadline=None, derandomize=True)
+@given(st.floats(0.8, 3.0), st.floats(-math.pi, math.pi), st.floats(-0.3, 0.3),
+       st.integers(0, 99))
+def test_a_landmark_where_no_lamp_is_seen_is_refuted_and_a_lamp_is_not(r, phi, off, seed):
+    """Negative information (`LandmarkMap.check`): a lamp mapped from a drive (certain)
+    keeps its landmark while it is seen from a new place (r m from it in direction phi,
+    the camera off its line of sight by off rad; P_D 0.95, other lamps in view too); were
+    the lamp not there (a ghost: the frames from the new place show other lamps, nothing
+    where it is predicted), the landmark is removed within REFUTE_MISSES frames."""
+    truth = np.array([[3.0, 0.55]])
+    mb, odo = drive(straight(), truth, 10.0, seed=seed, clutter=0.0)
+    (lm,) = mb.lm.certain()
+    rng = np.random.default_rng(seed)
+    x, y = truth[0] + r * np.array([math.cos(phi), math.sin(phi)])
+    view = (x, y, phi + math.pi + off)                        # facing the lamp, nearly
+    other = [np.array([x, y]) + r * np.array([math.cos(view[2] + u), math.sin(view[2] + u)])
+             for u in (-0.25 - off, 0.25 - off)]              # 0.25 rad to either side
+    for _ in range(40):
+        mb.lm.frame(view)
+        mb.lm.check(view, bearings_of(np.vstack([truth, other]), view, rng, 0.95))
+    assert lm.id in mb.lm.items and not mb.lm.refuted, lm.checks
+    for _ in range(LandmarkMap.REFUTE_MISSES):   # fewer where misses are in its window
+        mb.lm.frame(view)
+        mb.lm.check(view, bearings_of(other, view, rng))
+    assert lm.id not in mb.lm.items and mb.lm.refuted == [lm.id]

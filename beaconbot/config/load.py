@@ -212,8 +212,10 @@ def scenario_from_dict(doc: dict, file: str = "<dict>", *, checker=None) -> Scen
 
 def ANONYMOUS_ONLY() -> str:   # noqa: N802 (a message)
     """The reason given where a task does not take anonymous detections."""
+    names = _tasks_with("anonymous")
     return ("identities = false is available for tasks "
-            + " and ".join(_tasks_with("anonymous")) + " only")
+            + " and ".join([", ".join(names[:-1]), names[-1]] if len(names) > 1 else names)
+            + " only")
 
 
 def check_anonymous(scenario: Scenario) -> None:

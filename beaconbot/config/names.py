@@ -78,7 +78,7 @@ TASKS: dict[str, TaskEntry] = {
                       binding="free", race=_R + "HeapCourse"),
     "moving_beacon": TaskEntry(_T + "moving_beacon:MovingBeaconRules",
                                _P + "moving:MovingBeaconPlanner", moving="required"),
-    "map": TaskEntry(_T + "map:MapRules", _P + "map:MapPlanner", goal=False),
+    "map": TaskEntry(_T + "map:MapRules", _P + "map:MapPlanner", anonymous=True, goal=False),
 }
 
 _E = "beaconbot.onboard.estimation.filters:"

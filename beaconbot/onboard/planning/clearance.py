@@ -28,7 +28,8 @@ from beaconbot.config.arena import BEACON_RADIUS
 
 class Clearance:
     """hull: the robot's `Footprint`; v_cruise (m/s); k_psi (1/s), omega_max (rad/s),
-    turn_in_place (rad): the steering law's settings (`ControlConfig`)."""
+    turn_in_place (rad): the steering law's settings (`ControlConfig`); spread_max (m):
+    SPREAD_MAX for this explorer (None: the class's)."""
 
     HORIZON = 1.2          # s rolled out
     STEP = 0.1             # s between the roll-out's poses
@@ -41,8 +42,10 @@ class Clearance:
     FLIP_COST = 1.0        # ... and a sharp turn the other way right after it costs this
 
     def __init__(self, hull, v_cruise: float, k_psi: float, omega_max: float,
-                 turn_in_place: float):
+                 turn_in_place: float, *, spread_max: float | None = None):
         self.hull, self.v, self.k = hull, v_cruise, k_psi
+        if spread_max is not None:
+            self.SPREAD_MAX = float(spread_max)
         self.omega_max, self.tip = omega_max, turn_in_place
         self.last_clearance = math.inf
         self._turning = 0.0           # the side of the last sharp turn (+1 left, -1 right)

@@ -20,7 +20,13 @@ hull clear of every landmark -- certain or suspected, along the extent of its un
   most): beside it, it was out of the field of view, and its bearings from the new place
   are the parallax that fixes it.
 - With anonymous bearings the speed is capped at ANON_V (the tracker's association needs
-  its predicted bearings to stay within their gates from frame to frame).
+  its predicted bearings to stay within their gates from frame to frame); the robot
+  looks around only when nothing is left to map (`look_every`: a look with a 60 deg
+  field of view takes about 20 s), gives up on a landmark for a round, not for good
+  (`_retry`, ROUNDS: its first passes were cut short), keeps the side of a pass for the
+  whole pass (`_side`), and keeps clear of an uncertain landmark's extent only out to
+  ANON_SPREAD (the many long ellipses of fresh tracks walled the robot in). With
+  identities the explorer is as it was measured (seeds 0-199, every map complete).
 """
 
 from __future__ import annotations
@@ -49,8 +55,10 @@ class MapPlanner(Planner):
     PASS_OFFSET = 0.6      # m: pass a landmark at this lateral distance
     PASSED = 0.3           # m: the pass point is reached
     PASSES = 3             # passes of one landmark before it is given up
-    TARGET_S = 25.0        # s of pursuing one landmark before it is given up
+    TARGET_S = 25.0        # s of pursuing one landmark before it is given up ...
+    ROUNDS = 3             # ... for a round: the rounds of passes a landmark may take
     ANON_V = 0.3           # m/s: the cruise speed with anonymous bearings
+    ANON_SPREAD = 0.3      # m: the clearance's SPREAD_MAX with anonymous bearings
     PROGRESS = 0.05        # m the pass point must come nearer ...
     STALL_S = 5.0          # s ... within this time, or the pass counts as done
     FACE_S = 2.0           # s: after a pass, the most spent turning to face the landmark
@@ -63,9 +71,18 @@ class MapPlanner(Planner):
         if self._clear is None:
             cfg = ControlConfig(**self.scenario.control)
             self._clear = Clearance(self.hull, self.v_cruise, cfg.k_psi, cfg.omega_max,
-                                    math.radians(cfg.turn_in_place_deg))
+                                    math.radians(cfg.turn_in_place_deg),
+                                    spread_max=None if self.scenario.camera.identities
+                                    else self.ANON_SPREAD)
             self._k_psi = cfg.k_psi
         return self._clear
+
+    @property
+    def look_every(self) -> float:
+        """s between look-arounds while surveying: with anonymous bearings a look is slow
+        (a full turn of about 20 s with a 60 deg field of view) and the map is built on
+        the way, so the robot looks again only when nothing is left to map."""
+        return self.LOOK_EVERY if self.scenario.camera.identities else math.inf
 
     @property
     def speed(self) -> float:
@@ -81,9 +98,11 @@ class MapPlanner(Planner):
             return self._safe(self.LOOK_PSI, 0.0, est)
         if "look_from" in st:                      # a look-around just ended
             st["new_in_look"] = bool(set(ids.tolist()) - st.pop("look_from"))
-        if "looked_at" not in st or t - st["looked_at"] > self.LOOK_EVERY:
+        if "looked_at" not in st or t - st["looked_at"] > self.look_every:
             return self._look(t, ids, est)
         cand = self._candidates(t, est, ids)
+        if not cand and not self.scenario.camera.identities:
+            cand = self._retry(t, est, ids)
         face = self._face(t, cand, est, ids)
         if face is not None:
             return face
@@ -95,9 +114,7 @@ class MapPlanner(Planner):
         i = self._target(t, cand, est, ids)
         px, py = float(est.mean[i][0]), float(est.mean[i][1])
         r = max(math.hypot(px, py), 1e-9)
-        side = -1.0 if py >= 0 else 1.0          # pass between the robot's line and it
-        if st["passes"].get(int(ids[i]), 0) % 2:  # ... and the next pass on its other side
-            side = -side                         # (a stalled one was blocked on this one)
+        side = self._side(int(ids[i]), py)
         wx = px + side * self.PASS_OFFSET * (-py / r)
         wy = py + side * self.PASS_OFFSET * (px / r)
         self.plan = (1, wx, wy, math.nan, math.nan)
@@ -106,6 +123,21 @@ class MapPlanner(Planner):
             st["target"] = None                  # passed it: the next one (or it again)
             st["face"] = (int(ids[i]), t + self.FACE_S)
         return self._safe(math.atan2(wy, wx), self.speed / self.v_cruise, est)
+
+    def _side(self, lid: int, py: float) -> float:
+        """The side (+1 left of the line to it, -1 right) a pass of landmark lid takes:
+        chosen when the pass starts, between the robot's line and the landmark, the next
+        pass of the same landmark on its other side (a stalled pass was blocked on this
+        one). With anonymous bearings it is kept for the whole pass (chosen afresh each
+        step, it flipped whenever the landmark came dead ahead, and the robot dithered
+        in front of it); with identities it is chosen afresh, as the explorer was
+        measured."""
+        st = self._mapping
+        if self.scenario.camera.identities or st.get("side_of") != (lid, st["passes"].get(lid, 0)):
+            side = -1.0 if py >= 0 else 1.0
+            st["side"] = -side if st["passes"].get(lid, 0) % 2 else side
+            st["side_of"] = (lid, st["passes"].get(lid, 0))
+        return st["side"]
 
     def _face(self, t: float, cand, est: Estimates, ids):
         """Just after a pass of a landmark still uncertain: turn on the spot to face it
@@ -138,6 +170,22 @@ class MapPlanner(Planner):
                 continue
             out.append(int(i))
         return out
+
+    def _retry(self, t: float, est: Estimates, ids) -> list[int]:
+        """Nothing left but landmarks given up: another round of passes for those still
+        seen and not yet certain (a lamp whose first passes were cut short: the map is
+        only done when every landmark found is certain), ROUNDS rounds at most each."""
+        st = self._mapping
+        rounds = st.setdefault("rounds", {})
+        again = [lid for lid in st["given_up"] if rounds.get(lid, 0) < self.ROUNDS - 1]
+        if not again:
+            return []
+        for lid in again:
+            rounds[lid] = rounds.get(lid, 0) + 1
+            st["given_up"].discard(lid)
+            st["passes"].pop(lid, None)
+            st["pursued"].pop(lid, None)
+        return self._candidates(t, est, ids)
 
     @staticmethod
     def _good(est: Estimates) -> np.ndarray:

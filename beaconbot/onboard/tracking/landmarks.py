@@ -20,6 +20,13 @@ together is consistent; the younger is folded into the older. A landmark not yet
 bearings all fit a certain landmark's position is that lamp seen again (a new track after
 it was out of view): it is folded in as soon as it has ABSORB_MIN bearings.
 
+Negative information (`check`, every frame with anonymous bearings): a well-determined
+landmark predicted in view and not hidden behind a nearer one is a hit if a bearing lies
+near its prediction, a miss if none does; REFUTE_MISSES misses among its last
+CHECK_WINDOW checks remove it. A lamp is missed at 1 - P_D of frames; a ghost (a track
+that took bearings of two lamps, fitted consistently where their rays cross) is missed
+from every place but those it was fitted from.
+
 Certain (what the map holds): at least MIN_BEARINGS bearings used, seen over at least
 MIN_PARALLAX of parallax (the angle the cameras that saw it subtend at it: from one place
 a bearing carries no range), a consistent fit (its chi^2 within the 0.999 quantile) and a
@@ -108,6 +115,7 @@ class Landmark:
         self.certain = False
         self.confirmed = False
         self.last_seen = born
+        self.checks: list[bool] = []       # the last in-view predictions: hit or miss
 
     def add(self, pose, alpha: float, frame: int) -> None:
         if self.n == len(self.alpha):
@@ -141,6 +149,11 @@ class LandmarkMap:
     ABSORB_MIN = 3            # bearings of a new landmark before it may join a certain one
     SHARED = 0.2              # of the shorter's frames two landmarks may share and be one
     CONSISTENT = 0.999        # chi^2 quantile of a consistent fit
+    CHECK_SD = 0.15           # m (major sd): landmarks this well determined are checked
+    CHECK_WINDOW = 10         # a landmark's last in-view predictions ...
+    REFUTE_MISSES = 6         # ... with this many misses refute it (no lamp there)
+    CHECK_GATE = 3.0          # sigma of the predicted bearing: a bearing this near is a hit
+    OCCLUDED = math.radians(3.0)    # rad: a nearer landmark this close in bearing hides it
 
     def __init__(self, camera: CameraGeometry, sigma: float, prior, drift=None):
         self.camera, self.sigma, self.prior, self.drift = camera, float(sigma), prior, drift
@@ -148,6 +161,7 @@ class LandmarkMap:
         self._next = 0
         self.frame_no = -1
         self.merged: list[tuple[int, int]] = []     # (kept, folded) landmark ids
+        self.refuted: list[int] = []                # landmark ids removed by `check`
 
     # ------------------------------------------------------------------ recording
     def frame(self, pose) -> int:
@@ -169,6 +183,45 @@ class LandmarkMap:
 
     def remove(self, lid: int) -> None:
         self.items.pop(lid, None)
+
+    def check(self, pose, bearings) -> list[int]:
+        """Negative information from one frame taken at the odometry pose: every
+        confirmed landmark known to CHECK_SD, predicted inside the field of view (by three
+        of its predicted bearing's sigmas) and not behind a nearer landmark, scores a hit
+        if a bearing of the frame (rad) lies within CHECK_GATE sigma of its prediction, a
+        miss if none does. A lamp is missed at 1 - P_D of frames; a ghost (the crossing of
+        two lamps' bearings, fitted as one point) is missed from every place other than
+        those it was fitted from. REFUTE_MISSES misses among a landmark's last
+        CHECK_WINDOW checks remove it; returns the removed ids."""
+        lms = [lm for lm in self.items.values() if lm.confirmed and lm.pos is not None
+               and self._major_sd(lm.cov) <= self.CHECK_SD]
+        if not lms:
+            return []
+        x, y, th = (float(v) for v in pose)
+        c, s = math.cos(th), math.sin(th)
+        W = np.array([lm.pos for lm in lms])
+        dx, dy = W[:, 0] - x, W[:, 1] - y
+        xc, yb = c * dx + s * dy + self.camera.offset_d, -s * dx + c * dy
+        h, r2 = np.arctan2(yb, xc), xc * xc + yb * yb
+        g = np.stack([(-yb * c - xc * s) / r2, (-yb * s + xc * c) / r2], -1)   # dh/dw
+        P = np.array([lm.cov for lm in lms])
+        sd = np.sqrt(np.einsum("mi,mij,mj->m", g, P, g) + self.sigma ** 2
+                     + (self.POSE_SD / np.maximum(np.sqrt(r2), 0.1)) ** 2)
+        view = (np.abs(h) + 3 * sd <= self.camera.half_fov) & (xc > 0)
+        a = np.asarray(bearings, float).reshape(-1)
+        gone = []
+        for i in np.flatnonzero(view):
+            hidden = (np.abs(wrap_angle(h - h[i])) < self.OCCLUDED) & (r2 < r2[i]) & view
+            if hidden.any():
+                continue
+            lm = lms[i]
+            hit = bool(a.size and np.min(np.abs(wrap_angle(a - h[i]))) <= self.CHECK_GATE * sd[i])
+            lm.checks = (lm.checks + [hit])[-self.CHECK_WINDOW:]
+            if lm.checks.count(False) >= self.REFUTE_MISSES:
+                self.remove(lm.id)
+                gone.append(lm.id)
+        self.refuted += gone
+        return gone
 
     # ------------------------------------------------------------------ fitting
     def _arrays(self, lms):

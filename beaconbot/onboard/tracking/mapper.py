@@ -90,12 +90,19 @@ class MapBuilder:
             res = self.tracker.update(tf, bearings)
             pose = odo.pose_at(tf)
             self.lm.frame(pose)
+            self.lm.check(pose, bearings)
             for tid, j in res.born_from.items():
                 self.key_of[("track", tid)] = self.lm.new(("track", tid), pose, bearings[j], tf).id
             for tid, j in res.assigned.items():
-                lid = self.key_of.get(("track", tid))
+                key = ("track", tid)
+                lid = self.key_of.get(key)
                 if lid is not None and lid in self.lm.items:
                     self.lm.observe(self.lm.items[lid], pose, bearings[j], tf)
+                elif lid is not None:        # its landmark was refuted: start afresh
+                    lm = self.lm.new(key, pose, bearings[j], tf)
+                    tr = self.tracker.track(tid)
+                    lm.confirmed = tr is not None and tr.confirmed
+                    self.key_of[key] = lm.id
             for tid in res.confirmed:
                 lid = self.key_of.get(("track", tid))
                 if lid in self.lm.items:
