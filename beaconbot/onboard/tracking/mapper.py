@@ -9,7 +9,9 @@ The same back end serves both cameras; only the association differs:
   (`tracker.Tracker`) associates each frame's bearings; every track, from its first
   bearing, feeds a landmark of its own. A tentative track that is pruned takes its
   landmark with it (clutter, most often); a confirmed track that is deleted leaves its
-  landmark in the map (the lamp is still there, unseen). Landmarks the back end merges
+  landmark in the map (the lamp is still there, unseen); a landmark the frames refute
+  (`LandmarkMap.check`: predicted in view, not seen) is removed, and its track, while it
+  lives, starts a fresh one from its next bearing. Landmarks the back end merges
   (one lamp, two tracks) keep the older landmark; of two live tracks the younger is
   dropped from the tracker, and a live track of the folded landmark now feeds the kept
   one.
