@@ -6,10 +6,11 @@ no outputs), each stepped through `episode.loop.Episode` for the same simulated 
 after its set-up, three fresh episodes per size (this shared machine's speed moves
 between runs); per size the median wall time per control step and simulated s per wall
 s (the rounds' wall and CPU times are in bench.json), and bare `mj_step` of the same
-stepped model replaying the same voltages in the same process (the physics limit). Growth between successive sizes is reported as (per-step cost
-ratio) / (size ratio): at most 1 is no faster than linear. The arenas are drawn once per size from a fixed seed (posts at least 0.35 m
-apart on a square of side max(4, 0.6 sqrt(N)) m, none within 0.6 m of the start), so
-every run of the bench measures the same work.
+stepped model replaying the same voltages in the same process (the physics limit).
+Growth between successive sizes is reported as (per-step cost ratio) / (size ratio): at
+most 1 is no faster than linear. The arenas are drawn once per size from a fixed seed
+(posts at least 0.35 m apart on a square of side max(4, 0.6 sqrt(N)) m, none within
+0.6 m of the start), so every run of the bench measures the same work.
 
 startup: `beaconbot run` of a shipped scenario as a user starts it (a fresh interpreter,
 the console entry point), from the process start to its first `Episode.step`, against

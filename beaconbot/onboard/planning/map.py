@@ -72,23 +72,26 @@ class MapPlanner(Planner):
             cfg = ControlConfig(**self.scenario.control)
             self._clear = Clearance(self.hull, self.v_cruise, cfg.k_psi, cfg.omega_max,
                                     math.radians(cfg.turn_in_place_deg),
-                                    spread_max=None if self.scenario.camera.identities
-                                    else self.ANON_SPREAD)
+                                    spread_max=self.ANON_SPREAD if self.anonymous else None)
             self._k_psi = cfg.k_psi
         return self._clear
+
+    @property
+    def anonymous(self) -> bool:
+        """The camera gives no identities: the anonymous explorer's settings apply."""
+        return not self.scenario.camera.identities
 
     @property
     def look_every(self) -> float:
         """s between look-arounds while surveying: with anonymous bearings a look is slow
         (a full turn of about 20 s with a 60 deg field of view) and the map is built on
         the way, so the robot looks again only when nothing is left to map."""
-        return self.LOOK_EVERY if self.scenario.camera.identities else math.inf
+        return math.inf if self.anonymous else self.LOOK_EVERY
 
     @property
     def speed(self) -> float:
         """m/s the explorer cruises at."""
-        return self.v_cruise if self.scenario.camera.identities else min(self.v_cruise,
-                                                                         self.ANON_V)
+        return min(self.v_cruise, self.ANON_V) if self.anonymous else self.v_cruise
 
     def _map(self, t: float, est: Estimates):
         st = self._mapping
@@ -101,7 +104,7 @@ class MapPlanner(Planner):
         if "looked_at" not in st or t - st["looked_at"] > self.look_every:
             return self._look(t, ids, est)
         cand = self._candidates(t, est, ids)
-        if not cand and not self.scenario.camera.identities:
+        if not cand and self.anonymous:
             cand = self._retry(t, est, ids)
         face = self._face(t, cand, est, ids)
         if face is not None:
@@ -133,10 +136,11 @@ class MapPlanner(Planner):
         in front of it); with identities it is chosen afresh, as the explorer was
         measured."""
         st = self._mapping
-        if self.scenario.camera.identities or st.get("side_of") != (lid, st["passes"].get(lid, 0)):
+        passes = st["passes"].get(lid, 0)
+        if not self.anonymous or st.get("side_of") != (lid, passes):
             side = -1.0 if py >= 0 else 1.0
-            st["side"] = -side if st["passes"].get(lid, 0) % 2 else side
-            st["side_of"] = (lid, st["passes"].get(lid, 0))
+            st["side"] = -side if passes % 2 else side
+            st["side_of"] = (lid, passes)
         return st["side"]
 
     def _face(self, t: float, cand, est: Estimates, ids):

@@ -193,8 +193,7 @@ class LandmarkMap:
         two lamps' bearings, fitted as one point) is missed from every place other than
         those it was fitted from. REFUTE_MISSES misses among a landmark's last
         CHECK_WINDOW checks remove it; returns the removed ids."""
-        lms = [lm for lm in self.items.values() if lm.confirmed and lm.pos is not None
-               and self._major_sd(lm.cov) <= self.CHECK_SD]
+        lms = self._determined(self.CHECK_SD)
         if not lms:
             return []
         x, y, th = (float(v) for v in pose)
@@ -321,12 +320,16 @@ class LandmarkMap:
     def _major_sd(cov) -> float:
         return math.sqrt(max(float(np.linalg.eigvalsh(cov)[-1]), 0.0))
 
+    def _determined(self, sd: float) -> list[Landmark]:
+        """The confirmed, fitted landmarks whose major standard deviation is within sd (m)."""
+        return [lm for lm in self.items.values() if lm.confirmed and lm.pos is not None
+                and self._major_sd(lm.cov) <= sd]
+
     def merge(self) -> list[tuple[int, int]]:
         """Fold duplicates together (see the module docstring): returns the (kept,
         folded) landmark ids of this call."""
         out = []
-        ready = [lm for lm in self.items.values() if lm.confirmed and lm.pos is not None
-                 and self._major_sd(lm.cov) <= self.MERGE_SD]
+        ready = self._determined(self.MERGE_SD)
         ready.sort(key=lambda lm: lm.id)
         gone: set[int] = set()
         for i, a in enumerate(ready):
