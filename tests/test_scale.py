@@ -7,6 +7,9 @@ as their plain versions.
 - The referee judges an arena of more than `VECTOR_BEYOND` beacons with one numpy pass
   plus exact clearances near the hull: events, touches and the closest approach equal
   the plain-float judge's on every step of random drives through random arenas.
+- The referee's calm stretches (no post can be near while O' stays within the slack of
+  where none was) and its kept gate geometry change nothing: a judge that never takes
+  them gives the same events, touches and closest approach on every step.
 """
 
 from __future__ import annotations
@@ -16,6 +19,7 @@ from unittest.mock import patch
 
 import mujoco
 import numpy as np
+import pytest
 from hypothesis import given, reject, settings
 from hypothesis import strategies as st
 
@@ -112,6 +116,41 @@ def test_vectorised_referee_equals_the_plain_one(task, n, seed):
             assert np.array_equal(fast.in_contact, plain.in_contact)
     assert [(e.t, e.kind, e.beacons) for e in fast.events] == \
         [(e.t, e.kind, e.beacons) for e in plain.events]
+
+
+@pytest.mark.parametrize("task", ["heap", "gates", "snake", "beacon", "figure_eight"])
+@settings(max_examples=10, deadline=None, derandomize=True)
+@given(n=st.integers(2, 40), seed=st.integers(0, 10_000))
+def test_calm_stretches_judge_as_looking_at_every_post(task, n, seed):
+    n = 2 if task == "figure_eight" else n
+    pts = _spread(n, seed, max(2.2, 0.42 * math.sqrt(n)))
+    text = _arena(task, pts, _stages(task, n, seed)).replace("duration", "laps = 2\nduration")
+    text = text if task == "figure_eight" else text.replace("laps = 2\n", "")
+    try:
+        sc = parse_scenario(text)
+    except ScenarioError:
+        reject()
+    hull = build_world(sc, render=False).hull
+    rules = rules_for(sc)
+    calm, every = rules.referee(hull), rules.referee(hull)
+    every._static = False          # never calm, gate geometry looked up every step
+    bw = np.array(pts, float)
+    poses = _drive(seed, n)
+    looked = []
+    near = calm._clearances_near
+    calm._clearances_near = lambda *a: looked.append(1) or near(*a)
+    for k in range(1, len(poses)):
+        t = 0.02 * k
+        for r in (calm, every):
+            r.update(t, bw, poses[k].tolist(), poses[k - 1].tolist())
+        assert calm.min_clearance == every.min_clearance
+        assert np.array_equal(calm.touched, every.touched)
+        assert np.array_equal(calm.in_contact, every.in_contact)
+        assert calm.stage == every.stage
+    if task != "heap":     # (every heap post is a goal: no closest approach, no calm)
+        assert len(looked) < len(poses) - 1      # there were calm steps to take
+    assert [(e.t, e.kind, e.beacons) for e in calm.events] == \
+        [(e.t, e.kind, e.beacons) for e in every.events]
 
 
 def _stages(task: str, n: int, seed: int) -> str:

@@ -19,21 +19,6 @@ from beaconbot.sim.model import WHEEL_BODIES, ModelError, check_model, wheel_geo
 
 
 # --------------------------------------------------------------------------- state
-def _planar_of(x, y, w, qx, qy, qz, vx, vy, wx, wy, wz) -> tuple:
-    """(x, y, phi, v, omega) of the chassis frame origin from its free joint's qpos
-    (x, y, ., w, qx, qy, qz) and qvel (vx, vy, ., wx, wy, wz), plain floats (see
-    `Robot.planar`)."""
-    # heading of the body x axis projected on the floor
-    fx, fy = 1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy + w * qz)
-    phi = math.atan2(fy, fx)
-    n = math.hypot(fx, fy)
-    v = (vx * fx + vy * fy) / n
-    # world z component of the angular velocity: third row of R times omega_local
-    rz0, rz1, rz2 = 2 * (qx * qz - w * qy), 2 * (qy * qz + w * qx), 1 - 2 * (qx * qx + qy * qy)
-    om = rz0 * wx + rz1 * wy + rz2 * wz
-    return x, y, phi, v, om
-
-
 class Robot:
     """Named access to the robot's state in one (model, data) pair.
 
@@ -59,7 +44,6 @@ class Robot:
         self._wq = tuple(int(a) for a in self.ids.wheel_qadr)
         self._wv = tuple(int(a) for a in self.ids.wheel_dofadr)
         self._fast = self._chassis_frame_at_axle()
-        self._warn = (None, None)      # (data, its warning counters), see instability()
         # getters of the per-step values from qpos / qvel / ctrl / act as lists:
         # free joint x, y, w, qx, qy, qz (+ wheel angles); vx, vy, wx, wy, wz (+ wheel speeds)
         qa, va = self._qa, self._va
@@ -67,6 +51,19 @@ class Robot:
         self._v_of = operator.itemgetter(va, va + 1, va + 3, va + 4, va + 5, *self._wv)
         self._u_of = operator.itemgetter(*self._motors)
         self._i_of = operator.itemgetter(*self.ids.motor_actadr)
+
+    @property
+    def data(self) -> mujoco.MjData:
+        """The MjData read and written."""
+        return self._data
+
+    @data.setter
+    def data(self, d: mujoco.MjData) -> None:
+        # every field access of an MjData builds a new numpy view: the per-step fast paths
+        # keep one of each field they touch (views of d's buffers, valid for d's life)
+        self._data = d
+        self._qpos, self._qvel, self._ctrl, self._act = d.qpos, d.qvel, d.ctrl, d.act
+        self._warnings = d.warning.number
 
     @property
     def u_limits(self) -> tuple[np.ndarray, np.ndarray]:
@@ -97,9 +94,7 @@ class Robot:
             x, y, phi = self.pose()
             v, om, _ = self.body_velocity()
             return float(x), float(y), float(phi), float(v), float(om)
-        # one list each, plain floats (indexing numpy scalars one by one is slower)
-        return _planar_of(*self._q_of(self.data.qpos.tolist())[:6],
-                          *self._v_of(self.data.qvel.tolist())[:5])
+        return self.sample()[:5]
 
     def sample(self) -> tuple:
         """What the closed loop reads after each step, in one pass, as plain floats:
@@ -109,9 +104,8 @@ class Robot:
         if not self._fast:
             return (self.planar() + self.drive_state() + self.wheel_speeds_fast()
                     + self.wheel_angles_fast())
-        d = self.data
-        return self.sample_of(d.qpos.tolist(), d.qvel.tolist(), d.ctrl.tolist(),
-                              d.act.tolist())
+        return self.sample_of(self._qpos.tolist(), self._qvel.tolist(), self._ctrl.tolist(),
+                              self._act.tolist())
 
     def sample_of(self, qpos: list, qvel: list, ctrl: list, act: list) -> tuple:
         """`sample` from the state fields given as lists (one MjData's, or one row of a
@@ -121,10 +115,16 @@ class Robot:
         x, y, w, qx, qy, qz, ql, qr = self._q_of(qpos)
         vx, vy, wx, wy, wz, wl, wr = self._v_of(qvel)
         u0, u1 = self._u_of(ctrl)
+        i0, i1 = self._i_of(act)
         (lo0, lo1), (hi0, hi1) = self._ulo_f, self._uhi_f
-        return _planar_of(x, y, w, qx, qy, qz, vx, vy, wx, wy, wz) + (
-            min(max(u0, lo0), hi0), min(max(u1, lo1), hi1)) + self._i_of(act) + (
-            wl, wr, ql, qr)
+        # heading of the body x axis projected on the floor; v along it
+        fx, fy = 1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy + w * qz)
+        n = math.hypot(fx, fy)
+        # omega: world z component of the angular velocity, the third row of R times the
+        # local angular velocity
+        rz0, rz1, rz2 = 2 * (qx * qz - w * qy), 2 * (qy * qz + w * qx), 1 - 2 * (qx * qx + qy * qy)
+        return (x, y, math.atan2(fy, fx), (vx * fx + vy * fy) / n, rz0 * wx + rz1 * wy + rz2 * wz,
+                min(max(u0, lo0), hi0), min(max(u1, lo1), hi1), i0, i1, wl, wr, ql, qr)
 
     def wheel_angles_fast(self) -> tuple[float, float]:
         """(q_left, q_right) as plain floats (rad)."""
@@ -139,10 +139,7 @@ class Robot:
     def instability(self) -> str | None:
         """None when the state is sound, else what is wrong: the names of the MuJoCo
         warnings raised, or "non-finite state"."""
-        d = self.data
-        if self._warn[0] is not d:        # d.warning.number builds a view each time: keep one
-            self._warn = (d, d.warning.number)
-        return self.instability_of(self._warn[1].tolist(), d.qpos, d.qvel)
+        return self.instability_of(self._warnings.tolist(), self._qpos, self._qvel)
 
     def instability_of(self, warnings: list, qpos, qvel) -> str | None:
         """`instability` from the warning counters and state fields given (one MjData's or
@@ -246,8 +243,9 @@ class Robot:
 
     def set_voltage(self, u_left: float, u_right: float) -> None:
         """Write the terminal voltages (V) of the left and right motor to data.ctrl."""
-        self.data.ctrl[self.ids.motors[0]] = u_left
-        self.data.ctrl[self.ids.motors[1]] = u_right
+        ctrl, (m0, m1) = self._ctrl, self._motors
+        ctrl[m0] = u_left
+        ctrl[m1] = u_right
 
     def set_pose(self, x: float, y: float, phi: float) -> None:
         """Place the robot (axle midpoint at (x, y), heading phi) at rest and run mj_forward.

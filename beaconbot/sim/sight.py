@@ -39,8 +39,14 @@ class Sight:
             self.data = source
             return
         dyn = world.dynamics
-        self._rows = [(f, getattr(dyn, n)) for n, fs in _FIELDS.items() for f in fs]
         self.data = mujoco.MjData(world.model)
+        # (arena rows, stepped rows) of every pose array: views made once (each field
+        # access of an MjData builds a new one), valid for the two datas' lives
+        self._copies = []
+        for n, fs in _FIELDS.items():
+            rows = getattr(dyn, n)
+            self._copies += [(getattr(self.data, f)[:rows], getattr(source, f)[:rows])
+                             for f in fs]
         mujoco.mj_kinematics(self.model, self.data)     # the beacons at their start
         mujoco.mj_camlight(self.model, self.data)
         self.sync()
@@ -48,10 +54,9 @@ class Sight:
     def sync(self) -> mujoco.MjData:
         """Copy the stepped robot's poses in; returns the arena's data."""
         if self.own:
-            d, s = self.data, self.source
-            for f, n in self._rows:
-                getattr(d, f)[:n] = getattr(s, f)[:n]
-            d.time = s.time
+            for dst, src in self._copies:
+                np.copyto(dst, src)
+            self.data.time = self.source.time
         return self.data
 
     def move_beacons(self, mocap: np.ndarray, xy: np.ndarray) -> None:

@@ -92,6 +92,13 @@ class Referee:
         self._hull_reach = math.hypot(max(-hull.x_min, hull.x_max), hull.half_width)
         self.min_clearance = math.inf          # to beacons it was not meant to touch
         self.lit = self._initial_lit()
+        # Posts that never move allow a calm stretch (`_calm`): (x, y, slack) where O' was
+        # when every post's clearance bound lay above the floor by at least slack; while
+        # O' stays within slack of there, no post can be near (each bound falls by at most
+        # the distance O' moved), so the step is judged without looking at any.
+        self._static = not any(b.velocity[0] or b.velocity[1] for b in scenario.beacons)
+        self._calm: tuple[float, float, float] | None = None
+        self._gate_of: tuple | None = None     # (stage, its gate's geometry) when static
 
     # ---- what a task decides
     def _initial_lit(self) -> np.ndarray:
@@ -131,20 +138,30 @@ class Referee:
         (sequences of three numbers)."""
         if self.finished_at is not None or self.n == 0:
             return
-        clear = self._clearances_near(beacons_world, pose)
+        calm = self._calm
+        if (calm is not None and not self._any_contact
+                and math.hypot(pose[0] - calm[0], pose[1] - calm[1]) < calm[2]):
+            clear = None                 # what _clearances_near would say, without the work
+        else:
+            clear = self._clearances_near(beacons_world, pose)
         if clear is not None:
-            if not self._any_contact and clear.min() > CONTACT_DISTANCE:
+            small = isinstance(clear, list)         # a small arena's: plain floats
+            lowest = min(clear) if small else clear.min()
+            if not self._any_contact and lowest > CONTACT_DISTANCE:
                 # no contact before or now (in_contact and legit stay all False): only the
                 # clearance to the beacons not meant to be touched can change
-                low = clear[~(self.meant_to_touch() | self.legit | self.touched)]
-                if low.size:
-                    self.min_clearance = min(self.min_clearance, float(low.min()))
+                others = ~(self.meant_to_touch() | self.legit | self.touched)
+                low = ([c for c, o in zip(clear, others.tolist()) if o] if small
+                       else clear[others].tolist())
+                if low:
+                    self.min_clearance = min(self.min_clearance, min(low))
             else:
-                self._contacts(t, clear)
+                self._contacts(t, np.array(clear) if small else clear)
         self._check_gate(t, beacons_world, pose, prev_pose)
 
-    def _clearances_near(self, beacons_world: np.ndarray, pose) -> np.ndarray | None:
-        """Each post's clearance (m) from the hull where it can matter, None when no
+    def _clearances_near(self, beacons_world: np.ndarray, pose) -> list | np.ndarray | None:
+        """Each post's clearance (m) from the hull where it can matter (a list of plain
+        floats up to VECTOR_BEYOND beacons, else an array), None when no
         beacon can (none can be within contact of the hull or lower min_clearance: the
         lower bound, distance to O' less the hull's reach from O' less the post radius,
         is above 2 * CONTACT_DISTANCE, and above min_clearance too for a post that is
@@ -166,11 +183,12 @@ class Referee:
                          max(self.min_clearance, 2 * CONTACT_DISTANCE))
         near = np.flatnonzero(bound <= floor + 1e-9)    # margin: numpy's hypot vs math's
         if not self._any_contact and near.size == 0:
+            self._calm_at(x, y, float(bound.min()))
             return None
         bound[near] = self._clearances(beacons_world[near].tolist(), pose)
         return bound
 
-    def _clearances_near_plain(self, pts, pose) -> np.ndarray | None:
+    def _clearances_near_plain(self, pts, pose) -> list | None:
         """`_clearances_near` for a small arena, in plain floats: the bound of every post
         against one floor (min_clearance, at least 2 * CONTACT_DISTANCE: the highest of
         the per-post floors, so every post the numpy pass would judge exactly is judged
@@ -181,10 +199,22 @@ class Referee:
         bound = [math.hypot(bx - x, by - y) - reach - BEACON_RADIUS for bx, by in pts]
         near = [i for i, b in enumerate(bound) if b <= floor]
         if not near:
-            return None if not self._any_contact else np.array(bound)
+            if self._any_contact:
+                return bound
+            self._calm_at(x, y, min(bound))
+            return None
         for i, c in zip(near, self._clearances([pts[i] for i in near], pose)):
             bound[i] = c
-        return np.array(bound)
+        return bound
+
+    def _calm_at(self, x: float, y: float, lowest_bound: float) -> None:
+        """No post near with O' at (x, y), the lowest clearance bound lowest_bound: the calm
+        stretch from there (static posts only). The slack is against the highest floor any
+        post has (max(min_clearance, 2 * CONTACT_DISTANCE)), which can only fall, less a
+        margin for rounding and for the numpy pass's 1e-9."""
+        if self._static:
+            self._calm = (x, y, lowest_bound - max(self.min_clearance, 2 * CONTACT_DISTANCE)
+                          - 1e-8)
 
     def _clearances(self, pts, pose) -> list[float]:
         """Exact clearances (m) of the posts from the hull, plain floats (the footprint in
@@ -217,18 +247,36 @@ class Referee:
             elif self.judges_collisions and not self.touched[i]:
                 self.events.append(Event(t, "collision", [int(i)]))
 
-    def _check_gate(self, t, beacons_world, pose, prev_pose) -> None:
+    def _gate_now(self, beacons_world) -> tuple | None:
+        """The current stage's gate: (posts, ax, ay, bx, by, mx, my, reach) -- its beacons,
+        their positions and its midpoint (m, plain floats), and the distance from the
+        midpoint beyond which a step cannot cross it; None when the stage has no gate.
+        Kept for the stage when the posts are static."""
         if not (self.has_gates and self.stage < len(self.sc.stages)):
-            return
+            return None
+        kept = self._gate_of
+        if kept is not None and kept[0] == self.stage:
+            return kept[1]
         st = self.sc.stages[self.stage].beacons
-        if len(st) != 2:
+        gate = None
+        if len(st) == 2:
+            (ax, ay), (bx, by) = beacons_world[st[0]].tolist(), beacons_world[st[1]].tolist()
+            gate = (st, ax, ay, bx, by, 0.5 * (ax + bx), 0.5 * (ay + by),
+                    0.5 * math.hypot(bx - ax, by - ay) + 0.5)
+        if self._static:
+            self._gate_of = (self.stage, gate)
+        return gate
+
+    def _check_gate(self, t, beacons_world, pose, prev_pose) -> None:
+        gate = self._gate_now(beacons_world)
+        if gate is None:
             return
-        (ax, ay), (bx, by) = beacons_world[st[0]].tolist(), beacons_world[st[1]].tolist()
-        px, py, qx, qy = float(pose[0]), float(pose[1]), float(prev_pose[0]), float(prev_pose[1])
+        st, ax, ay, bx, by, mx, my, reach = gate
+        px, py = float(pose[0]), float(pose[1])
         # only near the gate can the step cross it
-        half = 0.5 * math.hypot(bx - ax, by - ay)
-        if math.hypot(px - 0.5 * (ax + bx), py - 0.5 * (ay + by)) > half + 0.5:
+        if math.hypot(px - mx, py - my) > reach:
             return
+        qx, qy = float(prev_pose[0]), float(prev_pose[1])
         # the step must change sides of the line AB before the full test
         s0 = (bx - ax) * (qy - ay) - (by - ay) * (qx - ax)
         s1 = (bx - ax) * (py - ay) - (by - ay) * (px - ax)
