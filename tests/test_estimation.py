@@ -199,14 +199,27 @@ def test_crlb_closed_form_for_a_static_camera():
     assert los @ bound[-1] @ los == pytest.approx(0.04, rel=1e-6)
 
 
+def _stack_every_group(monkeypatch, name: str) -> None:
+    """The filter class of `name` stacks every group of two or more, whatever its own
+    STACK_FROM (which may leave a few filters one at a time): the stacked path is tested."""
+    from beaconbot.config.names import FILTERS, lookup
+    monkeypatch.setattr(lookup(FILTERS, name), "STACK_FROM",
+                        {"predict": 2, "update": 2, "read": 2})
+
+
+@pytest.mark.parametrize("stack_all", [False, True])
 @pytest.mark.parametrize("name", FILTER_NAMES)
-def test_predict_together_equals_one_at_a_time(name):
+def test_predict_together_equals_one_at_a_time(name, stack_all, monkeypatch):
     """A bank's filters predicted as one stack of rows give each filter the same numbers,
     bit for bit, as its own predict (together.predict_together), after updates too; their
-    means computed on one stack equal each filter's own (together.means_together)."""
+    means computed on one stack equal each filter's own (together.means_together). Both
+    with the class's own STACK_FROM and with every group stacked."""
     import copy
 
     from beaconbot.onboard.estimation.together import means_together, predict_together
+
+    if stack_all:
+        _stack_every_group(monkeypatch, name)
 
     rng = np.random.default_rng(3)
     alone, together = [], []
@@ -233,9 +246,10 @@ def test_predict_together_equals_one_at_a_time(name):
             assert np.array_equal(a.update(z, 0.01), b.update(z, 0.01))
 
 
+@pytest.mark.parametrize("stack_all", [False, True])
 @pytest.mark.parametrize("name", FILTER_NAMES)
 @pytest.mark.parametrize("gate", [None, 3.0])
-def test_update_together_equals_one_at_a_time(name, gate):
+def test_update_together_equals_one_at_a_time(name, gate, stack_all, monkeypatch):
     """A bank's filters of the beacons seen in one frame updated as one stack
     (together.update_together) end bit for bit where each filter's own update leaves it,
     with the same accepted mask and the same counts -- bearings gated on their NIS,
@@ -245,6 +259,8 @@ def test_update_together_equals_one_at_a_time(name, gate):
 
     from beaconbot.onboard.estimation.together import covs_together, update_together
 
+    if stack_all:
+        _stack_every_group(monkeypatch, name)
     rng = np.random.default_rng(11)
     for trial in range(6):
         alone, together = [], []

@@ -112,7 +112,7 @@ class EpisodeTask(control.Task):
     def observation(self, physics) -> Observation:
         """What the robot senses now: its encoders and the camera's bearings that arrived
         (the faults' blackouts applied); the bearings are recorded here with their truth."""
-        t_now, sensor = self.t_now, self.sensor
+        t_now, sensor = self.k * self.dt, self.sensor     # t_now without the property call
         if sensor.due(t_now):
             physics.sync_sight()
             lit_ids = np.flatnonzero(self.shown)
@@ -129,8 +129,8 @@ class EpisodeTask(control.Task):
         for m in meas:
             self.rec.measurements.append((m.t, m.beacon, m.bearing, m.bearing_true))
         s = self.state
-        return Observation(t_now, (s[11], s[12]), (s[9], s[10]),
-                           tuple(Bearing(m.t, m.beacon, m.bearing) for m in meas), frames)
+        seen = tuple([Bearing(m.t, m.beacon, m.bearing) for m in meas]) if meas else ()
+        return Observation(t_now, (s[11], s[12]), (s[9], s[10]), seen, frames)
 
     def actuate(self, action, physics) -> None:
         """The robot's action: its telemetry into the record (estimates with the truth
@@ -142,16 +142,16 @@ class EpisodeTask(control.Task):
                 self.rec.estimates.append((t, i, *row, truth[i, 0], truth[i, 1]))
         self._psi_plan = tel.psi_plan
         self._done = action.done
-        u = self.faults.actuate(self.t_now, action.u)
+        u = self.faults.actuate(self.k * self.dt, action.u)
         physics.set_voltage(*u)
 
     def before_physics(self, physics) -> None:
-        self.faults.before_physics(self.t_now, physics, self.dt)
+        self.faults.before_physics(self.k * self.dt, physics, self.dt)
 
     def after_step(self, physics) -> str | None:
         """The new state judged and recorded; returns why the episode ends, or None."""
-        t_now, k = self.t_now, self.k + 1
-        t = k * self.dt
+        k = self.k + 1
+        t_now, t = self.k * self.dt, k * self.dt
         prev_pose = self.pose
         state = physics.sample()
         what = physics.instability()

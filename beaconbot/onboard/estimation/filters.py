@@ -39,6 +39,24 @@ def _sym(P):
     return 0.5 * (P + np.swapaxes(P, -1, -2))
 
 
+def _cols(*cols):
+    """np.stack(cols, -1) of 1-D float arrays of one length n -> (n, k): the same numbers
+    (a copy), without np.stack's checks, which cost more than the arithmetic on the few
+    rows of a bank's filter."""
+    out = np.empty((len(cols[0]), len(cols)))
+    for j, c in enumerate(cols):
+        out[:, j] = c
+    return out
+
+
+def _mat2(a, b, c, d):
+    """(n, 2, 2) matrices [[a, b], [c, d]] of 1-D float arrays: np.stack of np.stacks, the
+    same numbers (see `_cols`)."""
+    out = np.empty((len(a), 2, 2))
+    out[:, 0, 0], out[:, 0, 1], out[:, 1, 0], out[:, 1, 1] = a, b, c, d
+    return out
+
+
 class BatchFilter:
     """Common part: screening, gating, counting. Subclasses implement
     _predict(Phi, u), _innovation(alpha, sigma) -> (nu, S) and _apply(alpha, sigma, m)."""
@@ -55,6 +73,12 @@ class BatchFilter:
     #: `gate_nis`): one-row filters of one class, camera and gate can then be updated as
     #: one stack (`update_together`); None: one at a time
     UPDATE_STATE: tuple[str, ...] | None = None
+    #: the fewest filters of one class that `estimation.together` stacks into one, by
+    #: operation ("predict", "update", "read": mean and cov; None: never): below it, one
+    #: at a time is faster -- numpy's cost per call against the stacking's. Measured on
+    #: 2-state rows: a stacked predict of x, P pays from about 6 filters, a stacked update
+    #: from 2, and a mean and cov that are the state arrays themselves never
+    STACK_FROM: dict = {"predict": 6, "update": 2, "read": None}
 
     def __init__(self, mean, cov, camera: CameraGeometry, *, gate_nis: float | None = None):
         self.camera = camera
@@ -178,7 +202,7 @@ class PaperBatch(BatchFilter):
 
     def _hz(self, a, sigma):
         d = self.camera.offset_d
-        H = np.stack([-np.sin(a), np.cos(a)], -1)  # (30)
+        H = _cols(-np.sin(a), np.cos(a))  # (30)
         z = d * np.sin(a)  # (29)
         rc = np.hypot(self.x[:, 0] + d, self.x[:, 1])
         r = (sigma * rc) ** 2
@@ -311,6 +335,9 @@ class MPEKFBatch(BatchFilter):
     STATE = ("q", "Q")
     PREDICT_STATE = ("q", "Q")
     UPDATE_STATE = ("q", "Q")
+    #: its predict and its Cartesian mean and cov are some 40 numpy calls: stacking pays
+    #: from 2 filters for the predict, from about 6 for mean and cov
+    STACK_FROM = {"predict": 2, "update": 2, "read": 6}
     RHO_MIN = 1e-4  # 1/m: ranges beyond 10 km are clamped
 
     def _init(self, mean, cov):
@@ -318,9 +345,8 @@ class MPEKFBatch(BatchFilter):
         cx, cy = mean[:, 0] + d, mean[:, 1]
         r2 = cx * cx + cy * cy
         r = np.sqrt(r2)
-        self.q = np.stack([np.arctan2(cy, cx), 1.0 / r], -1)
-        J = np.stack([np.stack([-cy / r2, cx / r2], -1),
-                      np.stack([-cx / (r2 * r), -cy / (r2 * r)], -1)], -2)
+        self.q = _cols(np.arctan2(cy, cx), 1.0 / r)
+        J = _mat2(-cy / r2, cx / r2, -cx / (r2 * r), -cy / (r2 * r))
         self.Q = J @ cov @ np.swapaxes(J, -1, -2)
 
     @property
@@ -330,13 +356,12 @@ class MPEKFBatch(BatchFilter):
     def _cart_jac(self):
         b, rho = self.q[:, 0], self.q[:, 1]
         c, s = np.cos(b), np.sin(b)
-        return np.stack([np.stack([-s / rho, -c / rho ** 2], -1),
-                         np.stack([c / rho, -s / rho ** 2], -1)], -2)
+        return _mat2(-s / rho, -c / rho ** 2, c / rho, -s / rho ** 2)
 
     @property
     def mean(self):
         b, rho = self.q[:, 0], self.q[:, 1]
-        return np.stack([np.cos(b) / rho - self.camera.offset_d, np.sin(b) / rho], -1)
+        return _cols(np.cos(b) / rho - self.camera.offset_d, np.sin(b) / rho)
 
     @property
     def cov(self):
@@ -348,27 +373,27 @@ class MPEKFBatch(BatchFilter):
         b, rho = self.q[:, 0], self.q[:, 1]
         c, s = np.cos(b), np.sin(b)
         phi = np.broadcast_to(phi, (self.n, 2, 2))
-        u = np.broadcast_to(u, (self.n, 2))
-        a = np.stack([c, s], -1)
-        if np.ndim(d) == 0:
-            off = u + np.array([d, 0.0]) - np.einsum("nij,j->ni", phi, np.array([d, 0.0]))
+        a = _cols(c, s)
+        if np.ndim(d) == 0:     # (u broadcasts in the sums, element by element alike)
+            dv = np.array([d, 0.0])
+            off = u + dv - np.einsum("nij,j->ni", phi, dv)
         else:   # one camera offset per run, (N,): the same arithmetic row by row
             dv = np.stack([d, np.zeros_like(d)], -1)
             off = u + dv - np.einsum("nij,nj->ni", phi, dv)
         w = np.einsum("nij,nj->ni", phi, a) + rho[:, None] * off
-        dw_db = np.einsum("nij,nj->ni", phi, np.stack([-s, c], -1))
+        dw_db = np.einsum("nij,nj->ni", phi, _cols(-s, c))
         dw_drho = off
         wx, wy = w[:, 0], w[:, 1]
         nw2 = wx * wx + wy * wy
         nw = np.sqrt(nw2)
-        db_dw = np.stack([-wy / nw2, wx / nw2], -1)
+        db_dw = _cols(-wy / nw2, wx / nw2)
         drho_dw = -rho[:, None] * w / (nw2 * nw)[:, None]
         F = np.empty((self.n, 2, 2))
         F[:, 0, 0] = np.einsum("ni,ni->n", db_dw, dw_db)
         F[:, 0, 1] = np.einsum("ni,ni->n", db_dw, dw_drho)
         F[:, 1, 0] = np.einsum("ni,ni->n", drho_dw, dw_db)
         F[:, 1, 1] = 1.0 / nw + np.einsum("ni,ni->n", drho_dw, dw_drho)
-        self.q = np.stack([np.arctan2(wy, wx), rho / nw], -1)
+        self.q = _cols(np.arctan2(wy, wx), rho / nw)
         self.Q = _sym(F @ self.Q @ np.swapaxes(F, -1, -2))
 
     def _innovation(self, a, sigma):

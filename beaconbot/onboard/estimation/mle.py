@@ -108,6 +108,7 @@ class MLEBatch(BatchFilter):
     #: (COLUMNS, (N, W, ...)) handled beside them
     STATE = ("q", "A", "c", "W0", "z0", "polar0", "info", "bias")
     PREDICT_STATE = ("q", "A", "c")      # q rides along (n is its rows)
+    STACK_FROM = {"predict": 2, "update": 2, "read": 2}     # computed mean and cov
     COLUMNS = ("al", "wt", "ok", "Ak", "ck")
     RHO_MIN, RHO_MAX = 1e-4, 1e2      # 1/m: ranges between 1 cm and 10 km
     TOL = 1e-12                       # Newton decrement (chi^2 units): converged

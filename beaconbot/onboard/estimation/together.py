@@ -7,7 +7,8 @@ step touches only their per-row arrays (the class says which: PREDICT_STATE,
 UPDATE_STATE, STATE) are joined into one filter of all their rows, stepped once and split
 back; every row's arithmetic is then its own filter's, bit for bit (tests/test_estimation.py
 checks each class), and a 1000-beacon arena's frame costs a few numpy passes instead of
-a few per beacon.
+a few per beacon. A class stacks only as many filters as pay for the stacking
+(`STACK_FROM`): a few are stepped one at a time, with the same numbers.
 """
 
 from __future__ import annotations
@@ -19,11 +20,12 @@ import numpy as np
 from beaconbot.onboard.estimation.core import OK, REJECT_REASONS
 
 
-def _stackable(filters: list, state: str = "PREDICT_STATE") -> tuple[list[int], list[list[int]]]:
-    """Split `filters` into those taken one at a time (indices) and groups of two or more
-    of one class (with `state`: PREDICT_STATE or UPDATE_STATE), one camera (a single
-    offset) and one gate that can be stacked into one filter of all their rows (lists of
-    indices)."""
+def _stackable(filters: list, state: str = "PREDICT_STATE",
+               op: str = "predict") -> tuple[list[int], list[list[int]]]:
+    """Split `filters` into those taken one at a time (indices) and groups of one class
+    (with `state`: PREDICT_STATE or UPDATE_STATE), one camera (a single offset) and one
+    gate that can be stacked into one filter of all their rows (lists of indices) -- as
+    many as the class's STACK_FROM[op] at least, below which one at a time is faster."""
     alone: list[int] = []
     groups: dict[tuple, list[int]] = {}
     single: dict[tuple, bool] = {}      # key -> may stack (a bank shares one camera)
@@ -37,9 +39,14 @@ def _stackable(filters: list, state: str = "PREDICT_STATE") -> tuple[list[int], 
             groups.setdefault(key, []).append(k)
         else:
             alone.append(k)
-    for ks in [g for g in groups.values() if len(g) == 1]:
-        alone += ks
-    return alone, [g for g in groups.values() if len(g) > 1]
+    stacked = []
+    for (cls, _, _), ks in groups.items():
+        least = cls.STACK_FROM.get(op) if hasattr(cls, "STACK_FROM") else 2
+        if least is None or len(ks) < max(2, least):
+            alone += ks
+        else:
+            stacked.append(ks)
+    return alone, stacked
 
 
 def _stack(group: list, names: tuple[str, ...]):
@@ -82,7 +89,7 @@ def update_together(filters: list, bearings, sigma: float) -> np.ndarray:
     if not sigma > 0:
         raise ValueError(f"sigma must be > 0, got {sigma!r}")
     ok = np.zeros(len(filters), bool)
-    alone, groups = _stackable(filters, "UPDATE_STATE")
+    alone, groups = _stackable(filters, "UPDATE_STATE", "update")
     for k in alone:
         ok[k] = bool(filters[k].update(bearings[k], sigma)[0])
     for ks in groups:
@@ -123,7 +130,7 @@ def covs_together(filters: list) -> np.ndarray:
 
 def _together(filters: list, prop: str, empty: tuple) -> np.ndarray:
     out: list = [None] * len(filters)
-    alone, groups = _stackable(filters)
+    alone, groups = _stackable(filters, op="read")
     for k in alone:
         out[k] = getattr(filters[k], prop)
     for ks in groups:
