@@ -52,7 +52,7 @@ class BatchPhysics:
         model = self.model_raw = self.world.model
         self.ids = check_model(model)
         self.params = extract_params(model, source=self.world.source)
-        self.limits = extract_limits(model, source=self.world.source)
+        self.limits = extract_limits(model, source=self.world.source, params=self.params)
         self.robot = Robot(model)               # the accessors' layout, and a probe
         if not self.robot._fast:
             raise BeaconbotError("the batch needs the chassis frame at the axle midpoint "

@@ -46,9 +46,11 @@ from beaconbot.sim.extract import extract_params, extract_support
 LOOP_HEADROOM = 0.05
 
 
-def extract_limits(model: mujoco.MjModel, *, source: object = "<model>") -> DriveLimits:
-    """The robot's `DriveLimits` from the compiled model (see the module docstring)."""
-    p = extract_params(model, source=source)
+def extract_limits(model: mujoco.MjModel, *, source: object = "<model>",
+                   params=None) -> DriveLimits:
+    """The robot's `DriveLimits` from the compiled model (see the module docstring);
+    params: its `extract_params` when the caller has them already."""
+    p = params if params is not None else extract_params(model, source=source)
     s = extract_support(model, source=source)
     kg = p.k_t * p.gear
     w_free = kg * p.u_max / (p.R * p.c_w + kg * kg)

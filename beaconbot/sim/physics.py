@@ -92,7 +92,7 @@ class Physics(_DMPhysics):
         self.robot = Robot(model, self.data.ptr)
         self.params = extract_params(model, source=world.source)
         #: the robot's DriveLimits, from the model as built (before any fault acts)
-        self.limits = extract_limits(model, source=world.source)
+        self.limits = extract_limits(model, source=world.source, params=self.params)
         self._m, self._d = model, self.data.ptr
         self.sight = Sight(world, self._d)
         #: the robot as the camera sees it: its poses in the whole arena's data

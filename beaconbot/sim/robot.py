@@ -9,6 +9,7 @@ those arrays' rows, for the batch engine's lanes. Frames and units: `beaconbot.s
 
 from __future__ import annotations
 
+import functools
 import math
 import operator
 
@@ -43,7 +44,6 @@ class Robot:
         self._va = int(model.jnt_dofadr[model.body_jntadr[self.ids.chassis]])
         self._wq = tuple(int(a) for a in self.ids.wheel_qadr)
         self._wv = tuple(int(a) for a in self.ids.wheel_dofadr)
-        self._fast = self._chassis_frame_at_axle()
         # getters of the per-step values from qpos / qvel / ctrl / act as lists:
         # free joint x, y, w, qx, qy, qz (+ wheel angles); vx, vy, wx, wy, wz (+ wheel speeds)
         qa, va = self._qa, self._va
@@ -69,6 +69,12 @@ class Robot:
     def u_limits(self) -> tuple[np.ndarray, np.ndarray]:
         """(lower, upper) (2,) V: the motors' ctrlrange (+-inf where unlimited)."""
         return self._ulo, self._uhi
+
+    @functools.cached_property
+    def _fast(self) -> bool:
+        """The per-step fast paths apply (`_chassis_frame_at_axle`); found on first use --
+        a robot that is only placed and looked at (the camera's) never pays for it."""
+        return self._chassis_frame_at_axle()
 
     def _chassis_frame_at_axle(self) -> bool:
         """True if the chassis frame origin is O' and its x axis is X' (the shipped model):
