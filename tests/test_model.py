@@ -189,3 +189,29 @@ def test_asymmetric_robot_is_rejected():
     model = mujoco.MjModel.from_xml_string(xml)
     with pytest.raises(sim.ModelError, match="wheel radius"):
         sim.extract_params(model)
+
+
+def test_tyre_friction_use_reads_the_contact_forces_mujoco_gives():
+    """With the shipped elliptic cones the tyres' friction use is read off efc_force; it
+    equals, bit for bit, what mj_contactForce gives for each contact, while driving,
+    turning hard and with one wheel lifted off the floor (NaN there)."""
+    model = sim.load_model()
+    robot = sim.Robot(model)
+    robot.set_pose(0.0, 0.0, 0.0)
+    seen, lifted = 0, False
+    rng = np.random.default_rng(5)
+    for k in range(600):
+        robot.set_voltage(*rng.uniform(-12, 12, 2))
+        if k == 550:                              # lift the robot: no tyre on the floor
+            robot.data.qpos[2] += 0.05
+        mujoco.mj_step(model, robot.data)
+        if k % 7:
+            continue
+        fast = robot.tyre_friction_use()
+        robot._elliptic = False                   # mj_contactForce, contact by contact
+        slow = robot.tyre_friction_use()
+        robot._elliptic = True
+        assert np.array_equal(np.array(fast), np.array(slow), equal_nan=True), k
+        seen += np.isfinite(fast).sum()
+        lifted |= bool(np.isnan(fast).all())
+    assert seen > 100 and lifted

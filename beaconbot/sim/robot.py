@@ -165,19 +165,26 @@ class Robot:
             self._tyres = {int(wheel_geom(self.model, b, nm, "<model>")): k
                            for k, (nm, b) in enumerate(zip(WHEEL_BODIES, self.ids.wheel_bodies))}
             self._f6 = np.zeros(6)
+            # with elliptic cones a contact's force in its own frame (normal, then the
+            # tangential components) is its efc_force rows, as mj_contactForce returns it
+            self._elliptic = self.model.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC
         out = [math.nan, math.nan]
-        d = self.data
+        d = self._data
         if not d.ncon:
             return out[0], out[1]
-        tyres, f6 = self._tyres, self._f6
-        con = d.contact                  # all contacts' fields at once (one wrapper each)
-        mu = None
+        tyres, con = self._tyres, d.contact      # all contacts' fields at once
+        force = d.efc_force.tolist() if self._elliptic else None
+        adr, dim, mu = con.efc_address.tolist(), con.dim.tolist(), None
         for c, (g1, g2) in enumerate(con.geom.tolist()):
             w = tyres.get(g1, tyres.get(g2))
-            if w is None:
+            if w is None or adr[c] < 0:          # (no constraint: an excluded contact)
                 continue
-            mujoco.mj_contactForce(self.model, d, c, f6)
-            fn, ft1, ft2 = f6[:3].tolist()
+            if force is not None:                # normal, then up to two tangential
+                f = force[adr[c]:adr[c] + min(dim[c], 3)]
+                fn, ft1, ft2 = f + [0.0] * (3 - len(f))
+            else:
+                mujoco.mj_contactForce(self.model, d, c, self._f6)
+                fn, ft1, ft2 = self._f6[:3].tolist()
             if fn > 0:
                 if mu is None:
                     mu = con.friction[:, 0].tolist()

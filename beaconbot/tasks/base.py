@@ -149,15 +149,21 @@ class Referee:
             lowest = min(clear) if small else clear.min()
             if not self._any_contact and lowest > CONTACT_DISTANCE:
                 # no contact before or now (in_contact and legit stay all False): only the
-                # clearance to the beacons not meant to be touched can change
-                others = ~(self.meant_to_touch() | self.legit | self.touched)
-                low = ([c for c, o in zip(clear, others.tolist()) if o] if small
-                       else clear[others].tolist())
-                if low:
-                    self.min_clearance = min(self.min_clearance, min(low))
+                # clearance to the beacons not meant to be touched can change, and only
+                # when a post is closer than it
+                if lowest < self.min_clearance:
+                    self._closer(clear, small)
             else:
                 self._contacts(t, np.array(clear) if small else clear)
         self._check_gate(t, beacons_world, pose, prev_pose)
+
+    def _closer(self, clear, small: bool) -> None:
+        """min_clearance from this step's clearances (no contact): of the posts that are
+        neither a goal nor touched."""
+        others = ~(self.meant_to_touch() | self.legit | self.touched)
+        low = [c for c, o in zip(clear, others.tolist()) if o] if small else clear[others].tolist()
+        if low:
+            self.min_clearance = min(self.min_clearance, min(low))
 
     def _clearances_near(self, beacons_world: np.ndarray, pose) -> list | np.ndarray | None:
         """Each post's clearance (m) from the hull where it can matter (a list of plain

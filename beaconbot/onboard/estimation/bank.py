@@ -247,8 +247,7 @@ class FilterBank:
             covs = np.zeros((self.B, 2, 2))
             for i in np.flatnonzero(self.known):
                 covs[i] = Phi_p @ self.drive[i].cov[0] @ Phi_p.T
-        return Estimates(means, self.known, self.last_seen, velocity, missed=self.missed,
-                         cov=covs)
+        return Estimates(means, self.known, self.last_seen, velocity, self.missed, covs)
 
     def after_plan(self, planner, est: Estimates) -> None:
         """Nothing to forget: a beacon's filters live for the whole run."""
