@@ -68,6 +68,16 @@ def test_specs_and_observations():
     assert anon.observation_spec()["bearings"].shape == (len(anon_sc.beacons) + EXTRA_DETECTIONS,)
 
 
+def test_physics_has_dm_controls_named_indexing():
+    """`env.physics.named` (built on first use) reads the model and the data by name."""
+    env = beaconbot.make_env(ROOT / "scenarios" / "beacon.toml")
+    env.reset()
+    ph = env.physics
+    assert ph.named.model.body_mass["chassis"] == ph.model.body_mass[ph.model.body("chassis").id]
+    env.step(np.zeros(2))
+    assert np.array_equal(ph.named.data.xpos["chassis"], ph.data.xpos[ph.model.body("chassis").id])
+
+
 def test_reset_starts_a_new_identical_episode():
     sc = dataclasses.replace(load_scenario(ROOT / "scenarios" / "beacon.toml"), duration=3.0)
     env = beaconbot.make_env(sc, seed=4)

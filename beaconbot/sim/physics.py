@@ -34,6 +34,8 @@ with warnings.catch_warnings():
     # display. Nothing here renders through dm_control (beaconbot.sim.render does).
     warnings.simplefilter("ignore")
     from dm_control.mujoco import Physics as _DMPhysics
+    from dm_control.mujoco import index as _dm_index
+    from dm_control.mujoco.engine import NamedIndexStructs as _Named
     from dm_control.mujoco.engine import action_spec as _ctrl_spec
     from dm_control.mujoco.wrapper import MjData, MjModel
     from dm_control.rl import control  # noqa: F401 (Task and Environment, for episode)
@@ -105,6 +107,34 @@ class Physics(_DMPhysics):
                        for n, b in zip(WHEEL_BODIES, self.robot.ids.wheel_bodies)]
 
     # ---- dm_control's Physics interface
+    def _reload_from_data(self, data) -> None:
+        """dm_control's own, less its named indexing, which is built when `named` is first
+        read: an indexer for every field of the model and the data is some 3 ms an
+        episode (a twentieth of a short one), and the closed loop reads its arrays
+        through `Robot`."""
+        if not isinstance(data, MjData):
+            raise TypeError(f"Expected wrapper.MjData. Got: {type(data)}.")
+        self._data = data
+        # (dm_control's pre-allocated arrays for its check of MuJoCo's warnings each step)
+        self._warnings = self.data.warning.number
+        self._warnings_before = np.empty_like(self._warnings)
+        self._new_warnings = np.empty(dtype=bool, shape=(len(self._warnings),))
+        with self._contexts_lock:
+            if self._contexts:
+                self._free_rendering_contexts()
+        self.after_reset()
+        self._named = None
+
+    @property
+    def named(self):
+        """dm_control's named indexing (`physics.named.data.qpos["name"]`), built on
+        first use."""
+        if self._named is None:
+            axes = _dm_index.make_axis_indexers(self.model)
+            self._named = _Named(model=_dm_index.struct_indexer(self.model, "mjmodel", axes),
+                                 data=_dm_index.struct_indexer(self.data, "mjdata", axes))
+        return self._named
+
     def reset(self, keyframe_id=None) -> None:
         """Back to the episode's start: robot at rest at the start pose (x, y, heading),
         and the model fields faults change (joint damping, geom friction) as compiled."""
