@@ -5,6 +5,8 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from beaconbot.config.schema import CameraConfig
 from beaconbot.errors import BeaconbotError
@@ -125,3 +127,21 @@ def test_occluder_hook_hides_beacons():
     cfg = replace(CameraConfig(), offset_d=0.2)
     s = BearingSensor(cfg, np.random.default_rng(0), occluder=Wall())
     assert [m.beacon for m in s.frame(0.0, np.array([[2.0, 0.0], [2.0, 0.3]]))] == [1]
+
+
+@settings(max_examples=30, deadline=None, derandomize=True)
+@given(rate=st.sampled_from([5.0, 10.0, 25.0, 30.0, 50.0]),
+       latency=st.floats(0.0, 0.2), dropout=st.floats(0.0, 0.5), seed=st.integers(0, 999))
+def test_next_due_is_when_due_turns_true(rate, latency, dropout, seed):
+    """`next_due()` (the batch engine's test of many sensors at once) says exactly when
+    `due` holds: at every control step of a run, due(t) == (t + eps >= next_due())."""
+    cfg = CameraConfig(rate_hz=rate, latency_s=latency, dropout_probability=dropout,
+                       noise_deg=0.5)
+    s = BearingSensor(cfg, np.random.default_rng(seed))
+    pts = np.array([[2.0, 0.3], [1.5, -0.4]])
+    for k in range(300):
+        t = k * 0.01
+        eps = 1e-9 * max(1.0, abs(t))
+        assert s.due(t) == (t + eps >= s.next_due()), (k, t)
+        if s.due(t):
+            s.step(t, pts, [0, 1])

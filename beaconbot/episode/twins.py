@@ -102,6 +102,7 @@ class BeaconTwins:
                                       np.random.default_rng(self.seeds[e]),
                                       occluder=physics.lane(e))
                         for e, s in enumerate(scenarios)]
+        self._due_at = np.array([sen.next_due() for sen in self.sensors])   # s, per lane
         ids = physics.ids
         self._wq, self._wd = list(ids.wheel_qadr), list(ids.wheel_dofadr)
         self._mot, self._act = list(ids.motors), list(ids.motor_actadr)
@@ -124,8 +125,9 @@ class BeaconTwins:
     # ---- the lane-set interface (episode.batch)
     def sense(self, A: np.ndarray):
         t_now, p = self.k * self.dt, self.physics
-        lanes = np.flatnonzero(A).tolist()
-        due = [e for e in lanes if self.sensors[e].due(t_now)]
+        # BearingSensor.due of every lane at once: t_now + eps >= the lane's next_due
+        eps = 1e-9 * max(1.0, abs(t_now))
+        due = np.flatnonzero(A & (t_now + eps >= self._due_at)).tolist()
         p.cast_rays(due)
         got, frames = {}, np.zeros(len(self.sensors), int)
         for e in due:
@@ -133,6 +135,7 @@ class BeaconTwins:
             lit = np.flatnonzero(self.referee.lit[e])
             f0, d0 = sen.frames, sen.dropped_frames
             meas = sen.step(t_now, world_to_body(self.bw[e, lit], self.pose[e]), lit.tolist())
+            self._due_at[e] = sen.next_due()
             frames[e] = (sen.frames - f0) - (sen.dropped_frames - d0)
             if meas:
                 got[e] = [Bearing(m.t, m.beacon, m.bearing) for m in meas]
@@ -168,11 +171,11 @@ class BeaconTwins:
         self.final_pose[A] = self.pose[A]
         if self.traj is not None:
             self._record(A, t)
-        for e in np.flatnonzero(A).tolist():
-            if np.isfinite(self.referee.finished_at[e]):
-                self.reason[e] = "completed"
-            elif self.k >= self.n_steps[e]:
-                self.reason[e] = "duration"
+        done = A & np.isfinite(self.referee.finished_at)
+        for e in np.flatnonzero(done).tolist():
+            self.reason[e] = "completed"
+        for e in np.flatnonzero(A & ~done & (self.k >= self.n_steps)).tolist():
+            self.reason[e] = "duration"
 
     def running(self) -> np.ndarray:
         return np.array([r is None for r in self.reason])
@@ -199,7 +202,7 @@ class BeaconTwins:
     def _unstable(self, A: np.ndarray, t_now: float, t: float) -> np.ndarray:
         """Robot.instability per lane: the lanes whose state went bad end (not recorded)."""
         bad = np.zeros_like(A)
-        for e in np.flatnonzero(A).tolist():
+        for e in np.flatnonzero(A & self.physics.suspect()).tolist():
             what = self.physics.lane(e).instability()
             if what is not None:
                 bad[e] = True

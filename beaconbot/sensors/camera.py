@@ -135,6 +135,14 @@ class BearingSensor:
         return t + eps >= self._next_frame or bool(
             self._queue and self._queue[0].t_arrival <= t + eps)
 
+    def next_due(self) -> float:
+        """s: the earliest time t at which `due(t)` holds -- the next frame, or the arrival
+        of the first measurement in flight if that comes first (the batch engine tests
+        many sensors' at once)."""
+        if self._queue:
+            return min(self._next_frame, self._queue[0].t_arrival)
+        return self._next_frame
+
     def step(self, t: float, beacons_body, beacon_ids: Sequence[int] | None = None) -> list[Measurement]:
         """Advance to time t (s): take a frame if one is due, return what has arrived."""
         eps = 1e-9 * max(1.0, abs(t))

@@ -84,6 +84,14 @@ class BatchPhysics:
         b.forward()
         return d
 
+    def suspect(self) -> np.ndarray:
+        """(N,) bool: the lanes where `LanePhysics.instability` may find something (a
+        MuJoCo warning raised, or the free joint not finite) -- one numpy pass, so that
+        the sound lanes need no call each."""
+        r = self.robot
+        return ((self.batch.warning[:, :, 1] != 0).any(1) | ~np.isfinite(self.qpos[:, r._qa])
+                | ~np.isfinite(self.qvel[:, r._va]))
+
     def lane(self, e: int) -> "LanePhysics":
         return self.lanes[e]
 

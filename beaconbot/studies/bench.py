@@ -10,9 +10,11 @@ peak resident memory is its own and one section's caches do not speed up the nex
 - geometric: the closed loop (`episode.loop.run_episode`) on a scenario with the geometric
              camera: simulated s per wall s, and that as a fraction of the bare-physics
              limit at the same timestep (steps/s x timestep), measured just before it in
-             the same process. After a warm-up episode, five (episode, replay) pairs,
-             interleaved: the median pair's figures. A cProfile pass follows (not timed)
-             and its top entries land in bench.json.
+             the same process. After a warm-up episode, seven (episode, replay) pairs,
+             interleaved: the fastest episode against the fastest replay (interference
+             on a shared machine only slows a run), each pair's ratio and their median
+             kept beside. A cProfile pass follows (not timed) and its top entries land
+             in bench.json.
 - pixels:    the same with `[camera] mode = "pixels"` (160 x 120 render at the scenario's
              rate), against real time and against the bare-physics limit.
 - montecarlo: `montecarlo.run_montecarlo` of the Fig. 6 scenario (estimator only, no
@@ -77,7 +79,7 @@ class BenchConfig:
 
     physics_steps: int = 100_000
     geometric_duration: float | None = None     # s of simulated time (None: the scenario's)
-    geometric_rounds: int = 5       # (episode, replay) pairs after a warm-up; the median
+    geometric_rounds: int = 7       # (episode, replay) pairs after a warm-up; best of each
     pixels_duration: float = 20.0
     mc_runs: int = 10_000
     mc_reference_episodes: int = 2
@@ -207,10 +209,12 @@ def _closed_loop(sc, cfg_steps: int, *, profile: bool = False, rounds: int = 1) 
     process (and with constant voltages); the loop alone from the progress ticks.
 
     rounds > 1: a first episode warms the process (imports, first-use caches: the start-up
-    section measures those), then `rounds` pairs of (episode, replay) interleaved; the
-    figures are those of the round with the median fraction of physics, so that a burst
-    of load on a shared machine moves one round, not the figure. The cold first episode's
-    wall time is kept (cold_wall_s)."""
+    section measures those), then `rounds` pairs of (episode, replay) interleaved. The
+    figures are the best round of each -- the fastest episode against the fastest replay,
+    timeit's practice: on a shared machine interference only ever slows a run, so the
+    best is the run's own cost -- with every round's pair ratio kept
+    (fractions_of_physics) and their median (median_fraction_of_physics). The cold first
+    episode's wall time is kept (cold_wall_s)."""
     from beaconbot.episode.loop import run_episode
     from beaconbot.sim.world import build_world
 
@@ -221,9 +225,17 @@ def _closed_loop(sc, cfg_steps: int, *, profile: bool = False, rounds: int = 1) 
         run_episode(sc)
         cold = time.perf_counter() - t0
     outs = [_closed_loop_round(sc, model, cfg_steps) for _ in range(max(1, rounds))]
-    outs.sort(key=lambda o: o["fraction_of_physics"])
-    out = outs[len(outs) // 2]
-    out.update(rounds=len(outs), fractions_of_physics=[o["fraction_of_physics"] for o in outs])
+    fractions = sorted(o["fraction_of_physics"] for o in outs)
+    out = dict(min(outs, key=lambda o: o["wall_s"]))            # the fastest episode
+    ref = max((o["reference"] for o in outs), key=lambda r: r["steps_per_s"])
+    limit = ref["steps_per_s"] * ref["timestep_s"]
+    out.update(reference=ref, physics_limit_sim_per_wall=limit,
+               fraction_of_physics=out["sim_per_wall"] / limit, rounds=len(outs),
+               fractions_of_physics=fractions,
+               median_fraction_of_physics=fractions[len(fractions) // 2])
+    loops = [o["loop_sim_per_wall"] for o in outs if "loop_sim_per_wall" in o]
+    if loops:
+        out["loop_sim_per_wall"] = max(loops)
     if cold is not None:
         out["cold_wall_s"] = cold
     out["constant_voltage_physics"] = bare_physics(model, cfg_steps, out["nsub"])

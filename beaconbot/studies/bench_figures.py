@@ -53,6 +53,14 @@ def _physics_figures(ph: dict) -> list[dict]:
     return out
 
 
+def _rounds_note(g: dict) -> str:
+    """'; best of N rounds (median pair ratio M)' when the section ran several."""
+    if g.get("rounds", 1) < 2 or "median_fraction_of_physics" not in g:
+        return ""
+    return (f"; best of {g['rounds']} rounds of each (median pair ratio "
+            f"{g['median_fraction_of_physics']:.2f})")
+
+
 def _geometric_figures(g: dict) -> list[dict]:
     """The geometric closed loop against the bare-physics limit (with and without the
     set-up) and against real time."""
@@ -62,7 +70,7 @@ def _geometric_figures(g: dict) -> list[dict]:
                         "bare mj_step replaying the episode's voltages, same process",
                         g["physics_limit_sim_per_wall"], "sim s / wall s", target=(">=", 0.5),
                         note=f"run_episode({g['scenario']}), {g['sim_s']:.1f} sim s, "
-                             f"{g['stop_reason']}"))
+                             f"{g['stop_reason']}" + _rounds_note(g)))
         if "loop_sim_per_wall" in g:
             out.append(_fig("closed_loop_geometric_loop_only", g["loop_sim_per_wall"],
                             "sim s / wall s", "bare mj_step replaying the episode's voltages, same process",
