@@ -90,7 +90,7 @@ class BenchConfig:
     threads: int = 0                # Batch threads (0: all CPUs)
     batch_estimate_duration: float | None = 2.0     # s of each estimate episode (fig6-spin: 6 s)
     batch_estimate_one_by_one: int = 256
-    batch_loop_rounds: int = 3      # batch + bare pairs (the one-by-one run once)
+    batch_loop_rounds: int = 5      # batch + bare pairs (the one-by-one run once)
     beacon_sizes: tuple = (5, 50, 200, 1000)    # beacons in the heap arenas of "beacons"
     beacon_sim_s: float = 10.0      # s simulated per arena
     startup_rounds: int = 3
