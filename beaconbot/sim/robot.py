@@ -3,7 +3,7 @@
 Pose of the axle midpoint O', heading, body-frame velocity (v, omega), lateral slip
 speed, wheel speeds and angles, motor currents and voltages, the tyres' friction use, and
 `set_voltage` / `set_pose`. The per-control-step reads (`Robot.sample`) are plain-float
-fast paths over qpos / qvel / ctrl / act; `sample_rows` gives the same numbers from
+fast paths over qpos / qvel / ctrl / act; `sample_of` gives the same numbers from
 those arrays' rows, for the batch engine's lanes. Frames and units: `beaconbot.sim.model`.
 """
 
