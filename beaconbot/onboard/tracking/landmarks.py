@@ -46,7 +46,7 @@ import math
 import numpy as np
 from scipy.stats import chi2
 
-from beaconbot.geometry import CameraGeometry, wrap_angle
+from beaconbot.geometry import CameraGeometry, world_to_body, wrap_angle
 from beaconbot.onboard.estimation.mle import MLEBatch
 
 
@@ -196,12 +196,12 @@ class LandmarkMap:
         lms = self._determined(self.CHECK_SD)
         if not lms:
             return []
-        x, y, th = (float(v) for v in pose)
-        c, s = math.cos(th), math.sin(th)
-        W = np.array([lm.pos for lm in lms])
-        dx, dy = W[:, 0] - x, W[:, 1] - y
-        xc, yb = c * dx + s * dy + self.camera.offset_d, -s * dx + c * dy
-        h, r2 = np.arctan2(yb, xc), xc * xc + yb * yb
+        pose = tuple(float(v) for v in pose)
+        c, s = math.cos(pose[2]), math.sin(pose[2])
+        body = world_to_body(np.array([lm.pos for lm in lms]), pose)
+        h = self.camera.bearing(body)
+        xc, yb = body[:, 0] + self.camera.offset_d, body[:, 1]     # from the camera
+        r2 = xc * xc + yb * yb
         g = np.stack([(-yb * c - xc * s) / r2, (-yb * s + xc * c) / r2], -1)   # dh/dw
         P = np.array([lm.cov for lm in lms])
         sd = np.sqrt(np.einsum("mi,mij,mj->m", g, P, g) + self.sigma ** 2
