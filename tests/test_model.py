@@ -215,3 +215,21 @@ def test_tyre_friction_use_reads_the_contact_forces_mujoco_gives():
         seen += np.isfinite(fast).sum()
         lifted |= bool(np.isnan(fast).all())
     assert seen > 100 and lifted
+
+
+def test_unsound_rows_is_instability_of_row_by_row():
+    """The batch engine's screen (`Robot.unsound_rows`) marks exactly the rows where
+    `instability_of` finds a warning or a non-finite state."""
+    model = sim.load_model()
+    robot = sim.Robot(model)
+    rng = np.random.default_rng(2)
+    n, nw = 64, len(robot.data.warning.number)
+    warnings = (rng.random((n, nw)) < 0.02).astype(int) * rng.integers(1, 5, (n, nw))
+    qpos = rng.normal(size=(n, model.nq))
+    qvel = rng.normal(size=(n, model.nv))
+    qpos[rng.random((n, model.nq)) < 0.05] = np.nan
+    qvel[rng.random((n, model.nv)) < 0.05] = np.inf
+    rows = robot.unsound_rows(warnings, qpos, qvel)
+    each = [robot.instability_of(warnings[e].tolist(), qpos[e], qvel[e]) is not None
+            for e in range(n)]
+    assert rows.tolist() == each and 0 < rows.sum() < n

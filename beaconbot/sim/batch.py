@@ -88,9 +88,7 @@ class BatchPhysics:
         """(N,) bool: the lanes where `LanePhysics.instability` may find something (a
         MuJoCo warning raised, or the free joint not finite) -- one numpy pass, so that
         the sound lanes need no call each."""
-        r = self.robot
-        return ((self.batch.warning[:, :, 1] != 0).any(1) | ~np.isfinite(self.qpos[:, r._qa])
-                | ~np.isfinite(self.qvel[:, r._va]))
+        return self.robot.unsound_rows(self.batch.warning[:, :, 1], self.qpos, self.qvel)
 
     def lane(self, e: int) -> "LanePhysics":
         return self.lanes[e]

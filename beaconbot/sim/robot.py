@@ -157,6 +157,13 @@ class Robot:
             return "non-finite state"
         return None
 
+    def unsound_rows(self, warnings: np.ndarray, qpos: np.ndarray, qvel: np.ndarray) -> np.ndarray:
+        """`instability_of`'s test for N rows at once (the batch engine's lanes): (N,) bool,
+        True where it would find something -- warnings (N, W) counters, qpos (N, nq), qvel
+        (N, nv)."""
+        return ((warnings != 0).any(1) | ~np.isfinite(qpos[:, self._qa])
+                | ~np.isfinite(qvel[:, self._va]))
+
     def tyre_friction_use(self) -> tuple[float, float]:
         """(left, right): |tangential| / (mu * normal) of each tyre's floor contact -- the
         share of the friction budget in use (1 = sliding); NaN when the tyre is off the
