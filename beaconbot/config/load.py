@@ -213,9 +213,8 @@ def scenario_from_dict(doc: dict, file: str = "<dict>", *, checker=None) -> Scen
 def ANONYMOUS_ONLY() -> str:   # noqa: N802 (a message)
     """The reason given where a task does not take anonymous detections."""
     names = _tasks_with("anonymous")
-    return ("identities = false is available for tasks "
-            + " and ".join([", ".join(names[:-1]), names[-1]] if len(names) > 1 else names)
-            + " only")
+    listed = ", ".join(names[:-1]) + (" and " if len(names) > 1 else "") + names[-1]
+    return f"identities = false is available for tasks {listed} only"
 
 
 def check_anonymous(scenario: Scenario) -> None:
