@@ -95,3 +95,13 @@ def test_scale_sections_measure_what_they_name(tmp_path):
     arena = bench_scale.heap_arena(300, tmp_path / "h.toml")
     from beaconbot.config.load import load_scenario
     assert len(load_scenario(arena).beacons) == 300
+
+
+def test_layouts_section_compares_the_two_ways_on_the_same_results():
+    from beaconbot.studies import bench_scale
+    out = bench_scale.layouts(1, tasks="gates,heap")
+    assert out["episodes"] == 2 and out["same_results"] is True
+    assert out["speedup"] == pytest.approx(out["wall_s"]["one_at_a_time"]
+                                           / out["wall_s"]["batched"])
+    f = {f["name"]: f for f in bench.figures({"layouts": out})}["layouts_batched_vs_one_at_a_time"]
+    assert f["ratio"] == out["speedup"] and "target" in f

@@ -38,9 +38,10 @@ def test_grid_expands_and_is_deterministic(tmp_path):
     assert len(spec.points) == 4
     assert [(p.seed, dict(p.params)["camera.noise_deg"]) for p in spec.points] == [
         (3, 0.3), (4, 0.3), (3, 2.0), (4, 2.0)]
-    a = sweep.table_csv([r["row"] for r in sweep.run_sweep(spec, workers=1)])
+    a = sweep.table_csv([r["row"] for r in sweep.run_sweep(spec, workers=1, lanes=1)])
     b = sweep.table_csv([r["row"] for r in sweep.run_sweep(spec, workers=2)])
-    assert a == b
+    c = sweep.table_csv([r["row"] for r in sweep.run_sweep(spec, workers=1)])
+    assert a == b == c            # one at a time, in batches over processes, in one batch
     rows = list(csv.DictReader(io.StringIO(a)))
     assert [r["run"] for r in rows] == ["0", "1", "2", "3"]
     assert {r["camera.noise_deg"] for r in rows} == {"0.3", "2.0"}

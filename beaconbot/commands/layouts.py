@@ -12,13 +12,13 @@ import argparse
 import json
 import os
 import sys
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
 
 from beaconbot.errors import BeaconbotError
 from beaconbot.io.files import OutputFolder
+from beaconbot.studies.batched import LANES
 from beaconbot.studies.layouts import TASKS
 
 COLUMNS = ("task", "seed", "success", "time", "lower_bound_time", "time_over_lower_bound",
@@ -34,18 +34,32 @@ def add_parser(sub) -> argparse.ArgumentParser:
     p.add_argument("--n", type=int, default=100, help="layouts per task (seeds 0..n-1)")
     p.add_argument("--seeds", default=None, help="explicit comma-separated seeds instead of --n")
     p.add_argument("--out", type=Path, default=Path("out/layouts"))
-    p.add_argument("--jobs", type=int, default=min(2, os.cpu_count() or 1), help="worker processes")
+    p.add_argument("--jobs", type=int, default=os.cpu_count() or 1,
+                   help="worker processes (default: one per CPU)")
+    p.add_argument("--lanes", type=int, default=LANES,
+                   help=f"episodes stepped together in one process (default {LANES}; 1: one "
+                   "at a time); every episode's result is the same")
     p.add_argument("--camera", default=None,
                    help='JSON of [camera] overrides, e.g. \'{"dropout_probability": 0.3}\'')
     return p
 
 
 def run_one(task: str, seed: int, camera: dict | None = None) -> dict:
+    """One layout's row, alone (`run_episode`): what a batch lane's row equals."""
     from beaconbot.episode.loop import run_episode
     from beaconbot.studies.layouts import random_layout
     sc = random_layout(task, seed, camera=camera)
-    s = run_episode(sc, filters=()).summary()
-    return {"task": task, "seed": seed, "success": s["success"], "time": s["time"],
+    return layout_row(sc, seed, run_episode(sc, filters=()).summary())
+
+
+def lane_row(_tag, result) -> dict:
+    """A batch lane's row of layouts.csv (`studies.batched.run_batched`)."""
+    return layout_row(result.scenario, result.seed, result.summary)
+
+
+def layout_row(sc, seed: int, s: dict) -> dict:
+    """The row of layouts.csv of layout `sc` (drawn from `seed`) from its summary."""
+    return {"task": sc.task, "seed": seed, "success": s["success"], "time": s["time"],
             "lower_bound_time": s["lower_bound_time"],
             "time_over_lower_bound": s["time_over_lower_bound"], "collisions": s["collisions"],
             "stop_reason": s["stop_reason"], "min_clearance": s["min_clearance"],
@@ -98,6 +112,8 @@ def _seeds_and_camera(args, tasks: list[str]) -> tuple[list[int], dict | None]:
 
     if args.jobs < 1:
         raise BeaconbotError(f"--jobs: must be >= 1, got {args.jobs}")
+    if args.lanes < 1:
+        raise BeaconbotError(f"--lanes: must be >= 1, got {args.lanes}")
     seeds = seed_list(args)
     camera = None
     if args.camera:
@@ -117,21 +133,23 @@ def _seeds_and_camera(args, tasks: list[str]) -> tuple[list[int], dict | None]:
 
 
 def _run_all(args, jobs: list[tuple[str, int]], camera) -> list[dict]:
-    """Every (task, seed) episode on a process pool, in job order; a bar on a terminal."""
+    """Every (task, seed) episode, in batches of --lanes lanes over --jobs processes
+    (`studies.batched`), in job order; a bar on a terminal."""
+    from beaconbot.studies.batched import run_batched
+    from beaconbot.studies.layouts import random_layout
+
     bar = None
     if not args.quiet and sys.stderr.isatty():
         from tqdm import tqdm
         bar = tqdm(total=len(jobs), unit="episode")
-    rows = []
-    with ProcessPoolExecutor(max_workers=args.jobs) as pool:
-        futs = [pool.submit(run_one, t, s, camera) for t, s in jobs]
-        for f in futs:
-            rows.append(f.result())
-            if bar is not None:
-                bar.update(1)
-    if bar is not None:
-        bar.close()
-    return rows
+    episodes = [(random_layout(t, s, camera=camera), s, None) for t, s in jobs]
+    try:
+        out = run_batched(episodes, lane_row, lanes=args.lanes, workers=args.jobs,
+                          progress=None if bar is None else bar.update)
+    finally:
+        if bar is not None:
+            bar.close()
+    return [r for r, _wall in out]
 
 
 def _write(args, tasks: list[str], rows: list[dict]) -> None:

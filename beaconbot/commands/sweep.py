@@ -1,7 +1,8 @@
-"""`beaconbot sweep SPEC [--out DIR] [--workers N] [--ray ADDRESS]`: closed-loop episodes
-over a grid or random sample of scenario parameters (see beaconbot/studies/sweep.py for the SPEC
-format), on a local process pool or a Ray cluster; one table, DIR/sweep.csv, with the
-inputs of every run, and DIR/sweep.json with the wall times. Exit status 0 when every run
+"""`beaconbot sweep SPEC [--out DIR] [--workers N] [--lanes N] [--ray ADDRESS]`:
+closed-loop episodes over a grid or random sample of scenario parameters (see
+beaconbot/studies/sweep.py for the SPEC format), in batches of lanes on a local process
+pool or a Ray cluster; one table, DIR/sweep.csv, with the inputs of every run, and
+DIR/sweep.json with the wall times. Exit status 0 when every run
 achieved its task, 1 when one did not, 2 on bad input."""
 
 from __future__ import annotations
@@ -12,6 +13,7 @@ import time
 from pathlib import Path
 
 from beaconbot.errors import BeaconbotError
+from beaconbot.studies.batched import LANES
 
 
 def add_parser(sub) -> argparse.ArgumentParser:
@@ -23,6 +25,9 @@ def add_parser(sub) -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, default=Path("out/sweep"), help="output folder")
     p.add_argument("--workers", type=int, default=None,
                    help="local worker processes (default: one per CPU; 1: in this process)")
+    p.add_argument("--lanes", type=int, default=None,
+                   help=f"runs stepped together in one process (default {LANES}; 1: one at "
+                   "a time); every run's row is the same")
     p.add_argument("--ray", metavar="ADDRESS", default=None,
                    help="run on a Ray cluster (e.g. auto or ray://host:10001); needs ray")
     return p
@@ -34,6 +39,8 @@ def run(args) -> int:
 
     if args.workers is not None and args.workers < 1:
         raise BeaconbotError(f"--workers: must be >= 1, got {args.workers}")
+    if args.lanes is not None and args.lanes < 1:
+        raise BeaconbotError(f"--lanes: must be >= 1, got {args.lanes}")
     folder = OutputFolder(args.out, ("sweep.csv", "sweep.json")).check()
     spec = load_spec(args.spec)
     with folder:
@@ -51,13 +58,15 @@ def _run(args, spec) -> int:
         progress = lambda: bar.update(1)  # noqa: E731
     t0 = time.perf_counter()
     try:
-        results = run_sweep(spec, workers=args.workers, ray_address=args.ray, progress=progress)
+        results = run_sweep(spec, workers=args.workers, ray_address=args.ray, progress=progress,
+                            lanes=args.lanes)
     finally:
         if bar is not None:
             bar.close()
     wall = time.perf_counter() - t0
     path = write_sweep(spec, results, args.out, wall_s=wall,
-                       backend="ray" if args.ray else f"processes({args.workers or 'cpus'})")
+                       backend=("ray" if args.ray else f"processes({args.workers or 'cpus'})")
+                + f", lanes {args.lanes or LANES}")
     ok = sum(bool(r["row"].get("success")) for r in results)
     if not args.quiet:
         print(f"{len(results)} runs ({ok} succeeded) of {len(spec.names)} parameters in "

@@ -94,6 +94,7 @@ class BenchConfig:
     beacon_sizes: tuple = (5, 50, 200, 1000)    # beacons in the heap arenas of "beacons"
     beacon_sim_s: float = 10.0      # s simulated per arena
     startup_rounds: int = 3
+    layouts_n: int = 20             # layouts per task (gates, snake, heap) of "layouts"
     outputs_long_s: float = 600.0   # s simulated: beaconbot run, long minus short
     outputs_short_s: float = 60.0
     outputs_rounds: int = 5
@@ -111,7 +112,7 @@ class BenchConfig:
                    batch_duration=1.0, batch_rounds=1, batch_estimate_duration=1.0,
                    batch_estimate_one_by_one=4, batch_loop_rounds=1, outputs_long_s=12.0,
                    outputs_short_s=3.0, outputs_rounds=1, soak_s=30.0, soak_short_s=3.0,
-                   beacon_sizes=(5, 50), beacon_sim_s=1.0, startup_rounds=1,
+                   beacon_sizes=(5, 50), beacon_sim_s=1.0, startup_rounds=1, layouts_n=2,
                    geometric_rounds=1)
 
 
@@ -369,6 +370,13 @@ def _section_startup(cfg: BenchConfig) -> dict:
     return startup(GEOMETRIC_SCENARIO, cfg.startup_rounds)
 
 
+def _section_layouts(cfg: BenchConfig) -> dict:
+    """Section "layouts": beaconbot layouts in batches against one episode at a time."""
+    from beaconbot.studies.bench_scale import layouts
+
+    return layouts(cfg.layouts_n)
+
+
 def _section_outputs(cfg: BenchConfig) -> dict:
     """Section "outputs": beaconbot run with every default output against bare physics."""
     from beaconbot.studies.bench_outputs import benchmark
@@ -385,7 +393,7 @@ SECTIONS = {"physics": _section_physics,
             "montecarlo": _section_montecarlo, "batch": _section_batch,
             "batch_estimate": _section_batch_estimate,
             "outputs": _section_outputs, "beacons": _section_beacons,
-            "startup": _section_startup}
+            "startup": _section_startup, "layouts": _section_layouts}
 
 
 def _rss_mib() -> float:

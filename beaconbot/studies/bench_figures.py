@@ -37,6 +37,7 @@ def figures(sec: dict) -> list[dict]:
     out += _batch_estimate_figures(sec.get("batch_estimate", {}))
     out += _beacons_figures(sec.get("beacons", {}))
     out += _startup_figures(sec.get("startup", {}))
+    out += _layouts_figures(sec.get("layouts", {}))
     out += _outputs_figures(sec.get("outputs", {}))
     out += _memory_figures(sec)
     return out
@@ -197,6 +198,19 @@ def _startup_figures(s: dict) -> list[dict]:
                  s["interpreter_s"], "s",
                  note=f"beaconbot run {s['scenario']}; heavy modules imported by then: "
                       f"{', '.join(s['heavy_imported']) or 'none'}")]
+
+
+def _layouts_figures(s: dict) -> list[dict]:
+    """beaconbot layouts in batches against one episode at a time (same results)."""
+    if "speedup" not in s:
+        return []
+    w = s["wall_s"]
+    return [_fig("layouts_batched_vs_one_at_a_time", w["batched"], "wall s",
+                 "the same command with --lanes 1 --jobs 1", w["one_at_a_time"], "wall s",
+                 ratio=s["speedup"], target=(">=", 3.0),
+                 note=f"beaconbot layouts --tasks {s['tasks']} --n {s['n']} ({s['episodes']} "
+                      f"episodes); the ratio is the speed-up; same layouts.csv: "
+                      f"{'yes' if s['same_results'] else 'NO'}")]
 
 
 def _outputs_figures(o: dict) -> list[dict]:

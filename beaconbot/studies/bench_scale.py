@@ -1,5 +1,6 @@
-"""Bench sections "beacons" and "startup": how the cost grows with the arena, and how long
-a command takes to its first simulated step.
+"""Bench sections "beacons", "startup" and "layouts": how the cost grows with the arena,
+how long a command takes to its first simulated step, and how much faster a layouts study
+runs in batches than one episode at a time.
 
 beacons: heap arenas of 5 to 1000 beacons (the geometric camera, the shipped autopilot,
 no outputs), each stepped through `episode.loop.Episode` for the same simulated time
@@ -16,6 +17,11 @@ startup: `beaconbot run` of a shipped scenario as a user starts it (a fresh inte
 the console entry point), from the process start to its first `Episode.step`, against
 a bare interpreter start measured in the same run; which of the heavy optional libraries
 (rerun, matplotlib, imageio, scipy) were imported by then.
+
+layouts: `beaconbot layouts --tasks gates,snake,heap --n N` as a user runs it (a fresh
+interpreter each), by default (batches of lanes, one process per CPU) against the same
+command with `--lanes 1 --jobs 1` (one episode at a time, in one process) in the same
+run; the two layouts.csv must be identical (same results).
 """
 
 from __future__ import annotations
@@ -140,3 +146,23 @@ def startup(scenario: Path, rounds: int = 3) -> dict:
     return dict(scenario=Path(scenario).name, first_step_s=first, interpreter_s=ref,
                 ratio_vs_interpreter=first / ref, heavy_imported=heavy, rounds=rounds,
                 all_first_step_s=firsts)
+
+
+def layouts(n: int, tasks: str = "gates,snake,heap") -> dict:
+    """Section "layouts" (module docstring): wall s of each way and their ratio."""
+    walls, tables = {}, {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for way, extra in (("one_at_a_time", ["--lanes", "1", "--jobs", "1"]),
+                           ("batched", [])):
+            t0 = time.perf_counter()
+            p = subprocess.run([sys.executable, "-m", "beaconbot.cli", "-q", "layouts",
+                                "--tasks", tasks, "--n", str(n), "--out", f"{tmp}/{way}",
+                                *extra], capture_output=True, text=True)
+            walls[way] = time.perf_counter() - t0
+            if p.returncode not in (0, 1):
+                raise RuntimeError(f"layouts ({way}) exited {p.returncode}: "
+                                   f"{p.stderr.strip()[-300:]}")
+            tables[way] = Path(f"{tmp}/{way}/layouts.csv").read_text()
+    return dict(tasks=tasks, n=n, episodes=n * len(tasks.split(",")), wall_s=walls,
+                speedup=walls["one_at_a_time"] / walls["batched"],
+                same_results=tables["one_at_a_time"] == tables["batched"])

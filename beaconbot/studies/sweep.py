@@ -25,7 +25,10 @@ scenario loader, so a bad value is reported like a bad scenario file. The physic
 (friction, motor constants) is not a sweep parameter yet: `run_episode` builds its world
 from a scene file, and sweeping the MJCF needs a per-run scene.
 
-Each run is `run_episode(scenario, seed=seed)`; its row holds the run index, the
+Each run is an episode of its scenario and seed, the runs stepped in batches of lanes
+over the worker processes (`studies.batched`: each lane's result equals
+`run_episode(scenario, seed=seed)`, `--lanes 1` runs them one at a time); its row holds
+the run index, the
 seed, every parameter, and the episode's summary (success, time, collisions,
 min_clearance, stop_reason, simulated_time, measurements) plus, per filter, the final
 distance of the estimate of each beacon from the truth (m). Rows are in run order whatever
@@ -42,7 +45,6 @@ import math
 import os
 import time
 import tomllib
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -194,13 +196,19 @@ def scenario_for(spec: Spec, pt: Point):
 
 
 def run_point(spec: Spec, pt: Point) -> dict:
-    """One episode; the row of sweep.csv (and its wall time, not in the row)."""
+    """One episode alone (`run_episode`); the row of sweep.csv (and its wall time, not in
+    the row) -- what the same point's batch lane gives (`run_sweep`)."""
     from beaconbot.episode.loop import recorded_filters, run_episode
 
     sc = scenario_for(spec, pt)
     t0 = time.perf_counter()
     rec = run_episode(sc, seed=pt.seed, filters=recorded_filters(sc))
     wall = time.perf_counter() - t0
+    return {"row": point_row(pt, rec), "wall_s": wall, "sim_s": float(rec.traj[-1, 0])}
+
+
+def point_row(pt: Point, rec) -> dict:
+    """The row of sweep.csv of point pt from its episode's record."""
     summ = rec.summary()
     row = {"run": pt.run, "seed": pt.seed}
     row.update({k: v for k, v in pt.params})
@@ -210,46 +218,37 @@ def run_point(spec: Spec, pt: Point) -> dict:
         last[(name, b)] = math.hypot(x - xt, y - yt)
     for (name, b), e in sorted(last.items(), key=lambda kv: (kv[0][0], kv[0][1])):
         row[f"final_error_{name}_b{b}"] = e
-    return {"row": row, "wall_s": wall, "sim_s": float(rec.traj[-1, 0])}
+    return row
 
 
-def _run_indexed(args):
-    spec, pt = args
-    return pt.run, run_point(spec, pt)
+def _lane_row(pt: Point, result) -> dict:
+    """A batch lane's row: its point's row of sweep.csv and its simulated time (s)."""
+    return {"row": point_row(pt, result.record), "sim_s": float(result.record.traj[-1, 0])}
 
 
 def run_sweep(spec: Spec, *, workers: int | None = None, ray_address: str | None = None,
-              progress=None) -> list[dict]:
-    """All points; results in run order. workers=1 runs in this process."""
-    n = len(spec.points)
-    out: list[dict | None] = [None] * n
+              progress=None, lanes: int | None = None) -> list[dict]:
+    """All points, in batches of `lanes` lanes (default `studies.batched.LANES`; 1: one
+    episode at a time) over `workers` processes (default one per CPU; 1: this process)
+    or a Ray cluster; results in run order, each with its row, its wall time (a batch
+    lane's: its share of the batch's) and its simulated time."""
+    from beaconbot.episode.loop import recorded_filters
+    from beaconbot.studies.batched import LANES, run_batched
+
     if ray_address is not None:
         try:
-            import ray
+            import ray  # noqa: F401
         except ImportError:
             raise SweepError("--ray: ray is not installed (pip install 'ray>=2.9'); "
                              "leave out --ray to use the local process pool") from None
-        ray.init(address=ray_address, ignore_reinit_error=True)
-        remote = ray.remote(_run_indexed)
-        refs = [remote.remote((spec, pt)) for pt in spec.points]
-        for i, res in ray.get(refs):
-            out[i] = res
-        return out
-    workers = workers or os.cpu_count() or 1
-    if workers == 1 or n == 1:
-        for pt in spec.points:
-            out[pt.run] = run_point(spec, pt)
-            if progress:
-                progress()
-        return out
-    import multiprocessing as mp
-    with ProcessPoolExecutor(max_workers=min(workers, n),
-                             mp_context=mp.get_context("spawn")) as pool:
-        for i, res in pool.map(_run_indexed, [(spec, pt) for pt in spec.points]):
-            out[i] = res
-            if progress:
-                progress()
-    return out
+    episodes = [(scenario_for(spec, pt), pt.seed, pt) for pt in spec.points]
+    out = run_batched(episodes, _lane_row, filters=recorded_filters,
+                      lanes=LANES if lanes is None else lanes,
+                      workers=workers or os.cpu_count() or 1,
+                      progress=None if progress is None else (lambda n: [progress()
+                                                                         for _ in range(n)]),
+                      ray_address=ray_address)
+    return [{"row": r["row"], "wall_s": wall, "sim_s": r["sim_s"]} for r, wall in out]
 
 
 def columns(rows: list[dict]) -> list[str]:
