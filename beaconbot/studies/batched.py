@@ -4,19 +4,21 @@
 `run_batched(episodes, row, lanes=L, workers=W)` takes (scenario, seed, tag) triples and
 a function `row(tag, LaneResult) -> row` (module-level, so that it travels to a worker;
 the result carries the scenario and seed) and returns one row per episode, in the order
-given. Episodes that can share a
-batch -- the same number of beacons and control rate (one compiled arena, one substep
-count), the same recorded filters, the geometric camera -- are grouped, each group cut
-into chunks of at most `lanes` lanes (and into at least as many chunks as its share of the
-workers), and each chunk runs as one `episode.batch.BatchEpisode` with the per-lane engine
+given. Episodes that can share a batch -- the same number of beacons and control rate
+(one compiled arena, one substep count), the same recorded filters, the geometric camera
+-- are grouped, each group cut into chunks of at most `lanes` lanes (and into at least as
+many chunks as its share of the workers), and each chunk runs as one `episode.batch.BatchEpisode` with the per-lane engine
 in a worker process: every lane runs the scalar parts of `episode.loop.Episode` on its
 row of `mujoco.batch`, so its result equals `run_episode` of its scenario and seed
-(tests/test_batch.py, tests/test_layouts.py). A pixel-camera episode (its camera renders
+(tests/test_batch.py, tests/test_batched.py). A pixel-camera episode (its camera renders
 its own scene) runs alone, through `run_episode`. `lanes=1` runs every episode alone.
 
-Why it is faster than one episode at a time even in one process (measured in
-`docs/performance.md`): one arena is compiled per chunk, not per episode, and the
-physics of the chunk's lanes is stepped by one call per control step.
+What it gains, measured (`beaconbot bench --only layouts`, README's performance table):
+the processes, one per CPU. Within a process a per-lane batch costs what its episodes
+cost one at a time -- each lane's sensing, estimation, planning and judging is its own
+Python, the physics per lane is the same C -- and so does the layout's minimum-time
+bound, a third of a short episode; the vectorised twins (task beacon) are what makes a
+batch cheaper per lane.
 """
 
 from __future__ import annotations
