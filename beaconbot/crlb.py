@@ -28,11 +28,20 @@ def posterior_crlb(P0, phis, states, sigma, offset_d: float, measured=None) -> n
         scalar or (..., K). measured (..., K) bool: whether a bearing was used at k.
     Leading dimensions (...) are vectorised (e.g. many configurations of a sweep).
     """
+    P0 = np.asarray(P0, float)
+    return information_steps(np.linalg.inv(P0), phis, states, sigma, offset_d, measured)[0]
+
+
+def information_steps(J0, phis, states, sigma, offset_d: float, measured=None):
+    """The recursion of `posterior_crlb` from the Fisher information J0 (..., 2, 2) (1/m^2)
+    instead of a prior covariance: (bound covariances (..., K, 2, 2), the information
+    after the last step (..., 2, 2)), so that a long series can be fed in pieces (each
+    piece from the last one's information: the same numbers as in one call)."""
     states = np.asarray(states, float)
     phis = np.asarray(phis, float)
-    P0 = np.asarray(P0, float)
+    J0 = np.asarray(J0, float)
     K = states.shape[-2]
-    shapes = [states.shape[:-2], P0.shape[:-2], phis.shape[:-3]]
+    shapes = [states.shape[:-2], J0.shape[:-2], phis.shape[:-3]]
     if measured is not None:
         measured = np.asarray(measured, bool)
         shapes.append(measured.shape[:-1])
@@ -47,13 +56,13 @@ def posterior_crlb(P0, phis, states, sigma, offset_d: float, measured=None) -> n
     info = np.where(m[..., None, None], h[..., :, None] * h[..., None, :], 0.0) / (sigma ** 2)[..., None, None]
     phis = np.broadcast_to(phis, lead + (K, 2, 2))
     phinv = np.linalg.inv(phis)
-    J = np.broadcast_to(np.linalg.inv(P0), lead + (2, 2)).copy()
+    J = np.broadcast_to(J0, lead + (2, 2)).copy()
     out = np.empty(lead + (K, 2, 2))
     for k in range(K):  # the recursion is sequential in time, vectorised over (...)
         Pi = phinv[..., k, :, :]
         J = np.swapaxes(Pi, -1, -2) @ J @ Pi + info[..., k, :, :]
         out[..., k, :, :] = np.linalg.inv(J)
-    return out
+    return out, J
 
 
 def crlb_rmse(bound_cov) -> np.ndarray:

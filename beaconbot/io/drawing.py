@@ -19,7 +19,7 @@ from collections import defaultdict
 
 import numpy as np
 
-from beaconbot.crlb import crlb_rmse, posterior_crlb
+from beaconbot.crlb import crlb_rmse, information_steps
 
 CHI2_2_95 = math.sqrt(5.991464547107979)     # 95 % ellipse of a 2-D Gaussian, in sigmas
 #: m: how far the arena box reaches beyond the beacons and the start
@@ -185,16 +185,46 @@ def crlb_of_rows(rows, heading, sigma: float, d: float):
     each later estimate time, at the true body-frame positions; rows: its estimate rows
     (t, beacon, filter, x, y, p11, p12, p22, x_true, y_true) of one filter, in time order;
     heading (n,): the true heading at each (rad, unwrapped); d: camera offset (m)."""
-    t = np.array([e[0] for e in rows], float)
-    states = np.array([[e[8], e[9]] for e in rows], float)
-    p0 = np.array([[rows[0][5], rows[0][6]], [rows[0][6], rows[0][7]]])
-    dth = np.diff(np.asarray(heading, float), prepend=heading[0])
-    c, s = np.cos(dth), np.sin(dth)
-    phis = np.stack([np.stack([c, s], -1), np.stack([-s, c], -1)], -2)
-    measured = np.ones(len(t), bool)
-    measured[0] = False          # the prior was built from the first bearing
-    bound = posterior_crlb(p0, phis, states, sigma, d, measured=measured)
-    return t, np.asarray(crlb_rmse(bound), float)
+    run = RunningCrlb(sigma, d)
+    run.add(np.array([[e[0], e[1], 0.0, *e[3:10]] for e in rows], float), heading)
+    return run.series()
+
+
+class RunningCrlb:
+    """`crlb_of_rows` of one beacon fed its rows in pieces, as a run produces them: the
+    same numbers, keeping only the information matrix, the last heading and the series
+    (t, bound) -- not the rows (a long run's recording holds tens of thousands)."""
+
+    def __init__(self, sigma: float, d: float):
+        self.sigma, self.d = sigma, d
+        self.J = self.heading = None
+        self._t, self._bound = [], []
+
+    def add(self, rows: np.ndarray, heading) -> None:
+        """rows (n, 10): the next estimate rows (as crlb_of_rows'); heading (n,) rad."""
+        if not len(rows):
+            return
+        heading = np.asarray(heading, float)
+        measured = np.ones(len(rows), bool)
+        if self.J is None:       # the prior was built from the first bearing
+            p11, p12, p22 = rows[0, 5], rows[0, 6], rows[0, 7]
+            self.J = np.linalg.inv(np.array([[p11, p12], [p12, p22]]))
+            self.heading = heading[0]
+            measured[0] = False
+        dth = np.diff(heading, prepend=self.heading)
+        c, s = np.cos(dth), np.sin(dth)
+        phis = np.stack([np.stack([c, s], -1), np.stack([-s, c], -1)], -2)
+        bound, self.J = information_steps(self.J, phis, rows[:, 8:10], self.sigma, self.d,
+                                          measured=measured)
+        self.heading = heading[-1]
+        self._t.append(rows[:, 0].copy())
+        self._bound.append(np.asarray(crlb_rmse(bound), float))
+
+    def series(self):
+        """(t (n,), bound (n,) m) of every row added."""
+        if not self._t:
+            return np.zeros(0), np.zeros(0)
+        return np.concatenate(self._t), np.concatenate(self._bound)
 
 
 def crlb_series(estimates, traj: np.ndarray, sigma: float, d: float) -> dict:
@@ -219,5 +249,5 @@ def crlb_series(estimates, traj: np.ndarray, sigma: float, d: float) -> dict:
 __all__ = ["CHI2_2_95", "ARENA_MARGIN", "row_at", "rows_at", "body_to_world",
            "body_to_world_many", "covariances", "ellipse_polygon", "ellipse_polygons",
            "clip_to_box", "arena_box", "hull_polygon", "plan_polyline", "plan_polylines",
-           "plan_targets", "heading_quaternions", "estimation_errors", "crlb_of_rows",
+           "plan_targets", "heading_quaternions", "estimation_errors", "crlb_of_rows", "RunningCrlb",
            "crlb_series"]

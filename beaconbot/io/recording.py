@@ -184,7 +184,7 @@ class RecordingWriter:
         self._last_frame: float | None = None
         self._events = 0                         # judges' events sent
         self._touched = np.zeros(B, bool)
-        self._crlb: dict[int, list] = {}         # beacon -> [(estimate row, heading)]
+        self._crlb: dict[int, drawing.RunningCrlb] = {}     # beacon -> its bound so far
         self._images = 0
         self._k_end = 0                          # rows sent: [0, k_end)
 
@@ -369,8 +369,20 @@ class RecordingWriter:
                 self._series(f"errors/{name}/beacon_{b}", est[sel, 0], err[sel], color,
                              f"{name} #{b}")
                 if name == self._filters[0] and not self.moving:
-                    self._crlb.setdefault(int(b), []).extend(
-                        zip(est[sel].tolist(), w.traj[rows[sel], 3].tolist()))
+                    self._add_crlb(int(b), est[sel], w.traj[rows[sel], 3])
+
+    def _add_crlb(self, b: int, rows: np.ndarray, heading: np.ndarray) -> None:
+        """Beacon b's CRLB carried over its next estimate rows (sent at the end; None
+        once the bound failed: no series, as the rows would have given none)."""
+        if b not in self._crlb:
+            self._crlb[b] = drawing.RunningCrlb(self.sc.camera.filter_sigma, self.camera_d)
+        run = self._crlb[b]
+        if run is None:
+            return
+        try:
+            run.add(rows, heading)
+        except (np.linalg.LinAlgError, ValueError):
+            self._crlb[b] = None
 
     def tracks(self, samples) -> None:
         """The robot's tracker, sampled at camera frames (`TrackObserver`): samples
@@ -417,14 +429,10 @@ class RecordingWriter:
         if self._last_frame is not None:
             rmap.send_rays(self.rs, [], [], np.zeros((0, 2)), np.zeros((0, 2)),
                            np.zeros(0, bool), [self._last_frame + self.period])
-        sigma = self.sc.camera.filter_sigma
-        for b, rows in sorted(self._crlb.items()):
-            try:
-                tb, val = drawing.crlb_of_rows([r for r, _ in rows], np.array([h for _, h in rows]),
-                                               sigma, self.camera_d)
-            except (np.linalg.LinAlgError, ValueError):
-                continue
-            self._series(f"errors/crlb/beacon_{b}", tb, val, CRLB_COLOR, f"CRLB #{b}")
+        for b, run in sorted(self._crlb.items()):
+            if run is not None:
+                tb, val = run.series()
+                self._series(f"errors/crlb/beacon_{b}", tb, val, CRLB_COLOR, f"CRLB #{b}")
         self._text(fault_lines(faults) + [result_line(summary)])
 
 
