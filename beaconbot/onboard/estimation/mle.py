@@ -267,10 +267,12 @@ class MLEBatch(BatchFilter):
         q = self.q
         lam = np.full(self.n, 1e-6)
         live = rows.copy()
+        info_q = None                # the information at q, while q has not moved since
         for _ in range(self.iterations):
             if not live.any():
                 break
             cost, g, H = self._evaluate(q, jac=True)
+            info_q = H
             Hn = H + self._prior_curvature(q)          # Newton in the prior, where it is curved
             pd = (Hn[:, 0, 0] > 0) & (Hn[:, 0, 0] * Hn[:, 1, 1] - Hn[:, 0, 1] * Hn[:, 1, 0] > 0)
             H = np.where(pd[:, None, None], Hn, H)
@@ -281,13 +283,20 @@ class MLEBatch(BatchFilter):
             # decrement step^T H step below TOL); rounding decides whether it still lowers
             # the cost
             live &= ~(np.einsum("ni,nij,nj->n", step, H, step) < self.TOL)
+            if not live.any():       # every row converged: no trial step would be taken
+                break
             trial = self._clamp(q + step)
             better = live & (self._evaluate(trial, jac=False)[0] <= cost)
-            q = np.where(better[:, None], trial, q)
+            if better.any():
+                q = np.where(better[:, None], trial, q)
+                info_q = None
             lam = np.where(better, lam * 0.1, lam * 10.0)
             live &= lam < 1e12
+        # only rows of `rows` ever move, so q is self.q elsewhere
         self.q = np.where(rows[:, None], q, self.q)
-        self.info = np.where(rows[:, None, None], self._evaluate(self.q, jac=True)[2], self.info)
+        if info_q is None:
+            info_q = self._evaluate(self.q, jac=True)[2]
+        self.info = np.where(rows[:, None, None], info_q, self.info)
         if self.debias:
             self.bias = np.where(rows[:, None], self._box_bias(), self.bias)
 
