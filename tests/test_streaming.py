@@ -15,7 +15,7 @@ from hypothesis import strategies as st
 
 from beaconbot.config.load import load_scenario
 from beaconbot.episode.loop import Episode, recorded_filters, run_episode
-from beaconbot.episode.record import Recorder
+from beaconbot.episode.record import Recorder, RowTable
 from beaconbot.io import estimate_csv, outputs
 from beaconbot.io.recording import write_recording
 
@@ -51,6 +51,21 @@ def test_table_formats_match_the_row_writer(rows):
     want = "".join(",".join(_fmt(v) for v in (t, b, n, x, y, x, y, x, y, t)) + "\n"
                    for t, b, x, y, n in rows)
     assert estimate_csv.format_block(estimate_csv.ESTIMATE_FORMAT, e, names) == want
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.integers(16, 40), st.integers(0, 130), st.integers(0, 140), st.integers(0, 140))
+def test_a_row_table_reads_back_any_range_of_its_rows(chunk, n, i0, i1):
+    rows = np.random.default_rng(n).normal(size=(n, 3))
+    rows[:, 1] = np.arange(n)
+    table = RowTable(3, chunk)
+    for r in rows:
+        table.append(r)
+    got = table.array(i0, i1)
+    want = rows[i0:i1] if i0 < min(i1, n) else np.zeros((0, 3))
+    assert got.shape == want.shape and np.array_equal(got, want)
+    assert np.array_equal(table.array(), rows.reshape(-1, 3))
+    assert [tuple(r) for r in table] == [(a, int(b), c) for a, b, c in rows.tolist()]
 
 
 def test_the_recorder_lets_go_of_rows_it_no_longer_needs():

@@ -79,9 +79,11 @@ class RowTable:
         i1 = self._n if i1 is None else min(i1, self._n)
         if i1 <= i0:
             return np.zeros((0, self.width))
-        k0, k1 = i0 // self.chunk, (i1 - 1) // self.chunk
-        a = np.concatenate(self._chunks[k0:k1 + 1])
-        return a[i0 - k0 * self.chunk:i1 - k0 * self.chunk].copy()
+        out = np.empty((i1 - i0, self.width))      # one copy (a long run's table is MBs)
+        for k in range(i0 // self.chunk, (i1 - 1) // self.chunk + 1):
+            a, b = max(i0, k * self.chunk), min(i1, (k + 1) * self.chunk)
+            out[a - i0:b - i0] = self._chunks[k][a - k * self.chunk:b - k * self.chunk]
+        return out
 
     def __getitem__(self, i: int) -> tuple:
         if i < 0:
