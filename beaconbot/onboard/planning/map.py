@@ -20,8 +20,9 @@ hull clear of every landmark -- certain or suspected, along the extent of its un
   most): beside it, it was out of the field of view, and its bearings from the new place
   are the parallax that fixes it.
 - With anonymous bearings the speed is capped at ANON_V (the tracker's association needs
-  its predicted bearings to stay within their gates from frame to frame); the robot
-  looks around only when nothing is left to map (`look_every`: a look with a 60 deg
+  its predicted bearings to stay within their gates from frame to frame; 0.5 m/s
+  completed the most maps on arenas 0-19, confirmed on 100-139, docs/estimation.md);
+  the robot looks around only when nothing is left to map (`look_every`: a look with a 60 deg
   field of view takes about 20 s), gives up on a landmark for a round, not for good
   (`_retry`, ROUNDS: its first passes were cut short), keeps the side of a pass for the
   whole pass (`_side`), and keeps clear of an uncertain landmark's extent only out to
@@ -57,7 +58,7 @@ class MapPlanner(Planner):
     PASSES = 3             # passes of one landmark before it is given up
     TARGET_S = 25.0        # s of pursuing one landmark before it is given up ...
     ROUNDS = 3             # ... for a round: the rounds of passes a landmark may take
-    ANON_V = 0.3           # m/s: the cruise speed with anonymous bearings
+    ANON_V = 0.5           # m/s: the cruise speed with anonymous bearings
     ANON_SPREAD = 0.3      # m: the clearance's SPREAD_MAX with anonymous bearings
     PROGRESS = 0.05        # m the pass point must come nearer ...
     STALL_S = 5.0          # s ... within this time, or the pass counts as done
