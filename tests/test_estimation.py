@@ -4,6 +4,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from scipy.integrate import solve_ivp
 
 from beaconbot.crlb import crlb_rmse, posterior_crlb
@@ -182,6 +184,38 @@ def test_paper_filter_is_biased_towards_the_camera_the_others_much_less():
     bias = {k: np.mean(CAM.camera_range(f.mean) - CAM.camera_range(s)) for k, f in fs.items()}
     assert bias["paper"] < -0.05
     assert abs(bias["mpekf"]) < abs(bias["paper"]) / 2
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(2, 80), st.lists(st.integers(1, 30), min_size=1, max_size=8),
+       st.integers(0, 2**32 - 1))
+def test_the_recording_crlb_fed_in_pieces_equals_one_pass(n, cuts, seed):
+    """RunningCrlb (the recording's bound, carried as the run goes) gives crlb_of_rows's
+    numbers bit for bit however the rows arrive, and so equals posterior_crlb."""
+    from beaconbot.io.drawing import RunningCrlb, crlb_of_rows
+    rng = np.random.default_rng(seed)
+    t = np.cumsum(rng.uniform(0.1, 0.3, n))
+    heading = np.cumsum(rng.normal(0, 0.3, n))
+    p = rng.uniform([0.3, -1.0], [2.0, 1.0], (n, 2))
+    rows = [(t[k], 0, "paper", 0.0, 0.0, 0.04, 0.001 * k, 0.02, p[k, 0], p[k, 1])
+            for k in range(n)]
+    want_t, want = crlb_of_rows(rows, heading, SIG, 0.15)
+    run, k0 = RunningCrlb(SIG, 0.15), 0
+    arr = np.array([[r[0], r[1], 0.0, *r[3:]] for r in rows])
+    for c in cuts + [n]:
+        k1 = min(n, k0 + c)
+        run.add(arr[k0:k1], heading[k0:k1])
+        k0 = k1
+    got_t, got = run.series()
+    assert np.array_equal(got_t, want_t) and np.array_equal(got, want)
+    dth = np.diff(heading, prepend=heading[0])
+    c, s_ = np.cos(dth), np.sin(dth)
+    phis = np.stack([np.stack([c, s_], -1), np.stack([-s_, c], -1)], -2)
+    meas = np.ones(n, bool)
+    meas[0] = False
+    ref = crlb_rmse(posterior_crlb(np.array([[0.04, 0.0], [0.0, 0.02]]), phis, p, SIG, 0.15,
+                                   measured=meas))
+    assert np.array_equal(got, ref)
 
 
 def test_crlb_closed_form_for_a_static_camera():

@@ -44,14 +44,6 @@ def add_parser(sub) -> argparse.ArgumentParser:
     return p
 
 
-def run_one(task: str, seed: int, camera: dict | None = None) -> dict:
-    """One layout's row, alone (`run_episode`): what a batch lane's row equals."""
-    from beaconbot.episode.loop import run_episode
-    from beaconbot.studies.layouts import random_layout
-    sc = random_layout(task, seed, camera=camera)
-    return layout_row(sc, seed, run_episode(sc, filters=()).summary())
-
-
 def lane_row(_tag, result) -> dict:
     """A batch lane's row of layouts.csv (`studies.batched.run_batched`)."""
     return layout_row(result.scenario, result.seed, result.summary)

@@ -55,7 +55,7 @@ def _run(args, spec) -> int:
     if not args.quiet and sys.stderr.isatty():
         from tqdm import tqdm
         bar = tqdm(total=len(spec.points), unit="run", leave=False)
-        progress = lambda: bar.update(1)  # noqa: E731
+        progress = bar.update
     t0 = time.perf_counter()
     try:
         results = run_sweep(spec, workers=args.workers, ray_address=args.ray, progress=progress,

@@ -7,11 +7,13 @@ the result carries the scenario and seed) and returns one row per episode, in th
 given. Episodes that can share a batch -- the same number of beacons and control rate
 (one compiled arena, one substep count), the same recorded filters, the geometric camera
 -- are grouped, each group cut into chunks of at most `lanes` lanes (and into at least as
-many chunks as its share of the workers), and each chunk runs as one `episode.batch.BatchEpisode` with the per-lane engine
-in a worker process: every lane runs the scalar parts of `episode.loop.Episode` on its
-row of `mujoco.batch`, so its result equals `run_episode` of its scenario and seed
-(tests/test_batch.py, tests/test_batched.py). A pixel-camera episode (its camera renders
-its own scene) runs alone, through `run_episode`. `lanes=1` runs every episode alone.
+many chunks as its share of the workers), and each chunk runs as one
+`episode.batch.BatchEpisode` with the per-lane engine in a worker process (its physics
+on one thread: the processes are the parallelism): every lane runs the scalar parts of
+`episode.loop.Episode` on its row of `mujoco.batch`, so its result equals `run_episode`
+of its scenario and seed (tests/test_batch.py, tests/test_batched.py). A pixel-camera
+episode (its camera renders its own scene) runs alone, through `run_episode`; `lanes=1`
+runs every episode alone.
 
 What it gains, measured (`beaconbot bench --only layouts`, README's performance table):
 the processes, one per CPU. Within a process a per-lane batch costs what its episodes
@@ -27,8 +29,8 @@ import math
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
 
-#: lanes per batch by default: enough that the per-batch set-up is spread thin, few
-#: enough that a chunk's slowest lane does not hold its process long after the others
+#: lanes per batch by default: one arena compiled per 16 episodes, and chunks small enough
+#: that a chunk's slowest lane does not hold its process long after the others finish
 LANES = 16
 
 

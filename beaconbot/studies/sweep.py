@@ -27,11 +27,10 @@ from a scene file, and sweeping the MJCF needs a per-run scene.
 
 Each run is an episode of its scenario and seed, the runs stepped in batches of lanes
 over the worker processes (`studies.batched`: each lane's result equals
-`run_episode(scenario, seed=seed)`, `--lanes 1` runs them one at a time); its row holds
-the run index, the
-seed, every parameter, and the episode's summary (success, time, collisions,
-min_clearance, stop_reason, simulated_time, measurements) plus, per filter, the final
-distance of the estimate of each beacon from the truth (m). Rows are in run order whatever
+`run_episode(scenario, seed=seed)`; `--lanes 1` runs them one at a time); its row holds
+the run index, the seed, every parameter, and the episode's summary (success, time,
+collisions, min_clearance, stop_reason, simulated_time, measurements) plus, per filter,
+the final distance of the estimate of each beacon from the truth (m). Rows are in run order whatever
 order the workers finish in, and nothing in them depends on the machine (wall times go
 to sweep.json), so the same SPEC gives the same sweep.csv byte for byte.
 """
@@ -43,7 +42,6 @@ import io
 import itertools
 import math
 import os
-import time
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
@@ -195,18 +193,6 @@ def scenario_for(spec: Spec, pt: Point):
     return scenario_from_dict(doc, f"{spec.base} (sweep run {pt.run})")
 
 
-def run_point(spec: Spec, pt: Point) -> dict:
-    """One episode alone (`run_episode`); the row of sweep.csv (and its wall time, not in
-    the row) -- what the same point's batch lane gives (`run_sweep`)."""
-    from beaconbot.episode.loop import recorded_filters, run_episode
-
-    sc = scenario_for(spec, pt)
-    t0 = time.perf_counter()
-    rec = run_episode(sc, seed=pt.seed, filters=recorded_filters(sc))
-    wall = time.perf_counter() - t0
-    return {"row": point_row(pt, rec), "wall_s": wall, "sim_s": float(rec.traj[-1, 0])}
-
-
 def point_row(pt: Point, rec) -> dict:
     """The row of sweep.csv of point pt from its episode's record."""
     summ = rec.summary()
@@ -231,7 +217,8 @@ def run_sweep(spec: Spec, *, workers: int | None = None, ray_address: str | None
     """All points, in batches of `lanes` lanes (default `studies.batched.LANES`; 1: one
     episode at a time) over `workers` processes (default one per CPU; 1: this process)
     or a Ray cluster; results in run order, each with its row, its wall time (a batch
-    lane's: its share of the batch's) and its simulated time."""
+    lane's: its share of the batch's) and its simulated time. progress: callable(n)
+    after every n runs done."""
     from beaconbot.episode.loop import recorded_filters
     from beaconbot.studies.batched import LANES, run_batched
 
@@ -245,8 +232,7 @@ def run_sweep(spec: Spec, *, workers: int | None = None, ray_address: str | None
     out = run_batched(episodes, _lane_row, filters=recorded_filters,
                       lanes=LANES if lanes is None else lanes,
                       workers=workers or os.cpu_count() or 1,
-                      progress=None if progress is None else (lambda n: [progress()
-                                                                         for _ in range(n)]),
+                      progress=progress,
                       ray_address=ray_address)
     return [{"row": r["row"], "wall_s": wall, "sim_s": r["sim_s"]} for r, wall in out]
 
