@@ -207,3 +207,30 @@ def test_a_landmark_where_no_lamp_is_seen_is_refuted_and_a_lamp_is_not(r, phi, o
         mb.lm.frame(view)
         mb.lm.check(view, bearings_of(other, view, rng))
     assert lm.id not in mb.lm.items and mb.lm.refuted == [lm.id]
+
+
+def test_a_landmark_whose_fit_leaves_out_its_latest_bearings_is_dropped():
+    """The fit kept a landmark where its older bearings point, and leaves out every one of
+    the latest (the lamp its track follows is elsewhere): it is removed, as a refuted one
+    is; a landmark whose left-out bearings are older stays, and so does a young one."""
+    mb, cam = builder()
+    lm = mb.lm
+    pose = (0.0, 0.0, 0.0)
+    ids = []
+    for _ in range(3):
+        one = lm.new(("track", len(ids)), pose, 0.1, 0.0)
+        for k in range(lm.MIN_BEARINGS + 2):
+            lm.frame(pose)
+            lm.observe(one, pose, 0.1, 0.1 * k)
+        ids.append(one.id)
+    stale, early, young = (lm.items[i] for i in ids)
+    n = stale.n
+    stale.used = np.ones(n, bool)
+    stale.used[-lm.STALE:] = False
+    early.used = np.ones(n, bool)
+    early.used[:lm.STALE] = False
+    young.n = lm.MIN_BEARINGS - 1
+    young.used = np.zeros(young.n, bool)
+    assert lm.drop_stale() == [stale.id]
+    assert stale.id not in lm.items and {early.id, young.id} <= set(lm.items)
+    assert stale.id in lm.refuted

@@ -27,6 +27,9 @@ CHECK_WINDOW checks remove it. A lamp is missed at 1 - P_D of frames; a ghost (a
 that took bearings of two lamps, fitted consistently where their rays cross) is missed
 from every place but those it was fitted from.
 
+A landmark whose robust fit leaves out its latest STALE bearings is wrong (`drop_stale`,
+with anonymous bearings): removed, as a refuted one.
+
 Certain (what the map holds): at least MIN_BEARINGS bearings used, seen over at least
 MIN_PARALLAX of parallax (the angle the cameras that saw it subtend at it: from one place
 a bearing carries no range), a consistent fit (its chi^2 within the 0.999 quantile) and a
@@ -154,6 +157,7 @@ class LandmarkMap:
     REFUTE_MISSES = 6         # ... with this many misses refute it (no lamp there)
     CHECK_GATE = 3.0          # sigma of the predicted bearing: a bearing this near is a hit
     OCCLUDED = math.radians(3.0)    # rad: a nearer landmark this close in bearing hides it
+    STALE = 4                 # the fit leaves out a landmark's latest this many: it is wrong
 
     def __init__(self, camera: CameraGeometry, sigma: float, prior, drift=None):
         self.camera, self.sigma, self.prior, self.drift = camera, float(sigma), prior, drift
@@ -219,6 +223,26 @@ class LandmarkMap:
             if lm.checks.count(False) >= self.REFUTE_MISSES:
                 self.remove(lm.id)
                 gone.append(lm.id)
+        self.refuted += gone
+        return gone
+
+    def drop_stale(self) -> list[int]:
+        """Landmarks (of at least MIN_BEARINGS bearings) whose robust fit left out their
+        latest STALE bearings, each beyond OUTLIER sigma: the fit -- pulled by another
+        lamp's or clutter bearings, and consistent with what it kept -- no longer
+        explains the lamp their track follows now, which as the robot closes in can be
+        decimetres away from it. Removed, as a refuted landmark is (the track's next
+        bearing starts a fresh one); returns the removed ids."""
+        gone = []
+        for lm in self.items.values():
+            n = lm.n
+            if n < self.MIN_BEARINGS or len(lm.used) != n:
+                continue
+            latest = np.argsort(lm.frames[:n], kind="stable")[-self.STALE:]
+            if not lm.used[latest].any():
+                gone.append(lm.id)
+        for lid in gone:
+            self.remove(lid)
         self.refuted += gone
         return gone
 

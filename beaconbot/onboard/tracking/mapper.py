@@ -11,10 +11,11 @@ The same back end serves both cameras; only the association differs:
   landmark with it (clutter, most often); a confirmed track that is deleted leaves its
   landmark in the map (the lamp is still there, unseen); a landmark the frames refute
   (`LandmarkMap.check`: predicted in view, not seen) is removed, and its track, while it
-  lives, starts a fresh one from its next bearing. Landmarks the back end merges
-  (one lamp, two tracks) keep the older landmark; of two live tracks the younger is
-  dropped from the tracker, and a live track of the folded landmark now feeds the kept
-  one.
+  lives, starts a fresh one from its next bearing; so is a landmark whose fit leaves out
+  its latest bearings (`LandmarkMap.drop_stale`: the lamp its track follows is
+  elsewhere). Landmarks the back end merges (one lamp, two tracks) keep the older
+  landmark; of two live tracks the younger is dropped from the tracker, and a live track
+  of the folded landmark now feeds the kept one.
 
 Each frame is recorded with the odometry pose it was taken from (the capture time's, with
 camera latency); the landmarks are fitted in the odometry frame by the batch estimator
@@ -58,6 +59,7 @@ class MapBuilder:
         if obs.bearings or obs.frames:
             self.lm.fit()
             if self.tracker is not None:     # with identities a beacon is one landmark
+                self.lm.drop_stale()
                 self._merge()
         return rows
 
