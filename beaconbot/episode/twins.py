@@ -30,7 +30,7 @@ from beaconbot.episode.batch import LaneResult
 from beaconbot.episode.record import TRAJECTORY_COLUMNS
 from beaconbot.geometry import world_to_body
 from beaconbot.onboard.autopilot import AutopilotN, Self
-from beaconbot.sensors.camera import BearingSensor
+from beaconbot.sensors.camera import BearingSensor, time_slack
 from beaconbot.sensors.observation import Bearing
 from beaconbot.sim.physics import control_substeps
 from beaconbot.tasks.beacon import BeaconRefereeN
@@ -125,9 +125,8 @@ class BeaconTwins:
     # ---- the lane-set interface (episode.batch)
     def sense(self, A: np.ndarray):
         t_now, p = self.k * self.dt, self.physics
-        # BearingSensor.due of every lane at once: t_now + eps >= the lane's next_due
-        eps = 1e-9 * max(1.0, abs(t_now))
-        due = np.flatnonzero(A & (t_now + eps >= self._due_at)).tolist()
+        # BearingSensor.due of every lane at once: t_now + slack >= the lane's next_due
+        due = np.flatnonzero(A & (t_now + time_slack(t_now) >= self._due_at)).tolist()
         p.cast_rays(due)
         got, frames = {}, np.zeros(len(self.sensors), int)
         for e in due:

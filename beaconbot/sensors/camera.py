@@ -22,6 +22,12 @@ from beaconbot.errors import BeaconbotError
 from beaconbot.geometry import CameraGeometry, wrap_angle, wrap_angle_float
 
 
+def time_slack(t: float) -> float:
+    """s: how far before a due time (a frame, an arrival) time t still counts as there --
+    control steps are k * dt, which lands a rounding off a frame's k / rate."""
+    return 1e-9 * max(1.0, abs(t))
+
+
 @dataclass(frozen=True)
 class Measurement:
     """One reported bearing. beacon = -1 for clutter (a false detection)."""
@@ -131,7 +137,7 @@ class BearingSensor:
     def due(self, t: float) -> bool:
         """True if `step(t, ...)` would take a frame or deliver a measurement -- so a
         closed loop can skip computing the beacons' positions on the other steps."""
-        eps = 1e-9 * max(1.0, abs(t))
+        eps = time_slack(t)
         return t + eps >= self._next_frame or bool(
             self._queue and self._queue[0].t_arrival <= t + eps)
 
@@ -145,7 +151,7 @@ class BearingSensor:
 
     def step(self, t: float, beacons_body, beacon_ids: Sequence[int] | None = None) -> list[Measurement]:
         """Advance to time t (s): take a frame if one is due, return what has arrived."""
-        eps = 1e-9 * max(1.0, abs(t))
+        eps = time_slack(t)
         while t + eps >= self._next_frame:
             self._queue.extend(self.frame(self._next_frame, beacons_body, beacon_ids))
             self._frame += 1

@@ -221,8 +221,13 @@ class LandmarkMap:
             hit = bool(a.size and np.min(np.abs(wrap_angle(a - h[i]))) <= self.CHECK_GATE * sd[i])
             lm.checks = (lm.checks + [hit])[-self.CHECK_WINDOW:]
             if lm.checks.count(False) >= self.REFUTE_MISSES:
-                self.remove(lm.id)
                 gone.append(lm.id)
+        return self._refute(gone)
+
+    def _refute(self, gone: list[int]) -> list[int]:
+        """Remove the landmarks `gone` (refuted: their tracks start afresh); returns them."""
+        for lid in gone:
+            self.remove(lid)
         self.refuted += gone
         return gone
 
@@ -241,10 +246,7 @@ class LandmarkMap:
             latest = np.argsort(lm.frames[:n], kind="stable")[-self.STALE:]
             if not lm.used[latest].any():
                 gone.append(lm.id)
-        for lid in gone:
-            self.remove(lid)
-        self.refuted += gone
-        return gone
+        return self._refute(gone)
 
     # ------------------------------------------------------------------ fitting
     def _arrays(self, lms):
