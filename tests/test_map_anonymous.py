@@ -234,3 +234,28 @@ def test_a_landmark_whose_fit_leaves_out_its_latest_bearings_is_dropped():
     assert lm.drop_stale() == [stale.id]
     assert stale.id not in lm.items and {early.id, young.id} <= set(lm.items)
     assert stale.id in lm.refuted
+
+
+@settings(max_examples=40, deadline=None, derandomize=True)
+@given(st.floats(0.3, 0.8), st.floats(0.55, 0.95), st.sampled_from([-1.0, 1.0]),
+       st.floats(0.5, 2.5), st.integers(0, 99))
+def test_a_lamp_behind_a_nearer_lamps_disc_is_not_refuted(rn, frac, side, gap, seed):
+    """`check` skips a landmark hidden behind a nearer one: seen from rn m off the near
+    lamp, the far lamp (gap m beyond it) lies frac of the near lamp's angular radius
+    (asin(0.05 / rn): 4-10 deg, more than OCCLUDED's margin alone) off its line of sight,
+    and the camera sees only the near one; the far lamp's landmark stays however long the
+    robot looks."""
+    mb, _ = builder()
+    u = side * frac * math.asin(0.05 / rn)          # rad: the far lamp off the near one
+    cam = np.zeros(2)
+    near = np.array([rn, 0.0])
+    far = (rn + gap) * np.array([math.cos(u), math.sin(u)])
+    for p in (near, far):                         # two mapped lamps, known to 1 cm
+        lm = mb.lm.new(("track", len(mb.lm.items)), (0.0, 0.0, 0.0), 0.0, 0.0)
+        lm.confirmed, lm.pos, lm.cov = True, p, np.eye(2) * 1e-4
+    view = (cam[0] + D, cam[1], 0.0)              # the camera at the origin, facing +x
+    rng = np.random.default_rng(seed)
+    for _ in range(3 * LandmarkMap.CHECK_WINDOW):
+        mb.lm.frame(view)
+        mb.lm.check(view, bearings_of([near], view, rng))
+    assert len(mb.lm.items) == 2 and not mb.lm.refuted

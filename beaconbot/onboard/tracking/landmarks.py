@@ -21,11 +21,12 @@ bearings all fit a certain landmark's position is that lamp seen again (a new tr
 it was out of view): it is folded in as soon as it has ABSORB_MIN bearings.
 
 Negative information (`check`, every frame with anonymous bearings): a well-determined
-landmark predicted in view and not hidden behind a nearer one is a hit if a bearing lies
-near its prediction, a miss if none does; REFUTE_MISSES misses among its last
-CHECK_WINDOW checks remove it. A lamp is missed at 1 - P_D of frames; a ghost (a track
-that took bearings of two lamps, fitted consistently where their rays cross) is missed
-from every place but those it was fitted from.
+landmark predicted in view and not hidden behind a nearer one (within that lamp's disc,
+in bearing, plus OCCLUDED) is a hit if a bearing lies near its prediction, a miss if none
+does; REFUTE_MISSES misses among its last CHECK_WINDOW checks remove it. A lamp is
+missed at 1 - P_D of frames; a ghost (a track that took bearings of two lamps, fitted
+consistently where their rays cross) is missed from every place but those it was fitted
+from.
 
 A landmark whose robust fit leaves out its latest STALE bearings is wrong (`drop_stale`,
 with anonymous bearings): removed, as a refuted one.
@@ -49,6 +50,7 @@ import math
 import numpy as np
 from scipy.stats import chi2
 
+from beaconbot.config.arena import BEACON_RADIUS
 from beaconbot.geometry import CameraGeometry, world_to_body, wrap_angle
 from beaconbot.onboard.estimation.mle import MLEBatch
 
@@ -156,7 +158,9 @@ class LandmarkMap:
     CHECK_WINDOW = 10         # a landmark's last in-view predictions ...
     REFUTE_MISSES = 6         # ... with this many misses refute it (no lamp there)
     CHECK_GATE = 3.0          # sigma of the predicted bearing: a bearing this near is a hit
-    OCCLUDED = math.radians(3.0)    # rad: a nearer landmark this close in bearing hides it
+    #: rad: a nearer landmark hides one this close in bearing beyond its own disc's
+    #: angular radius (a lamp 0.34 m away covers 8.5 deg either side of its centre)
+    OCCLUDED = math.radians(3.0)
     STALE = 4                 # the fit leaves out a landmark's latest this many: it is wrong
 
     def __init__(self, camera: CameraGeometry, sigma: float, prior, drift=None):
@@ -213,8 +217,9 @@ class LandmarkMap:
         view = (np.abs(h) + 3 * sd <= self.camera.half_fov) & (xc > 0)
         a = np.asarray(bearings, float).reshape(-1)
         gone = []
+        disc = np.arcsin(np.minimum(1.0, BEACON_RADIUS / np.sqrt(r2))) + self.OCCLUDED
         for i in np.flatnonzero(view):
-            hidden = (np.abs(wrap_angle(h - h[i])) < self.OCCLUDED) & (r2 < r2[i]) & view
+            hidden = (np.abs(wrap_angle(h - h[i])) < disc) & (r2 < r2[i]) & view
             if hidden.any():
                 continue
             lm = lms[i]
