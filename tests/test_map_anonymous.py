@@ -231,9 +231,81 @@ def test_a_landmark_whose_fit_leaves_out_its_latest_bearings_is_dropped():
     early.used[:lm.STALE] = False
     young.n = lm.MIN_BEARINGS - 1
     young.used = np.zeros(young.n, bool)
-    assert lm.drop_stale() == [stale.id]
+    assert lm.drop_stale() == ([stale.id], [])
     assert stale.id not in lm.items and {early.id, young.id} <= set(lm.items)
     assert stale.id in lm.refuted
+
+
+def test_a_certain_landmark_whose_fit_leaves_out_its_latest_bearings_keeps_its_place():
+    """A certain landmark whose latest STALE bearings the fit leaves out stays (its track
+    went astray), without its key; the stale bearings and the key start a fresh one."""
+    mb, _ = builder()
+    lm = mb.lm
+    pose = (0.0, 0.0, 0.0)
+    one = lm.new(("track", 7), pose, 0.1, 0.0)
+    for k in range(lm.MIN_BEARINGS + 4):
+        lm.frame(pose)
+        lm.observe(one, pose, 0.1 + 0.01 * k, 0.1 * k)
+    n = one.n
+    one.used = np.ones(n, bool)
+    one.used[-lm.STALE:] = False
+    one.certain = True
+    stale_alpha = one.alpha[n - lm.STALE:n].copy()
+    gone, (fresh,) = lm.drop_stale()
+    assert gone == [] and one.id in lm.items and one.key is None and one.n == n - lm.STALE
+    assert fresh.key == ("track", 7) and fresh.id in lm.items
+    assert np.array_equal(fresh.alpha[:fresh.n], stale_alpha) and fresh.confirmed == one.confirmed
+
+
+def _placed(mb, pos, certain=True):
+    lm = mb.lm.new(("track", len(mb.lm.items)), (0.0, 0.0, 0.0), 0.0, 0.0)
+    lm.confirmed, lm.certain, lm.pos, lm.cov = True, certain, np.array(pos, float), np.eye(2) * 1e-4
+    return lm
+
+
+def test_after_the_survey_the_map_only_grows_apart_and_loses_refuted_neighbours():
+    """Once surveyed, the map keeps its landmarks; one made certain later joins only
+    NEW_GAP from every surveyed one, refuted or not; a surveyed one refuted since goes
+    when another landmark of the map stands within NEW_GAP of it, and stays when it is
+    alone (the lamp's only landmark, off by more than the check allows)."""
+    mb, _ = builder()
+    a, b, c = _placed(mb, (1.0, 0.0)), _placed(mb, (3.0, 0.0)), _placed(mb, (0.0, 2.0))
+    twin = _placed(mb, (1.0, 0.6 * mb.NEW_GAP))              # a's lamp mapped twice
+
+    class Surveyed:
+        surveyed = True
+    mb.after_plan(Surveyed(), None)
+    assert set(mb.survey) == {a.id, b.id, c.id, twin.id}
+    near_a = _placed(mb, (1.0 - 0.8 * mb.NEW_GAP, 0.0))      # another landmark of a's lamp
+    far = _placed(mb, (-2.0, -2.0))                          # a lamp found on the way
+    near_b = _placed(mb, (3.0, 0.5 * mb.NEW_GAP))            # b's lamp, mapped again
+    for lm in (twin, b, c):                                  # refuted by check
+        mb.lm.remove(lm.id)
+    assert {lm.id for lm in mb._final()} == {a.id, far.id, b.id, c.id}
+    assert not {near_a.id, near_b.id, twin.id} & {lm.id for lm in mb._final()}
+
+
+def test_the_vantage_is_inside_the_map_away_from_the_trail_and_numbered_when_reached():
+    """The vantage point: a grid point inside the certain landmarks' box, VANTAGE_CLEAR
+    from every landmark, farthest from the trail (and at least VANTAGE_NEW from it);
+    reaching it gives the next number, and a new one is chosen from the longer trail."""
+    mb, _ = builder()
+    for p in [(0.0, 0.0), (4.0, 0.0), (0.0, 4.0), (4.0, 4.0)]:
+        _placed(mb, p)
+    for x in np.arange(0.0, 1.01, 0.1):
+        mb._follow((x, 0.5, 0.0))
+    mb._choose_vantage()
+    v = np.array(mb.vantage)
+    pos = np.array([lm.pos for lm in mb.lm.items.values()])
+    trail = np.array(mb.trail)
+    assert np.all((v >= -1e-9) & (v <= 4.0 + mb.VANTAGE_GRID))
+    assert np.hypot(*(pos - v).T).min() >= mb.VANTAGE_CLEAR
+    assert np.hypot(*(trail - v).T).min() >= 3.0              # the far corner's side
+    no = mb.vantage_no
+    mb._follow((v[0], v[1], 0.0))
+    assert mb.vantage is None and mb.vantage_no == no + 1
+    mb._choose_vantage()
+    assert mb.vantage is not None and np.hypot(*(np.array(mb.vantage) - v)) >= mb.VANTAGE_NEW
 
 
 @settings(max_examples=40, deadline=None, derandomize=True)

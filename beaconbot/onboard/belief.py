@@ -44,3 +44,8 @@ class Estimates:
     #: (B,) int: the estimator's own names of the rows, stable while rows come and go
     #: (task map: the landmarks' numbers)
     ids: np.ndarray | None = None
+    #: (2,) m, body frame: a place inside the map the robot has not been near, to look
+    #: around from (task map with anonymous bearings; None: none left)
+    vantage: np.ndarray | None = None
+    #: the vantage's number: the next number once the robot has reached it
+    vantage_no: int = 0

@@ -26,8 +26,13 @@ hull clear of every landmark -- certain or suspected, along the extent of its un
   field of view takes about 20 s), gives up on a landmark for a round, not for good
   (`_retry`, ROUNDS: its first passes were cut short), keeps the side of a pass for the
   whole pass (`_side`), and keeps clear of an uncertain landmark's extent only out to
-  ANON_SPREAD (the many long ellipses of fresh tracks walled the robot in). With
-  identities the explorer is as it was measured (seeds 0-199, every map complete).
+  ANON_SPREAD (the many long ellipses of fresh tracks walled the robot in). When a look
+  finds nothing new the map is surveyed (`surveyed`: the map builder keeps what it holds
+  then, `MapBuilder._final`), and the robot verifies it before calling it done: it drives
+  to the vantage point (`Estimates.vantage`: inside the map, farthest from its trail) and
+  looks around there, VANTAGES times (a ghost is refuted from elsewhere, a lamp missed
+  from one place is found from another). With identities the explorer is as it was
+  measured (seeds 0-199, every map complete).
 """
 
 from __future__ import annotations
@@ -49,6 +54,9 @@ class MapPlanner(Planner):
     MAKES_MAP = True
     _mapping: dict = field(default_factory=dict)
     _clear: Clearance | None = None
+    #: the map would have been done (a look found nothing new): the survey is taken, what
+    #: follows verifies it (anonymous bearings)
+    surveyed: bool = False
 
     LOOK_PSI = 0.5         # rad: turn-in-place command of a look-around (k psi = 1.5 rad/s)
     LOOK_MARGIN = 0.4      # s beyond a full turn
@@ -63,6 +71,7 @@ class MapPlanner(Planner):
     PROGRESS = 0.05        # m the pass point must come nearer ...
     STALL_S = 5.0          # s ... within this time, or the pass counts as done
     FACE_S = 2.0           # s: after a pass, the most spent turning to face the landmark
+    VANTAGES = 2           # look-arounds from vantage points before the map is done (anonymous)
 
     def _goal_step(self, t: float, est: Estimates):
         return self._map(t, est)
@@ -112,6 +121,10 @@ class MapPlanner(Planner):
             return face
         if not cand:
             if n_known and st.get("new_in_look") is False:
+                self.surveyed = True
+                go = self._vantage(t, ids, est) if self.anonymous else None
+                if go is not None:
+                    return go
                 self.map_done = True             # a look found nothing new: all mapped
                 return None, 0.0
             return self._look(t, ids, est)       # look once more before calling it done
@@ -127,6 +140,34 @@ class MapPlanner(Planner):
             st["target"] = None                  # passed it: the next one (or it again)
             st["face"] = (int(ids[i]), t + self.FACE_S)
         return self._safe(math.atan2(wy, wx), self.speed / self.v_cruise, est)
+
+    def _vantage(self, t: float, ids, est: Estimates):
+        """Before the map is called done, with anonymous bearings: drive to the vantage
+        point (`Estimates.vantage`: inside the map, away from the robot's trail) and look
+        around there, VANTAGES times at most (a ghost fitted from one place is refuted
+        from another; a lamp hidden or lost from here is found). A vantage reached (its
+        number moved on) or stalled on (the clearance keeps the robot off it) is looked
+        from; None: no vantage left, the map is done."""
+        st = self._mapping
+        going = st.get("vantage")
+        if going is not None and est.vantage_no != going:
+            return self._at_vantage(t, ids, est)
+        if (est.vantage is None or st.get("vantages", 0) >= self.VANTAGES
+                or est.vantage_no in st.setdefault("vantage_stalled", set())):
+            return None
+        wx, wy = (float(v) for v in est.vantage)
+        st["vantage"] = est.vantage_no
+        if self._stalled(t, math.hypot(wx, wy), of=("vantage", est.vantage_no)):
+            st["vantage_stalled"].add(est.vantage_no)
+            return self._at_vantage(t, ids, est)
+        self.plan = (1, wx, wy, math.nan, math.nan)
+        return self._safe(math.atan2(wy, wx), self.speed / self.v_cruise, est)
+
+    def _at_vantage(self, t: float, ids, est: Estimates):
+        st = self._mapping
+        st.pop("vantage")
+        st["vantages"] = st.get("vantages", 0) + 1
+        return self._look(t, ids, est)
 
     def _side(self, lid: int, py: float) -> float:
         """The side (+1 left of the line to it, -1 right) a pass of landmark lid takes:
@@ -215,14 +256,15 @@ class MapPlanner(Planner):
         st["last_t"] = t
         return row[lid]
 
-    def _stalled(self, t: float, dist: float) -> bool:
-        """The pass point came no nearer than PROGRESS in STALL_S (the clearance keeps the
-        robot off it: another post in the way, or the landmark itself a duplicate of one
-        already mapped): count it as a pass."""
+    def _stalled(self, t: float, dist: float, of=None) -> bool:
+        """The pass point (of the target, or of `of`) came no nearer than PROGRESS in
+        STALL_S (the clearance keeps the robot off it: another post in the way, or the
+        landmark itself a duplicate of one already mapped): count it as a pass."""
         st = self._mapping
         best = st.get("best")
-        if best is None or st.get("best_of") != st.get("target") or dist < best[0] - self.PROGRESS:
-            st["best"], st["best_of"] = (dist, t), st.get("target")
+        of = st.get("target") if of is None else of
+        if best is None or st.get("best_of") != of or dist < best[0] - self.PROGRESS:
+            st["best"], st["best_of"] = (dist, t), of
             return False
         if t - best[1] > self.STALL_S:
             st["best"] = None

@@ -236,22 +236,51 @@ class LandmarkMap:
         self.refuted += gone
         return gone
 
-    def drop_stale(self) -> list[int]:
+    def drop_stale(self) -> tuple[list[int], list["Landmark"]]:
         """Landmarks (of at least MIN_BEARINGS bearings) whose robust fit left out their
-        latest STALE bearings, each beyond OUTLIER sigma: the fit -- pulled by another
-        lamp's or clutter bearings, and consistent with what it kept -- no longer
-        explains the lamp their track follows now, which as the robot closes in can be
-        decimetres away from it. Removed, as a refuted landmark is (the track's next
-        bearing starts a fresh one); returns the removed ids."""
-        gone = []
-        for lm in self.items.values():
+        latest STALE bearings, each beyond OUTLIER sigma: the fit no longer explains the
+        lamp their track follows now. One not yet certain -- its fit pulled by another
+        lamp's or clutter bearings, which as the robot closes in can be decimetres away
+        from the lamp -- is removed, as a refuted landmark is (the track's next bearing
+        starts a fresh one). A certain one keeps its place (its many bearings from many
+        places fixed it; it is the track that went astray, to another lamp or to
+        clutter): the stale bearings and the track's key move to a fresh landmark (and
+        `check` still refutes the certain one if no lamp is there). Returns (the removed
+        ids, the fresh landmarks)."""
+        gone, fresh = [], []
+        for lm in list(self.items.values()):
             n = lm.n
             if n < self.MIN_BEARINGS or len(lm.used) != n:
                 continue
             latest = np.argsort(lm.frames[:n], kind="stable")[-self.STALE:]
-            if not lm.used[latest].any():
+            if lm.used[latest].any():
+                continue
+            if lm.certain:
+                if lm.key is not None:           # None: fed by no track; a merge's stale rows
+                    fresh.append(self._split(lm, latest))
+            else:
                 gone.append(lm.id)
-        return self._refute(gone)
+        return self._refute(gone), fresh
+
+    def _split(self, lm: "Landmark", rows) -> "Landmark":
+        """A fresh landmark of lm's bearings `rows` and its key; lm keeps the rest and
+        no key (no track feeds it now)."""
+        keep = np.ones(lm.n, bool)
+        keep[rows] = False
+        order = [int(k) for k in sorted(rows, key=lambda k: lm.frames[k])]
+        k0 = order[0]
+        out = Landmark(self._next, lm.key, lm.poses[k0], lm.alpha[k0], int(lm.frames[k0]),
+                       lm.last_seen)
+        self._next += 1
+        for k in order[1:]:
+            out.add(lm.poses[k], lm.alpha[k], int(lm.frames[k]))
+        out.confirmed, out.last_seen = lm.confirmed, lm.last_seen
+        self.items[out.id] = out
+        m = int(keep.sum())
+        lm.poses[:m], lm.alpha[:m], lm.frames[:m] = (lm.poses[:lm.n][keep], lm.alpha[:lm.n][keep],
+                                                     lm.frames[:lm.n][keep])
+        lm.n, lm.key, lm.dirty = m, None, True
+        return out
 
     # ------------------------------------------------------------------ fitting
     def _arrays(self, lms):

@@ -23,6 +23,14 @@ over all their bearings. The planner sees every confirmed landmark in the body f
 (mean, covariance, and whether it is certain); the map (`world_map`) holds the certain
 ones, in the world frame (the start pose composed with the odometry frame), their
 covariances with the odometry's drift.
+
+With anonymous bearings the builder also holds a vantage point (`Estimates.vantage`): the
+place inside the map farthest from the robot's trail, for the planner's look-arounds
+before it calls the map done (a ghost is refuted, a lamp lost from one place is found,
+from another). What the map holds when the planner has surveyed it (it would have been
+done) is kept: what follows may add lamps found apart from it and take away landmarks
+refuted beside another (`_final`), never lose a lamp's only landmark -- the map had
+lost good landmarks in the extra time (arenas 0-19: measured in docs/estimation.md).
 """
 
 from __future__ import annotations
@@ -39,8 +47,17 @@ class MapBuilder:
     camera gives identities); bank: the filter bank run beside it for the record (with
     identities), or None."""
 
+    #: m: the candidate vantage points' grid spacing, their least distance from every
+    #: landmark, the least distance of the one chosen from the robot's trail, the
+    #: distance within which it is reached; the trail's spacing
+    VANTAGE_GRID, VANTAGE_CLEAR, VANTAGE_NEW, VANTAGE_REACHED = 0.4, 0.7, 1.0, 0.3
+    TRAIL_STEP = 0.2
+
     def __init__(self, landmarks, *, tracker=None, bank=None):
         self.lm, self.tracker, self.bank = landmarks, tracker, bank
+        self.trail: list = []           # odometry positions (m) the robot has been at
+        self.survey: dict | None = None  # id -> landmark: what the survey holds
+        self.vantage, self.vantage_no = None, 0     # odometry frame (m), its number
         self.key_of: dict = {}          # ("id", beacon) or ("track", track id) -> landmark id
         # what active sensing would drive on: nothing (the map drives on its own planner)
         self.drive, self.known, self.means = [], np.zeros(0, bool), np.zeros((0, 2))
@@ -59,7 +76,8 @@ class MapBuilder:
         if obs.bearings or obs.frames:
             self.lm.fit()
             if self.tracker is not None:     # with identities a beacon is one landmark
-                self.lm.drop_stale()
+                for lm in self.lm.drop_stale()[1]:
+                    self.key_of[lm.key] = lm.id      # the track feeds the fresh landmark
                 self._merge()
         return rows
 
@@ -115,12 +133,46 @@ class MapBuilder:
                 lid = self.key_of.pop(("track", tid), None)
                 if lid in self.lm.items and not self.lm.items[lid].confirmed:
                     self.lm.remove(lid)
+            self._follow(pose)
         odo.take()
+
+    def _follow(self, pose) -> None:
+        """The trail grows by the frame's odometry position (TRAIL_STEP apart); a vantage
+        within VANTAGE_REACHED is reached (the next one gets the next number)."""
+        p = (float(pose[0]), float(pose[1]))
+        if not self.trail or math.dist(p, self.trail[-1]) >= self.TRAIL_STEP:
+            self.trail.append(p)
+        if self.vantage is not None and math.dist(p, self.vantage) < self.VANTAGE_REACHED:
+            self.vantage, self.vantage_no = None, self.vantage_no + 1
+
+    def _choose_vantage(self) -> None:
+        """Of a grid (VANTAGE_GRID apart) over the certain landmarks' bounding box, the
+        points VANTAGE_CLEAR from every landmark, the one farthest from the trail, if that
+        is VANTAGE_NEW or more (odometry frame)."""
+        pos = np.array([lm.pos for lm in self.lm.items.values() if lm.certain]).reshape(-1, 2)
+        if len(pos) < 2 or not self.trail:
+            return
+        lo, hi = pos.min(0), pos.max(0)
+        g = self.VANTAGE_GRID
+        xs, ys = np.arange(lo[0], hi[0] + g, g), np.arange(lo[1], hi[1] + g, g)
+        grid = np.stack(np.meshgrid(xs, ys, indexing="ij"), -1).reshape(-1, 2)
+        every = np.array([lm.pos for lm in self.lm.items.values() if lm.pos is not None])
+        clear = np.min(np.hypot(*(grid[:, None] - every[None]).transpose(2, 0, 1)), axis=1)
+        grid = grid[clear >= self.VANTAGE_CLEAR]
+        if not len(grid):
+            return
+        trail = np.array(self.trail)
+        score = np.min(np.hypot(*(grid[:, None] - trail[None]).transpose(2, 0, 1)), axis=1)
+        i = int(np.argmax(score))
+        if score[i] >= self.VANTAGE_NEW:
+            self.vantage = (float(grid[i, 0]), float(grid[i, 1]))
 
     def _merge(self) -> None:
         """Merged landmarks: the folded one's key (its track) now feeds the kept one; of two
         live tracks on one lamp the younger is dropped."""
         for kept, folded in self.lm.merge():
+            if self.survey is not None and self.survey.pop(folded, None) is not None:
+                self.survey[kept] = self.lm.items[kept]
             keys_f = [k for k, v in self.key_of.items() if v == folded]
             keys_k = [k for k, v in self.key_of.items() if v == kept]
             for k in keys_f:
@@ -148,19 +200,50 @@ class MapBuilder:
         pos = np.array([lm.pos for lm in self._view])
         cov = np.array([lm.cov for lm in self._view])
         mean = (pos - [x, y]) @ Rt.T
+        if self.tracker is not None and fresh and self.vantage is None:
+            self._choose_vantage()
+        vantage = None if self.vantage is None else Rt @ (np.array(self.vantage) - [x, y])
         return Estimates(mean, np.ones(M, bool), np.array([lm.last_seen for lm in self._view]),
                          missed=np.zeros(M, int), cov=Rt @ cov @ Rt.T,
                          certain=np.array([lm.certain for lm in self._view]),
-                         ids=np.array([lm.id for lm in self._view]))
+                         ids=np.array([lm.id for lm in self._view]), vantage=vantage,
+                         vantage_no=self.vantage_no)
 
     def after_plan(self, planner, est) -> None:
-        """Nothing to forget: landmarks stay for the whole run."""
+        """Nothing to forget: landmarks stay for the whole run. Once the planner has
+        surveyed the map (it would have called it done), its certain landmarks are the
+        survey (`world_map`)."""
+        if self.survey is None and self.tracker is not None and getattr(planner, "surveyed",
+                                                                         False):
+            self.survey = {lm.id: lm for lm in self.lm.certain()}
 
     # ------------------------------------------------------------------ at the end
     def report(self) -> dict:
         out = self.bank.report() if self.bank is not None else {"rejected": {},
                                                                  "reacquired": []}
         return out
+
+    #: m: a landmark made certain after the survey this near a surveyed one is not added
+    NEW_GAP = 0.5
+
+    def _final(self) -> list:
+        """The landmarks of the map: the certain ones; after a survey, the surveyed ones
+        still there, those made certain since that are NEW_GAP from every surveyed one (a
+        lamp found on the way, not a second landmark of a lamp already mapped), and the
+        surveyed ones refuted since (`check`) that are NEW_GAP from all of those (refuted
+        beside another landmark: a ghost or duplicate of that lamp; alone: the lamp's
+        landmark, off by more than the check allows, and still the only one it has)."""
+        if self.survey is None:
+            return self.lm.certain()
+        alive = [lm for lm in self.survey.values() if lm.id in self.lm.items]
+        gone = [lm for lm in self.survey.values() if lm.id not in self.lm.items]
+
+        def apart(lm, others) -> bool:
+            ref = np.array([o.pos for o in others]).reshape(-1, 2)
+            return not len(ref) or np.hypot(*(ref - lm.pos).T).min() >= self.NEW_GAP
+        new = [lm for lm in self.lm.certain() if lm.id not in self.survey
+               and apart(lm, alive + gone)]
+        return alive + new + [lm for lm in gone if apart(lm, alive + new)]
 
     def world_map(self, odo, start) -> list:
         """The certain landmarks in the world frame: rows (label, x, y, p11, p12, p22), m
@@ -171,10 +254,10 @@ class MapBuilder:
         c, s = math.cos(h0), math.sin(h0)
         R = np.array([[c, -s], [s, c]])
         rows = []
-        for k, lm in enumerate(sorted(self.lm.certain(), key=lambda x: x.id)):
+        for k, lm in enumerate(sorted(self._final(), key=lambda x: x.id)):
             w = np.array([x0, y0]) + R @ lm.pos
             P = R @ self.lm.world_cov(lm) @ R.T
-            label = lm.key[1] if lm.key[0] == "id" else k
+            label = lm.key[1] if lm.key is not None and lm.key[0] == "id" else k
             rows.append((int(label), float(w[0]), float(w[1]), float(P[0, 0]), float(P[0, 1]),
                          float(P[1, 1])))
         return sorted(rows)
