@@ -28,8 +28,10 @@ missed at 1 - P_D of frames; a ghost (a track that took bearings of two lamps, f
 consistently where their rays cross) is missed from every place but those it was fitted
 from.
 
-A landmark whose robust fit leaves out its latest STALE bearings is wrong (`drop_stale`,
-with anonymous bearings): removed, as a refuted one.
+A landmark whose robust fit leaves out its latest STALE bearings no longer explains the
+lamp its track follows (`drop_stale`, with anonymous bearings): one not yet certain is
+removed, as a refuted one; a certain one keeps its place and the stale bearings and its
+track move to a fresh landmark.
 
 Certain (what the map holds): at least MIN_BEARINGS bearings used, seen over at least
 MIN_PARALLAX of parallax (the angle the cameras that saw it subtend at it: from one place
@@ -161,7 +163,7 @@ class LandmarkMap:
     #: rad: a nearer landmark hides one this close in bearing beyond its own disc's
     #: angular radius (a lamp 0.34 m away covers 8.5 deg either side of its centre)
     OCCLUDED = math.radians(3.0)
-    STALE = 4                 # the fit leaves out a landmark's latest this many: it is wrong
+    STALE = 4                 # the fit leaves out a landmark's latest this many: drop_stale
 
     def __init__(self, camera: CameraGeometry, sigma: float, prior, drift=None):
         self.camera, self.sigma, self.prior, self.drift = camera, float(sigma), prior, drift

@@ -11,9 +11,9 @@ The same back end serves both cameras; only the association differs:
   landmark with it (clutter, most often); a confirmed track that is deleted leaves its
   landmark in the map (the lamp is still there, unseen); a landmark the frames refute
   (`LandmarkMap.check`: predicted in view, not seen) is removed, and its track, while it
-  lives, starts a fresh one from its next bearing; so is a landmark whose fit leaves out
-  its latest bearings (`LandmarkMap.drop_stale`: the lamp its track follows is
-  elsewhere). Landmarks the back end merges (one lamp, two tracks) keep the older
+  lives, starts a fresh one from its next bearing; so is a landmark not yet certain whose
+  fit leaves out its latest bearings (`LandmarkMap.drop_stale`: the lamp its track
+  follows is elsewhere; a certain one stays, and its track feeds a fresh landmark). Landmarks the back end merges (one lamp, two tracks) keep the older
   landmark; of two live tracks the younger is dropped from the tracker, and a live track
   of the folded landmark now feeds the kept one.
 
@@ -40,6 +40,12 @@ import math
 import numpy as np
 
 from beaconbot.onboard.belief import Estimates
+
+
+def _nearest(points, ref) -> np.ndarray:
+    """m: each point's (N, 2) distance to the nearest of ref (K >= 1, 2)."""
+    d = np.asarray(points, float)[:, None] - np.asarray(ref, float)[None]
+    return np.min(np.hypot(d[..., 0], d[..., 1]), axis=1)
 
 
 class MapBuilder:
@@ -156,13 +162,11 @@ class MapBuilder:
         g = self.VANTAGE_GRID
         xs, ys = np.arange(lo[0], hi[0] + g, g), np.arange(lo[1], hi[1] + g, g)
         grid = np.stack(np.meshgrid(xs, ys, indexing="ij"), -1).reshape(-1, 2)
-        every = np.array([lm.pos for lm in self.lm.items.values() if lm.pos is not None])
-        clear = np.min(np.hypot(*(grid[:, None] - every[None]).transpose(2, 0, 1)), axis=1)
-        grid = grid[clear >= self.VANTAGE_CLEAR]
+        every = [lm.pos for lm in self.lm.items.values() if lm.pos is not None]
+        grid = grid[_nearest(grid, every) >= self.VANTAGE_CLEAR]
         if not len(grid):
             return
-        trail = np.array(self.trail)
-        score = np.min(np.hypot(*(grid[:, None] - trail[None]).transpose(2, 0, 1)), axis=1)
+        score = _nearest(grid, self.trail)
         i = int(np.argmax(score))
         if score[i] >= self.VANTAGE_NEW:
             self.vantage = (float(grid[i, 0]), float(grid[i, 1]))
@@ -239,8 +243,7 @@ class MapBuilder:
         gone = [lm for lm in self.survey.values() if lm.id not in self.lm.items]
 
         def apart(lm, others) -> bool:
-            ref = np.array([o.pos for o in others]).reshape(-1, 2)
-            return not len(ref) or np.hypot(*(ref - lm.pos).T).min() >= self.NEW_GAP
+            return not others or _nearest([lm.pos], [o.pos for o in others])[0] >= self.NEW_GAP
         new = [lm for lm in self.lm.certain() if lm.id not in self.survey
                and apart(lm, alive + gone)]
         return alive + new + [lm for lm in gone if apart(lm, alive + new)]
