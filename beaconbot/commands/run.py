@@ -90,7 +90,7 @@ def run(args) -> int:
 def _run(args, caught: list[str]) -> int:
     from beaconbot.config.cost import check_affordable
     from beaconbot.config.load import load_scenario
-    from beaconbot.episode.loop import Episode, recorded_filters
+    from beaconbot.episode.loop import Episode, filters_aside, recorded_filters
     from beaconbot.io.files import OutputFolder
     from beaconbot.io.outputs import EPISODE_OUTPUTS, EpisodeWriter
     from beaconbot.io.rerun_stream import announce_stderr
@@ -102,8 +102,11 @@ def _run(args, caught: list[str]) -> int:
     cost = check_affordable(sc, args.out, filters=len(recorded_filters(sc)))
     # the whole set-up (model, timing, parts) before anything is written: bad input in it
     # is one line and exit 2 with the folder untouched
-    episode = Episode(sc, seed=args.seed, scene=args.model, filters=recorded_filters(sc))
+    filters = recorded_filters(sc)
+    episode = Episode(sc, seed=args.seed, scene=args.model, filters=filters,
+                      filters_aside=filters_aside(sc, filters))
     if caught:
+        episode.task.close()
         return _interrupted(caught, None, args)
     with folder:
         _warn_ignored(sc, episode)       # after the last refusal: a refusal stays one line

@@ -17,6 +17,7 @@ and the batch engine (`episode.batch`) the same step over many lanes.
 
 from __future__ import annotations
 
+import os
 import time
 
 from beaconbot.config.names import AUTOPILOTS, lookup
@@ -38,6 +39,19 @@ def recorded_filters(scenario: Scenario) -> tuple[str, ...]:
     return ("paper", "ekf", "ukf")
 
 
+#: simulated s from which `beaconbot run` keeps the extra filters in a worker process
+#: (`onboard.estimation.aside`; the same files either way): a shorter run is over before
+#: the worker's start (a fresh interpreter, about 0.3 s) has paid for itself
+ASIDE_FROM_S = 10.0
+
+
+def filters_aside(sc, filters) -> bool:
+    """Whether `beaconbot run` runs the record's extra filters beside the loop: there
+    are some beyond the driving one, another CPU to run them on, and the run is long."""
+    extra = set(filters) - {ControlConfig(**sc.control).filter}
+    return bool(extra) and (os.cpu_count() or 1) > 1 and sc.duration >= ASIDE_FROM_S
+
+
 def build_autopilot(scenario: Scenario, me: Self, name: str | None = None):
     """The autopilot `name` (default `[control] autopilot`): a registry name
     (config.names.AUTOPILOTS) or a user's class "module:Class", built with its
@@ -49,7 +63,7 @@ def build_autopilot(scenario: Scenario, me: Self, name: str | None = None):
 def robot_facts(scenario: Scenario, physics, task: EpisodeTask, filters=()) -> Self:
     """What the robot knows of itself, from the compiled model and the task's timing."""
     return Self(physics.params, physics.world.hull, task.camera_d, task.dt, task.cfg,
-                tuple(filters or ()), physics.limits)
+                tuple(filters or ()), physics.limits, task.aside)
 
 
 class Episode:
@@ -60,16 +74,22 @@ class Episode:
     models/scene.xml); filters: extra filter names the robot runs for the record;
     autopilot: an object with `act(observation) -> Action` to drive instead of the
     scenario's (`[control] autopilot`), or a callable (scenario, me: onboard.autopilot.Self)
-    that builds one."""
+    that builds one; filters_aside: run the extra filters in a worker process beside the
+    loop (`onboard.estimation.aside`: the same record, the closed loop not held up by
+    filters that only the record reads)."""
 
     def __init__(self, scenario: Scenario, *, seed: int | None = None,
                  control: ControlConfig | None = None, scene=None, filters=None,
-                 autopilot=None):
+                 autopilot=None, filters_aside: bool = False):
         self._wall0 = time.perf_counter()
         self.scenario = scenario
         cfg = control or ControlConfig(**scenario.control)
         self.physics = Physics.for_scenario(scenario, scene)
-        self.task = EpisodeTask(scenario, self.physics, seed=seed, control=cfg)
+        aside = None
+        if filters_aside:
+            from beaconbot.onboard.estimation.aside import AsideFilters
+            aside = AsideFilters()
+        self.task = EpisodeTask(scenario, self.physics, seed=seed, control=cfg, aside=aside)
         self.me = robot_facts(scenario, self.physics, self.task, filters)
         if autopilot is None:
             autopilot = build_autopilot(scenario, self.me)
@@ -137,15 +157,18 @@ class Episode:
 def run_episode(scenario: Scenario, *, seed: int | None = None,
                 control: ControlConfig | None = None, scene=None,
                 filters: tuple[str, ...] | None = None, progress=None, stop_flag=None,
-                autopilot=None) -> EpisodeRecord:
+                autopilot=None, filters_aside: bool = False) -> EpisodeRecord:
     """Run one closed-loop episode on MuJoCo and return its record.
 
     filters: estimators to run and record (the driving one, `control.filter`, always runs).
     progress: optional callable(t_sim) called about once per simulated second.
     stop_flag: optional callable() -> bool; True stops the run early ("interrupted").
-    autopilot: drive with this object (`act(observation) -> Action`) instead."""
+    autopilot: drive with this object (`act(observation) -> Action`) instead.
+    filters_aside: the extra filters in a worker process (`Episode`)."""
     return Episode(scenario, seed=seed, control=control, scene=scene, filters=filters,
-                   autopilot=autopilot).run(progress=progress, stop_flag=stop_flag)
+                   autopilot=autopilot, filters_aside=filters_aside).run(
+        progress=progress, stop_flag=stop_flag)
 
 
-__all__ = ["Episode", "run_episode", "build_autopilot", "robot_facts", "recorded_filters"]
+__all__ = ["Episode", "run_episode", "build_autopilot", "robot_facts", "recorded_filters",
+           "filters_aside"]

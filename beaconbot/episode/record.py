@@ -12,6 +12,8 @@ axle midpoint, heading; v, omega in the body frame).
 
 from __future__ import annotations
 
+import collections
+
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -222,6 +224,7 @@ class Recorder:
         self.bw[0] = bw0
         self.measurements = RowTable(4)
         self.estimates = RowTable(10, str_col=2)
+        self._held: collections.deque = collections.deque()   # driving rows awaiting `merge`
         self._rows: list[tuple] = []
         self._rows_from = 0
         self._lit_from = 0           # lit[lit_from:] is still to be filled with the lamps
@@ -251,6 +254,26 @@ class Recorder:
                 a[:len(old)] = old
             setattr(self, name, a)
         self._cap = cap
+
+    def hold(self, rows) -> None:
+        """Estimate rows (with the truth) of the driving filter whose other filters' rows
+        come later, from the record's filter worker (`merge`)."""
+        self._held.extend(rows)
+
+    def merge(self, updates: list, width: int) -> None:
+        """The other filters' rows of the next held updates (`aside.AsideFilters.take`:
+        per update, `width` rows a bearing in the filters' order) into the table, each
+        bearing's after its held driving row, with its truth: the order and numbers of
+        an in-process bank."""
+        for rows in updates:
+            for j in range(0, len(rows), width):
+                h = self._held.popleft()
+                self.estimates.append(h)
+                for r in rows[j:j + width]:
+                    if r[0] != h[0] or r[1] != h[1]:
+                        raise RuntimeError(f"record filter rows out of step: {r[:2]} "
+                                           f"after {h[:2]}")
+                    self.estimates.append((*r, h[8], h[9]))
 
     def step(self, k: int, t: float, state, bw, psi_plan=NO_PLAN) -> None:
         """Step k's state (Robot.sample) at time t; bw (B, 2) the beacons' positions."""

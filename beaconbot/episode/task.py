@@ -47,8 +47,10 @@ class EpisodeTask(control.Task):
     friction use every 5th step (the recording's traction budget)."""
 
     def __init__(self, scenario: Scenario, physics, *, seed: int | None = None,
-                 control: ControlConfig | None = None):
+                 control: ControlConfig | None = None, aside=None):
         super().__init__()
+        #: the record's extra filters in a worker (`onboard.estimation.aside`), or None
+        self.aside = aside
         check_affordable(scenario)      # a record beyond this machine: refused, not begun
         if seed is not None and (isinstance(seed, bool) or not isinstance(seed, (int, np.integer))
                                  or not 0 <= seed < 2**63):
@@ -138,8 +140,13 @@ class EpisodeTask(control.Task):
         tel = action.telemetry
         if tel.estimates:
             truth = world_to_body(self.bw, self.pose)
-            for t, i, *row in tel.estimates:
-                self.rec.estimates.append((t, i, *row, truth[i, 0], truth[i, 1]))
+            rows = [(t, i, *row, truth[i, 0], truth[i, 1]) for t, i, *row in tel.estimates]
+            if self._aside_open():      # the other filters' rows follow from the worker
+                self.rec.hold(rows)
+                self.rec.merge(self.aside.take(), len(self.aside.names))
+            else:
+                for row in rows:
+                    self.rec.estimates.append(row)
         self._psi_plan = tel.psi_plan
         self._done = action.done
         u = self.faults.actuate(self.k * self.dt, action.u)
@@ -190,6 +197,13 @@ class EpisodeTask(control.Task):
     def finish(self, stop_reason: str, robot: dict, *, wall_time: float = 0.0) -> EpisodeRecord:
         """The record of the episode so far. robot: the autopilot's report (rejected,
         reacquired, and optionally map, active)."""
+        if self._aside_open():          # every row of the record's filters, and theirs
+            rows, rejected = self.aside.finish()
+            self.rec.merge(rows, len(self.aside.names))
+            both = dict(robot["rejected"])
+            for r, n in rejected.items():
+                both[r] = both.get(r, 0) + n
+            robot = dict(robot, rejected=both)
         sc = self.sc
         hull = self.physics.world.hull
         rec = EpisodeRecord(sc, self.seed, self.cfg, self.rec.traj, referee=self.referee,
@@ -216,9 +230,14 @@ class EpisodeTask(control.Task):
         rec.wall_time = wall_time
         return rec
 
+    def _aside_open(self) -> bool:
+        return self.aside is not None and self.aside.opened
+
     def close(self) -> None:
         if self.detector is not None:
             self.detector.close()
+        if self.aside is not None:
+            self.aside.close()
 
     # ---- dm_control's Task interface (the dm_env views are episode.env.EnvTask's)
     def before_step(self, action, physics) -> None:

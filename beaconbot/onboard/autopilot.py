@@ -36,7 +36,9 @@ class Self(NamedTuple):
     """What the robot knows of itself: params (from the compiled MJCF), hull footprint,
     camera_d (m, behind the axle), dt (s, control period), control (the loop settings),
     filters (extra filter names to run for the record), limits (its `DriveLimits`, from
-    the compiled MJCF; the racer needs them)."""
+    the compiled MJCF; the racer needs them), aside (an `estimation.aside.AsideFilters`:
+    the extra filters run there, in a worker process, and the robot runs only its
+    driving one; None: all in the robot)."""
 
     params: RobotParams
     hull: Footprint
@@ -45,6 +47,7 @@ class Self(NamedTuple):
     control: ControlConfig
     filters: tuple[str, ...] = ()
     limits: DriveLimits | None = None
+    aside: object = None
 
 
 class Autopilot:

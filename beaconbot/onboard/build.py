@@ -80,7 +80,8 @@ def _bank(scenario, me, geom, planner):
         geom, cam.filter_sigma, prior=prior_of(scenario),
         gate_nis=scenario.estimate.gate_nis if scenario.estimate else None,
         robust=cam.outlier_probability > 0 or cam.clutter_rate > 0,
-        moving=TASKS[scenario.task].moving == "required", with_cov=planner.NEEDS_COV)
+        moving=TASKS[scenario.task].moving == "required", with_cov=planner.NEEDS_COV,
+        aside=me.aside)
 
 
 def _tracker(scenario, me, geom, planner, associator=None):

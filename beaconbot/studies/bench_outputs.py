@@ -8,9 +8,11 @@ the same process.
   loop. The reference is bare mj_step replaying the long run's recorded voltages (from its
   trajectory.csv) from the same start: the physics limit. Beside it, the same pairs with
   the recording switched off (`EpisodeWriter.RECORDING = False`, this process only) and
-  the closed loop alone (`run_episode`, no files). Each round runs them all, interleaved;
+  the closed loop alone (`run_episode`, no files, the extra filters where `beaconbot run`
+  runs them). Each round runs them all, interleaved;
   ratios are taken within a round, medians over `rounds`; by wall time and by the
-  process's CPU time (all threads: steadier while other jobs share the cores).
+  process's CPU time (all threads, and the record's filter worker that a long run starts:
+  steadier while other jobs share the cores, and the whole work of the run).
 - The recording's share of the run: 1 - (without it) / (with it), long minus short;
   the outputs' share: 1 - (loop alone) / (with every output). Beside them the main
   thread's own time inside the recording (rerun encodes and writes on its own threads,
@@ -43,30 +45,40 @@ def _with_duration(src: Path, dst: Path, duration: float) -> Path:
     return dst
 
 
+def _cpu() -> float:
+    """CPU s of this process (every thread) and of its ended child processes (the
+    record's filter worker of a long `beaconbot run`, `onboard.estimation.aside`)."""
+    import os
+    t = os.times()
+    return t.user + t.system + t.children_user + t.children_system
+
+
 def _run(command, scenario: Path, out: Path) -> tuple[float, float]:
-    """(wall s, CPU s of this process, every thread) of `beaconbot -q run scenario --out
-    out` in this process (`command`: the command line's entry, argv -> exit status)."""
+    """(wall s, CPU s of this process, every thread, and of its worker) of `beaconbot -q
+    run scenario --out out` in this process (`command`: the command line's entry, argv -> exit status)."""
     import contextlib
     import io
 
     with contextlib.redirect_stderr(io.StringIO()):     # "not achieved" lines of short runs
-        t0, c0 = time.perf_counter(), time.process_time()
+        t0, c0 = time.perf_counter(), _cpu()
         rc = command(["-q", "run", str(scenario), "--out", str(out)])
-        wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+        wall, cpu = time.perf_counter() - t0, _cpu() - c0
     if rc not in (0, 1):
         raise RuntimeError(f"beaconbot run {scenario} exited {rc}")
     return wall, cpu
 
 
 def _loop(scenario: Path) -> tuple[float, float]:
-    """(wall s, CPU s) of the closed loop alone (`run_episode`, no files), same process."""
+    """(wall s, CPU s) of the closed loop alone (`run_episode`, no files, the extra filters where `beaconbot run`
+  runs them), same process."""
     from beaconbot.config.load import load_scenario
-    from beaconbot.episode.loop import recorded_filters, run_episode
+    from beaconbot.episode.loop import filters_aside, recorded_filters, run_episode
 
     sc = load_scenario(scenario)
-    t0, c0 = time.perf_counter(), time.process_time()
-    run_episode(sc, filters=recorded_filters(sc))
-    return time.perf_counter() - t0, time.process_time() - c0
+    names = recorded_filters(sc)
+    t0, c0 = time.perf_counter(), _cpu()
+    run_episode(sc, filters=names, filters_aside=filters_aside(sc, names))
+    return time.perf_counter() - t0, _cpu() - c0
 
 
 def _reference(scenario: Path, traj_csv: Path) -> tuple[float, float]:

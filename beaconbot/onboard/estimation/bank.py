@@ -74,16 +74,30 @@ class FilterBank:
     driving one first; geom: the camera geometry; sigma: bearing noise (rad); prior:
     (range m, sigma_range m, sigma_bearing rad) of a first bearing's prior; gate_nis: the
     scenario's NIS gate for every filter (None: only the driving one, and only when
-    `robust`); moving: track moving beacons; with_cov: hand the planner covariances."""
+    `robust`); moving: track moving beacons; with_cov: hand the planner covariances;
+    drive: names[0] drives (False: none does -- a bank that only keeps filters for the
+    record); aside: an `aside.AsideFilters` to run names[1:] in, in a worker process
+    (this bank then runs and returns the driving filter only)."""
 
     def __init__(self, n_beacons: int, names: tuple[str, ...], geom, sigma: float, *,
                  prior: tuple[float, float, float], gate_nis: float | None = None,
-                 robust: bool = False, moving: bool = False, with_cov: bool = False):
-        self.B, self.names, self.driving = n_beacons, tuple(names), names[0]
+                 robust: bool = False, moving: bool = False, with_cov: bool = False,
+                 drive: bool = True, aside=None):
+        self.B, self.names = n_beacons, tuple(names)
+        self.driving = names[0] if drive else None
         self.geom, self.sigma, self.prior = geom, sigma, prior
         self.gate_nis, self.robust = gate_nis, robust
-        self._classes = {n: lookup(FILTERS, n) for n in self.names}
-        self.filters: dict[str, list] = {n: [None] * n_beacons for n in self.names}
+        self._aside = None
+        local = self.names
+        if aside is not None and drive and len(self.names) > 1:
+            # the filters kept for the record run in the aside's worker, fed the same
+            # inputs (`apply`); this bank runs the driving one
+            aside.open(dict(n_beacons=n_beacons, names=self.names[1:], geom=geom, sigma=sigma,
+                            prior=prior, gate_nis=gate_nis, robust=robust, drive=False),
+                       self.names[1:])
+            self._aside, local = aside, self.names[:1]
+        self._classes = {n: lookup(FILTERS, n) for n in local}
+        self.filters: dict[str, list] = {n: [None] * n_beacons for n in local}
         self.last_seen = np.full(n_beacons, -np.inf)
         self.missed = np.zeros(n_beacons, int)     # frames arrived since the last bearing
         self._gated_run = np.zeros(n_beacons, int)
@@ -108,38 +122,62 @@ class FilterBank:
     def update(self, obs, odo) -> list:
         """Bearings of this step (obs: sensors.observation.Observation) -> estimate rows
         (t, beacon, filter, x, y, p11, p12, p22) of the beacons updated; odo: the robot's
-        Odometry (its pending transition is taken when bearings arrive)."""
+        Odometry (its pending transition is taken when bearings arrive). With an aside
+        (the filters kept for the record run in a worker), the driving filter's rows."""
         if obs.frames:
             self.missed += obs.frames
         if not obs.bearings:
             return []
-        Phi, u = odo.pending()
-        for fl in self.filters.values():      # every beacon's filter in one pass
-            predict_together([f for f in fl if f is not None], Phi, u)
+        step = self._inputs(obs, odo)
         odo.take()
-        rows: dict[int, list] = {}
-        for wave in _waves(obs.bearings):
-            if self.moving is not None:
+        if self._aside is not None:
+            self._aside.send(step)
+        if self.moving is not None:
+            for wave, _ in step[3]:
                 for _, m in wave:
                     self._update_moving(obs.t, m, odo)
-            self._update_wave(obs.t, [m for _, m in wave], odo)
+        return self.apply(*step)
+
+    def _inputs(self, obs, odo) -> tuple:
+        """What every filter's update of this step takes, the odometry read out: (t,
+        Phi, u, [(wave, T)]) -- the pending transition (Phi, u) and each wave of bearings
+        (`_waves`: [(index, bearing)]) with its capture-to-now transition T (latency;
+        None when the bearings are of this step or the odometry keeps no history)."""
+        Phi, u = odo.pending()
+        waves = []
+        for wave in _waves(obs.bearings):
+            t_cap = wave[0][1].t
+            T = (odo.capture_to_now(t_cap) if odo.history and obs.t - t_cap > 1e-9
+                 else None)
+            waves.append((wave, T))
+        return obs.t, Phi, u, waves
+
+    def apply(self, t: float, Phi, u, waves) -> list:
+        """Every filter of this bank propagated by (Phi, u) and updated with the waves'
+        bearings (`_inputs`); the estimate rows of the beacons updated, by bearing, each
+        bearing's rows in the order of the filters' names. The filters of one name never
+        read another's, so a bank of some names (the aside's worker) gives those names'
+        numbers bit for bit."""
+        for fl in self.filters.values():      # every beacon's filter in one pass
+            predict_together([f for f in fl if f is not None], Phi, u)
+        rows: dict[int, list] = {}
+        for wave, T in waves:
+            self._update_wave(t, [m for _, m in wave], T)
             rows.update((k, []) for k, _ in wave)
             for name, fl in self.filters.items():      # each filter's estimate after it
                 fs = [fl[m.beacon] for _, m in wave]
                 mu, P = means_together(fs), covs_together(fs)
                 for j, (k, m) in enumerate(wave):
-                    rows[k].append((obs.t, m.beacon, name, mu[j, 0], mu[j, 1], P[j, 0, 0],
+                    rows[k].append((t, m.beacon, name, mu[j, 0], mu[j, 1], P[j, 0, 0],
                                     P[j, 0, 1], P[j, 1, 1]))
         return [r for k in sorted(rows) for r in rows[k]]
 
-    def _update_wave(self, t: float, ms: list, odo) -> None:
+    def _update_wave(self, t: float, ms: list, T) -> None:
         """Every named filter of the beacons of bearings ms (each beacon once, one capture
-        time) takes its bearing -- the beacons seen before in one stacked update
-        (`update_together`), a beacon seen for the first time started from its prior."""
-        T = Tb = None
-        if odo.history and t - ms[0].t > 1e-9:
-            T = odo.capture_to_now(ms[0].t)
-            Tb = (T[0].T, -T[0].T @ T[1])
+        time; T its capture-to-now transition or None) takes its bearing -- the beacons
+        seen before in one stacked update (`update_together`), a beacon seen for the
+        first time started from its prior."""
+        Tb = None if T is None else (T[0].T, -T[0].T @ T[1])
         for name, fl in self.filters.items():
             driving = name == self.driving
             gate = self.gate_nis if self.gate_nis is not None else (

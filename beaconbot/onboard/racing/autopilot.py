@@ -114,7 +114,7 @@ class Racer:
                              tuple(dict.fromkeys((cfg.filter,) + tuple(me.filters))), geom,
                              cam.filter_sigma, prior=prior_of(scenario),
                              robust=cam.outlier_probability > 0 or cam.clutter_rate > 0,
-                             with_cov=True)
+                             with_cov=True, aside=me.aside)
         else:
             est = tracked_beacons(scenario, me, geom, None)
         racer = cls(scenario, me, est, course, start=scenario.robot.start)

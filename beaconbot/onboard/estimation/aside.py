@@ -1,0 +1,132 @@
+"""The filters a run keeps for its record only, run beside it in a worker process.
+
+`beaconbot run` records, beside the driving filter, the estimates of other filters of
+every beacon (the paper's, the EKF, the UKF, the batch estimator, ...). None of them
+steers the robot, and on a long run they cost more than the rest of the robot's computer
+together, so they need not hold up the closed loop: with an `AsideFilters` the robot's
+`bank.FilterBank` runs its driving filter only and hands each update's inputs (the
+bearings and the odometry transitions read out for them, `FilterBank._inputs`) to a
+worker process, where a `FilterBank` of the other names (`drive=False`) applies them
+(`FilterBank.apply`) while the simulation goes on. The filters of one name never read
+another's, so the worker's numbers are the in-process bank's bit for bit; the episode's
+record joins the rows back in their places (`episode.record.Recorder.merge`), so the
+files are the same bytes either way (tests/test_aside.py).
+
+The worker is `python -m beaconbot.onboard.estimation.aside FD` on one end of a socket
+pair (multiprocessing's framed `Connection`), started with the bank and stopped by
+`close` (or when the run's process ends and the socket closes).
+"""
+
+from __future__ import annotations
+
+import os
+import socket
+import subprocess
+import sys
+import traceback
+from multiprocessing.connection import Connection
+
+
+class AsideFilters:
+    """The record's filters in a worker process (see the module docstring): the robot's
+    bank `open`s it and `send`s each update's inputs; the record `take`s the rows that
+    are ready (one list of rows per update, in order) and at the end `finish`es (every
+    row, and the filters' rejected bearings)."""
+
+    def __init__(self):
+        self.names: tuple[str, ...] = ()
+        self._conn: Connection | None = None
+        self._proc: subprocess.Popen | None = None
+        self._sent = self._got = 0
+
+    @property
+    def opened(self) -> bool:
+        return self._conn is not None
+
+    def open(self, spec: dict, names) -> None:
+        """Start the worker with a `FilterBank(**spec)` of the filters `names`."""
+        if self._conn is not None:
+            raise RuntimeError("AsideFilters: already open (one bank per aside)")
+        mine, theirs = socket.socketpair()
+        self._proc = subprocess.Popen(
+            [sys.executable, "-m", "beaconbot.onboard.estimation.aside", str(theirs.fileno())],
+            pass_fds=(theirs.fileno(),), stdin=subprocess.DEVNULL)
+        theirs.close()
+        self._conn = Connection(mine.detach())
+        self._conn.send(("open", spec))
+        self.names = tuple(names)
+
+    def send(self, step: tuple) -> None:
+        """One update's inputs (`FilterBank._inputs`)."""
+        self._conn.send(("step", step))
+        self._sent += 1
+
+    def take(self, wait: bool = False) -> list[list]:
+        """The rows of the updates done since the last take, one list per update (wait:
+        every update sent)."""
+        out = []
+        while self._got < self._sent and (wait or self._conn.poll()):
+            out.append(self._recv("rows"))
+            self._got += 1
+        return out
+
+    def finish(self) -> tuple[list[list], dict]:
+        """(the rows not yet taken, every update's; {reason: bearings} the filters
+        rejected so far). The worker keeps running (a record can be taken mid-run)."""
+        rows = self.take(wait=True)
+        self._conn.send(("report", None))
+        return rows, self._recv("report")
+
+    def close(self) -> None:
+        """Stop the worker."""
+        if self._conn is None:
+            return
+        try:
+            self._conn.send(("close", None))
+        except OSError:
+            pass
+        self._conn.close()
+        self._conn = None
+        try:
+            self._proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            self._proc.kill()
+
+    def _recv(self, kind: str):
+        try:
+            what, value = self._conn.recv()
+        except EOFError:
+            raise RuntimeError("the record's filter worker ended unexpectedly") from None
+        if what == "error":
+            raise RuntimeError(f"the record's filter worker failed:\n{value}")
+        assert what == kind, (what, kind)
+        return value
+
+
+def serve(conn: Connection) -> None:
+    """The worker's loop: open a bank, apply steps, report, until closed."""
+    from beaconbot.onboard.estimation.bank import FilterBank
+
+    bank = None
+    while True:
+        try:
+            what, value = conn.recv()
+        except EOFError:
+            return
+        try:
+            if what == "open":
+                bank = FilterBank(**value)
+            elif what == "step":
+                conn.send(("rows", bank.apply(*value)))
+            elif what == "report":
+                conn.send(("report", bank.report()["rejected"]))
+            else:
+                return
+        except Exception:          # told to the run, which raises it
+            conn.send(("error", traceback.format_exc()))
+            return
+
+
+if __name__ == "__main__":
+    serve(Connection(int(sys.argv[1])))
+    os._exit(0)
