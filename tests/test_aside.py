@@ -123,3 +123,27 @@ def test_a_failing_worker_is_an_error_in_the_run():
             aside.finish()
     finally:
         aside.close()
+
+
+def test_a_run_whose_worker_cannot_start_runs_every_filter_itself(monkeypatch):
+    import beaconbot.onboard.estimation.aside as aside_mod
+
+    def refuse(*args, **kwargs):
+        raise OSError("no process to spare")
+    monkeypatch.setattr(aside_mod.subprocess, "Popen", refuse)
+    sc = load_scenario(SCENARIOS_DIR / "fig6-spin.toml")
+    _same_records(dataclasses.replace(sc, duration=2.0))
+
+
+def test_the_worker_has_a_session_of_its_own():
+    """A Ctrl-C at the terminal goes to the run's process group: the run stops and takes
+    the worker's rows; the worker, in its own session, is not interrupted mid-row."""
+    import os
+    aside = AsideFilters()
+    aside.open({"n_beacons": 1, "names": ("ekf",), "geom": CameraGeometry(0.15, 90.0),
+                "sigma": 0.01, "prior": (1.0, 1.0, 0.1), "drive": False}, ("ekf",))
+    try:
+        assert os.getsid(aside._proc.pid) != os.getsid(0)
+        assert aside.finish() == ([], {})
+    finally:
+        aside.close()

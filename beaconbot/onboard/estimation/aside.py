@@ -14,7 +14,9 @@ files are the same bytes either way (tests/test_aside.py).
 
 The worker is `python -m beaconbot.onboard.estimation.aside FD` on one end of a socket
 pair (multiprocessing's framed `Connection`), started with the bank and stopped by
-`close` (or when the run's process ends and the socket closes).
+`close` (or when the run's process ends and the socket closes). It runs in a session of
+its own, so the terminal's signals reach only the run; a bank whose worker cannot be
+started runs every filter itself.
 """
 
 from __future__ import annotations
@@ -44,14 +46,23 @@ class AsideFilters:
         return self._conn is not None
 
     def open(self, spec: dict, names) -> None:
-        """Start the worker with a `FilterBank(**spec)` of the filters `names`."""
+        """Start the worker with a `FilterBank(**spec)` of the filters `names` (OSError:
+        it could not be started, and the aside stays closed)."""
         if self._conn is not None:
             raise RuntimeError("AsideFilters: already open (one bank per aside)")
         mine, theirs = socket.socketpair()
-        self._proc = subprocess.Popen(
-            [sys.executable, "-m", "beaconbot.onboard.estimation.aside", str(theirs.fileno())],
-            pass_fds=(theirs.fileno(),), stdin=subprocess.DEVNULL)
-        theirs.close()
+        try:
+            # a session of its own: a Ctrl-C at the terminal interrupts the run, which
+            # then takes the worker's rows and stops it (the worker would die mid-row)
+            self._proc = subprocess.Popen(
+                [sys.executable, "-m", "beaconbot.onboard.estimation.aside",
+                 str(theirs.fileno())], pass_fds=(theirs.fileno(),),
+                stdin=subprocess.DEVNULL, start_new_session=True)
+        except OSError:
+            mine.close()
+            raise
+        finally:
+            theirs.close()
         self._conn = Connection(mine.detach())
         self._conn.send(("open", spec))
         self.names = tuple(names)

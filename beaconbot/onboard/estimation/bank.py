@@ -92,10 +92,13 @@ class FilterBank:
         if aside is not None and drive and len(self.names) > 1:
             # the filters kept for the record run in the aside's worker, fed the same
             # inputs (`apply`); this bank runs the driving one
-            aside.open(dict(n_beacons=n_beacons, names=self.names[1:], geom=geom, sigma=sigma,
-                            prior=prior, gate_nis=gate_nis, robust=robust, drive=False),
-                       self.names[1:])
-            self._aside, local = aside, self.names[:1]
+            try:
+                aside.open(dict(n_beacons=n_beacons, names=self.names[1:], geom=geom,
+                                sigma=sigma, prior=prior, gate_nis=gate_nis, robust=robust,
+                                drive=False), self.names[1:])
+                self._aside, local = aside, self.names[:1]
+            except OSError:         # no worker (no process to spare): every filter here
+                pass
         self._classes = {n: lookup(FILTERS, n) for n in local}
         self.filters: dict[str, list] = {n: [None] * n_beacons for n in local}
         self.last_seen = np.full(n_beacons, -np.inf)
