@@ -285,6 +285,22 @@ def test_after_the_survey_the_map_only_grows_apart_and_loses_refuted_neighbours(
     assert not {near_a.id, near_b.id, twin.id} & {lm.id for lm in mb._final()}
 
 
+def test_one_lamp_mapped_twice_is_one_landmark_and_two_lamps_seen_together_stay_two():
+    """Of two landmarks within DUP_GAP never seen in one frame together (one lamp, two
+    tracks), the map keeps the better determined; two seen together in many frames are
+    two lamps and both stay; with identities nothing is joined."""
+    mb, cam = builder()
+    a, twin = _placed(mb, (1.0, 0.0)), _placed(mb, (1.0, 0.5 * mb.DUP_GAP))
+    twin.cov = np.eye(2) * 4e-4                           # the looser fit of a's lamp
+    p, q = _placed(mb, (3.0, 0.0)), _placed(mb, (3.0, 0.8 * mb.DUP_GAP))
+    for f in range(1, 12):                                # both lamps in every frame
+        p.add((0.0, 0.0, 0.0), 0.0, f)
+        q.add((0.0, 0.0, 0.0), 0.05, f)
+    assert {lm.id for lm in mb._final()} == {a.id, p.id, q.id}
+    with_ids = MapBuilder(mb.lm, tracker=None)
+    assert {lm.id for lm in with_ids._final()} == {a.id, twin.id, p.id, q.id}
+
+
 def test_the_vantage_is_inside_the_map_away_from_the_trail_and_numbered_when_reached():
     """The vantage point: a grid point inside the certain landmarks' box, VANTAGE_CLEAR
     from every landmark, farthest from the trail (and at least VANTAGE_NEW from it);

@@ -401,7 +401,7 @@ class LandmarkMap:
                 e = a.pos - b.pos
                 if e @ np.linalg.solve(a.cov + b.cov, e) > self.MERGE_GATE:
                     continue
-                if self._two_lamps(a, b):
+                if self.two_lamps(a, b):
                     continue
                 if self._merge_pair(a, b):
                     out.append((a.id, b.id))
@@ -421,7 +421,7 @@ class LandmarkMap:
             if b.certain or b.id in gone or b.n < self.ABSORB_MIN:
                 continue
             for a in certain:
-                if a.id == b.id or self._two_lamps(a, b):
+                if a.id == b.id or self.two_lamps(a, b):
                     continue
                 if self._chi2_at(b, a.pos) <= chi2.ppf(self.CONSISTENT, b.n) and \
                         self._merge_pair(a, b):
@@ -442,7 +442,7 @@ class LandmarkMap:
         sig = np.hypot(self.sigma, self.POSE_SD / np.maximum(r, 0.1))
         return float(np.sum((wrap_angle(lm.alpha[:lm.n] - h) / sig) ** 2))
 
-    def _two_lamps(self, a: Landmark, b: Landmark) -> bool:
+    def two_lamps(self, a: Landmark, b: Landmark) -> bool:
         """Seen in one frame, both: two lamps (a lamp gives one bearing a frame) -- unless
         the frames they share are few (two, or SHARED of the shorter's), where one of the two
         bearings was clutter taken by a coasting track (the merged fit leaves it out)."""

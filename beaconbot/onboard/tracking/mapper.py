@@ -230,15 +230,21 @@ class MapBuilder:
     #: m: a landmark made certain after the survey this near a surveyed one is not added
     NEW_GAP = 0.5
 
+    #: m: two landmarks of an anonymous map closer than this, never seen in one frame
+    #: together (`LandmarkMap.two_lamps`: a lamp gives one bearing a frame), are one lamp
+    #: mapped twice (the competition's lamps stand 0.6 m apart or more)
+    DUP_GAP = 0.3
+
     def _final(self) -> list:
         """The landmarks of the map: the certain ones; after a survey, the surveyed ones
         still there, those made certain since that are NEW_GAP from every surveyed one (a
         lamp found on the way, not a second landmark of a lamp already mapped), and the
         surveyed ones refuted since (`check`) that are NEW_GAP from all of those (refuted
         beside another landmark: a ghost or duplicate of that lamp; alone: the lamp's
-        landmark, off by more than the check allows, and still the only one it has)."""
+        landmark, off by more than the check allows, and still the only one it has).
+        Anonymous: one landmark a lamp (`_one_each`)."""
         if self.survey is None:
-            return self.lm.certain()
+            return self._one_each(self.lm.certain())
         alive = [lm for lm in self.survey.values() if lm.id in self.lm.items]
         gone = [lm for lm in self.survey.values() if lm.id not in self.lm.items]
 
@@ -246,7 +252,21 @@ class MapBuilder:
             return not others or _nearest([lm.pos], [o.pos for o in others])[0] >= self.NEW_GAP
         new = [lm for lm in self.lm.certain() if lm.id not in self.survey
                and apart(lm, alive + gone)]
-        return alive + new + [lm for lm in gone if apart(lm, alive + new)]
+        return self._one_each(alive + new + [lm for lm in gone if apart(lm, alive + new)])
+
+    def _one_each(self, lms: list) -> list:
+        """Of the landmarks within DUP_GAP of each other and never seen together (one lamp
+        that two tracks mapped before the back end could merge them: both fits too loose
+        to), the best determined (smallest covariance trace) -- with anonymous bearings;
+        with identities a landmark is its beacon's. Measured in docs/estimation.md."""
+        if self.tracker is None:
+            return lms
+        keep: list = []
+        for lm in sorted(lms, key=lambda x: (float(np.trace(x.cov)), x.id)):
+            if all(math.hypot(*(lm.pos - k.pos)) >= self.DUP_GAP or self.lm.two_lamps(lm, k)
+                   for k in keep):
+                keep.append(lm)
+        return keep
 
     def world_map(self, odo, start) -> list:
         """The certain landmarks in the world frame: rows (label, x, y, p11, p12, p22), m
