@@ -18,6 +18,10 @@ for the affine, noise-free motion model). A moving beacon has its own constant-v
 filter in the odometry frame (`moving.MovingBeaconEKF`), whose position and velocity the
 planner sees instead.
 
+With an `aside.AsideFilters` the filters other than the driving one run in a worker
+process on the same inputs (`_inputs`, `apply`), and `update` returns the driving rows
+only (the episode's record joins the others back, and adds their rejected bearings).
+
 `estimates()` hands the planner the driving filters' means moved by the pending odometry
 (cached between bearings: the means change only at measurements). Units: m, rad, s; body
 frame O'X'Y' (camera at x' = -d).
@@ -295,8 +299,9 @@ class FilterBank:
 
     # ---- at the end
     def report(self) -> dict:
-        """rejected: bearings every filter rejected, by reason; reacquired: (beacon, t) of
-        the driving filter's restarts."""
+        """rejected: bearings every filter of this bank rejected, by reason (an aside's
+        filters report through it); reacquired: (beacon, t) of the driving filter's
+        restarts."""
         rejected: dict[str, int] = {}
         for fl in self.filters.values():
             for f in fl:
