@@ -13,7 +13,6 @@ axle midpoint, heading; v, omega in the body frame).
 from __future__ import annotations
 
 import collections
-
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
