@@ -181,8 +181,10 @@ class LandmarkMap:
             self.drift.step(pose)
         return self.frame_no
 
-    def new(self, key, pose, alpha: float, t: float) -> Landmark:
-        lm = Landmark(self._next, key, pose, alpha, self.frame_no, t)
+    def new(self, key, pose, alpha: float, t: float, frame: int | None = None) -> Landmark:
+        """A landmark of one bearing alpha (rad) taken at pose, at time t (s), in this frame
+        (or in `frame`, an earlier one's number)."""
+        lm = Landmark(self._next, key, pose, alpha, self.frame_no if frame is None else frame, t)
         self.items[lm.id] = lm
         self._next += 1
         return lm
@@ -271,13 +273,10 @@ class LandmarkMap:
         keep[rows] = False
         order = [int(k) for k in sorted(rows, key=lambda k: lm.frames[k])]
         k0 = order[0]
-        out = Landmark(self._next, lm.key, lm.poses[k0], lm.alpha[k0], int(lm.frames[k0]),
-                       lm.last_seen)
-        self._next += 1
+        out = self.new(lm.key, lm.poses[k0], lm.alpha[k0], lm.last_seen, int(lm.frames[k0]))
         for k in order[1:]:
             out.add(lm.poses[k], lm.alpha[k], int(lm.frames[k]))
         out.confirmed, out.last_seen = lm.confirmed, lm.last_seen
-        self.items[out.id] = out
         m = int(keep.sum())
         lm.poses[:m], lm.alpha[:m], lm.frames[:m] = (lm.poses[:lm.n][keep], lm.alpha[:lm.n][keep],
                                                      lm.frames[:lm.n][keep])
