@@ -4,9 +4,16 @@ The Python API (docs/architecture.md): `run_episode(scenario, ...)` runs one epi
 returns its record; `Episode(scenario, ...)` steps one yourself; `make_env(scenario, ...)`
 is the same episode as a dm_env environment through dm_control; `load_scenario(path)`
 reads and checks a scenario file. Imported on first use, so `import beaconbot` is cheap.
+
+Importing beaconbot first pins numpy's and OpenBLAS's kernels to one level on every x86-64
+CPU, so that one seed gives the same bytes on any of them (`beaconbot.kernels`).
 """
 
 from __future__ import annotations
+
+from beaconbot import kernels as _kernels
+
+_kernels.pin()
 
 _API = {"run_episode": "beaconbot.episode.loop", "Episode": "beaconbot.episode.loop",
         "make_env": "beaconbot.episode.env", "load_scenario": "beaconbot.config.load"}

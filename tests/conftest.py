@@ -4,6 +4,7 @@ run (derandomize), so the suite's verdict is a property of the code, not of the 
 
 import os
 
+import beaconbot  # noqa: F401  (first of all: it pins numpy's kernels, beaconbot.kernels)
 from hypothesis import settings
 
 settings.register_profile("ci", derandomize=True, deadline=None)

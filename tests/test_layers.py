@@ -11,7 +11,7 @@ PKG = Path(__file__).resolve().parents[1] / "beaconbot"
 BOTTOM = {"errors", "params", "config", "geometry", "tours", "crlb", "raceline"}
 #: layer -> the layers it may import (besides itself)
 ALLOWED = {
-    "errors": set(), "params": {"errors"}, "crlb": set(), "tours": set(),
+    "kernels": set(), "errors": set(), "params": {"errors"}, "crlb": set(), "tours": set(),
     "config": {"errors"}, "geometry": {"config", "errors", "tours"},
     "raceline": {"params", "geometry", "tours", "config", "errors"},
     "reference": {"params", "errors"},
@@ -24,7 +24,7 @@ ALLOWED = {
     "io": BOTTOM | {"sensors", "sim", "episode"},
     "studies": BOTTOM | {"reference", "sensors", "sim", "onboard", "tasks", "faults",
                          "episode", "io"},
-    "commands": None, "cli": None, "__init__": {"episode", "config"},   # None: anything
+    "commands": None, "cli": None, "__init__": {"episode", "config", "kernels"},   # None: anything
 }
 
 

@@ -3,7 +3,8 @@
 A refactor proves itself by leaving these unchanged. `python tests/golden/capture.py
 --write` records them into `tests/golden/digests.json` (with the Python, numpy, scipy and
 MuJoCo versions they were taken on: bit-identity is a property of one build of the
-libraries); `tests/test_golden.py` runs the same cases and compares. Every case goes
+libraries, with numpy's and OpenBLAS's kernels pinned to one level by `beaconbot.kernels`
+on any x86-64 CPU); `tests/test_golden.py` runs the same cases and compares. Every case goes
 through the command line in-process (`beaconbot.cli.main`), as a user runs it, so the
 digests cover loading, the closed loop and the writers together.
 
@@ -32,6 +33,8 @@ import platform
 import sys
 import tempfile
 from pathlib import Path
+
+import beaconbot  # noqa: F401  (before numpy: it pins numpy's kernels, beaconbot.kernels)
 
 ROOT = Path(__file__).resolve().parents[2]
 DIGESTS = Path(__file__).with_name("digests.json")
