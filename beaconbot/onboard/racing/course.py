@@ -11,7 +11,10 @@ goals whose beacons it knows.
 Beliefs, from the robot's own evidence:
 - a touch is believed done when the hull's front has reached the target's estimate
   (within its uncertainty), and undone when the beacon is seen lit again later (the
-  judges put out a touched beacon): the robot never waits for the lamp to go dark;
+  judges put out a touched beacon): the robot never waits for the lamp to go dark --
+  but for a beacon whose touch the lamp refuted so once (`refuted`: its estimate was
+  short, a range that driving straight at it does not correct), whose touch is then
+  believed only when its lamp goes dark in view, or the next stage's beacons show;
 - a gate or a loop is passed when O' crosses its segment (the gate's posts, or the ray
   outside a post), by odometry;
 - where only the current stage is lit (beacon, gates), a lit beacon seen tells the
@@ -79,6 +82,8 @@ class RaceCourse:
         self.stage = 0
         self.touched: set = set()
         self.touched_at: dict = {}
+        #: beacons believed touched from their estimate whose lamp was seen lit after
+        self.refuted: set = set()
         self.gate_sense: dict = {}            # goal index -> sense it is crossed in
         self._side = None                     # side of the next segment O' was on
         self.changed = False                  # a goal was done (or undone) this step
@@ -117,7 +122,8 @@ class RaceCourse:
             return
         if g.kind == "touch":
             i = g.beacons[0]
-            if self.reached(i, seen, pose) or (seen.in_view[i] and seen.missed[i] >= DARK_FRAMES):
+            if ((i not in self.refuted and self.reached(i, seen, pose))
+                    or (seen.in_view[i] and seen.missed[i] >= DARK_FRAMES)):
                 self._done_touch(t, i)
         elif self._crossed(pose, *self._segment(g, seen)):
             self._done_pass()
@@ -146,6 +152,7 @@ class RaceCourse:
         for i in list(self.touched):
             if seen.last_seen[i] > self.touched_at[i] + RECENT:
                 self.touched.discard(i)
+                self.refuted.add(i)
                 self.changed = True
                 self._undo(i)
 
@@ -167,9 +174,12 @@ class RaceCourse:
         stages = self.sc.stages
         for k in range(self.stage, j):       # stages skipped: done
             for i in stages[k].beacons:
-                if len(stages[k].beacons) == 1:
+                if len(stages[k].beacons) == 1 and i not in self.touched:
+                    # touched now, as far as the robot knows (a time kept from a touch
+                    # refuted earlier would undo this one at once, and the stage would
+                    # flip back and forth each step)
                     self.touched.add(i)
-                    self.touched_at.setdefault(i, t)
+                    self.touched_at[i] = t
         self.stage = j
         self._side = None
         self.changed = True
