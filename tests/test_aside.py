@@ -48,6 +48,28 @@ def test_the_worker_gives_the_record_of_an_in_process_bank(name, change):
     _same_records(sc)
 
 
+@pytest.mark.parametrize("batch", [1, 7])
+def test_any_batch_of_updates_to_a_message_gives_the_same_record(batch, monkeypatch):
+    """Updates go to the worker AsideFilters.BATCH to a message; a run whose updates
+    are not a whole number of batches, a batch of one, and a record taken mid-run (the
+    updates not yet sent sent then) give the in-process bank's rows."""
+    from beaconbot.episode.loop import Episode
+    from beaconbot.onboard.estimation.aside import AsideFilters
+    monkeypatch.setattr(AsideFilters, "BATCH", batch)
+    sc = dataclasses.replace(load_scenario(SCENARIOS_DIR / "fig6-spin.toml"), duration=3.1)
+    _same_records(sc)
+    ep = Episode(sc, filters=FILTERS, filters_aside=True)
+    for _ in range(150):
+        ep.step()
+    mid = ep.record()
+    ep.task.close()
+    here = Episode(sc, filters=FILTERS)
+    for _ in range(150):
+        here.step()
+    assert np.array_equal(mid.estimates.array(), here.record().estimates.array(),
+                          equal_nan=True)
+
+
 @episode_settings("BEACONBOT_ASIDE_EXAMPLES", 6)
 @given(doc=valid_scenarios(tasks=("beacon", "gates", "heap", "estimate"), max_duration=2.0))
 def test_generated_scenarios_give_the_same_record_with_the_worker(doc):

@@ -31,15 +31,20 @@ from multiprocessing.connection import Connection
 
 class AsideFilters:
     """The record's filters in a worker process (see the module docstring): the robot's
-    bank `open`s it and `send`s each update's inputs; the record `take`s the rows that
-    are ready (one list of rows per update, in order) and at the end `finish`es (every
-    row, and the filters' rejected bearings)."""
+    bank `open`s it and `send`s each update's inputs (BATCH to a message); the record
+    `take`s the rows that are ready (one list of rows per update, in order) and at the
+    end `finish`es (every row, and the filters' rejected bearings)."""
+
+    #: updates sent to the worker in one message: one pickling and one write for several
+    #: (the record joins their rows when they come; it needs them all only at the end)
+    BATCH = 10
 
     def __init__(self):
         self.names: tuple[str, ...] = ()
         self._conn: Connection | None = None
         self._proc: subprocess.Popen | None = None
         self._sent = self._got = 0
+        self._steps: list = []          # updates not yet sent
 
     @property
     def opened(self) -> bool:
@@ -68,17 +73,27 @@ class AsideFilters:
         self.names = tuple(names)
 
     def send(self, step: tuple) -> None:
-        """One update's inputs (`FilterBank._inputs`)."""
-        self._conn.send(("step", step))
-        self._sent += 1
+        """One update's inputs (`FilterBank._inputs`), sent with the next BATCH-1."""
+        self._steps.append(step)
+        if len(self._steps) >= self.BATCH:
+            self._flush()
+
+    def _flush(self) -> None:
+        if self._steps:
+            self._conn.send(("steps", self._steps))
+            self._sent += len(self._steps)
+            self._steps = []
 
     def take(self, wait: bool = False) -> list[list]:
-        """The rows of the updates done since the last take, one list per update (wait:
-        every update sent)."""
+        """The rows of the updates done since the last take, one list per update, in
+        order (wait: of every update so far, those not yet sent sent first)."""
+        if wait:
+            self._flush()
         out = []
         while self._got < self._sent and (wait or self._conn.poll()):
-            out.append(self._recv("rows"))
-            self._got += 1
+            rows = self._recv("rows")
+            out.extend(rows)
+            self._got += len(rows)
         return out
 
     def finish(self) -> tuple[list[list], dict]:
@@ -127,8 +142,8 @@ def serve(conn: Connection) -> None:
         try:
             if what == "open":
                 bank = FilterBank(**value)
-            elif what == "step":
-                conn.send(("rows", bank.apply(*value)))
+            elif what == "steps":
+                conn.send(("rows", [bank.apply(*step) for step in value]))
             elif what == "report":
                 conn.send(("report", bank.report()["rejected"]))
             else:
