@@ -219,3 +219,30 @@ def test_autopilot_flag_wins(tmp_path):
     assert with_autopilot(sc, None) is sc
     with pytest.raises(BeaconbotError, match="--autopilot"):
         with_autopilot(sc, "nonesuch")
+
+
+@given(st.floats(0.0, 2.0), st.floats(-1.0, 1.0), st.floats(-math.pi, math.pi),
+       st.booleans())
+@settings(max_examples=40, deadline=None)
+def test_an_arc_of_no_turn_is_a_line(length, py, th, no_length):
+    """An arc of no turn (or of no length) is the line `advance` takes it for: its swept
+    clearance, O' distance and samples are the line's, finite (once a ZeroDivisionError
+    that ended a racer's run: anonymous snake, layout 24)."""
+    from beaconbot.geometry import Footprint
+    from beaconbot.raceline.path import seg_distance
+    hull = Footprint(-0.19, 0.055, 0.1205)
+    arc = Seg(ARC, 0.0, 0.7) if no_length else Seg(ARC, length, 0.0)
+    line = Seg(LINE, arc.length, 0.0)
+    pose, posts = (0.1, -0.2, th), np.array([[0.5, py], [1.5, -py], [-0.3, 0.2]])
+    got = seg_clearance(pose, arc, posts, hull, 1.0)
+    assert np.all(np.isfinite(got))
+    assert np.array_equal(got, seg_clearance(pose, line, posts, hull, 1.0))
+    assert seg_distance(pose, arc, posts.tolist()) == seg_distance(pose, line, posts.tolist())
+    a, b = Path(pose, [arc]).sample(0.02, 0.05), Path(pose, [line]).sample(0.02, 0.05)
+    assert np.all(np.isfinite(a.x)) and np.allclose(a.x[-1], b.x[-1]) and np.allclose(a.y[-1], b.y[-1])
+
+
+def test_the_racer_completes_the_layout_that_once_raised():
+    from beaconbot.studies.racing import run_one
+    r = run_one("snake", False, "racer", 24)
+    assert r["collisions"] == 0

@@ -97,7 +97,7 @@ class Path:
                 s = np.arange(1, n + 1) * (seg.length / n)
                 k = seg.kappa
                 th = p[2] + k * s
-                if seg.kind == LINE:
+                if seg.kind == LINE or k == 0.0:    # (an arc of no turn: a line, as `advance`)
                     x, y = p[0] + s * math.cos(p[2]), p[1] + s * math.sin(p[2])
                 else:
                     x = p[0] + (np.sin(th) - math.sin(p[2])) / k
@@ -125,7 +125,7 @@ def seg_distance(pose, seg: Seg, pts) -> list[float]:
     x, y, th = pose
     if seg.kind == SPIN or seg.length <= 0.0:
         return [math.hypot(px - x, py - y) for px, py in pts]
-    if seg.kind == LINE:
+    if seg.kind == LINE or seg.kappa == 0.0:     # (an arc of no turn: a line, as `advance`)
         c, s, L = math.cos(th), math.sin(th), seg.length
         out = []
         for px, py in pts:
