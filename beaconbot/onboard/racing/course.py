@@ -82,7 +82,7 @@ class RaceCourse:
         self.stage = 0
         self.touched: set = set()
         self.touched_at: dict = {}
-        #: beacons believed touched from their estimate whose lamp was seen lit after
+        #: beacons whose believed touch their lamp, seen lit after it, refuted
         self.refuted: set = set()
         self.gate_sense: dict = {}            # goal index -> sense it is crossed in
         self._side = None                     # side of the next segment O' was on
