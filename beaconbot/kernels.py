@@ -13,8 +13,11 @@ OpenBLAS on its AVX2 kernels (MuJoCo and the C library's math gave the same bits
 So `pin()`, run when `beaconbot` is imported and before it imports numpy, asks for that
 AVX2 level on any x86-64 Linux CPU with AVX2 and FMA: `OPENBLAS_CORETYPE=Haswell`, and
 on a CPU with AVX-512 `NPY_DISABLE_CPU_FEATURES=X86_V4` (numpy 2.4's name for its
-AVX-512 code; an older numpy keeps its own). The cost is small: beaconbot's arrays are a
-few rows (a Monte Carlo's large ones lose AVX-512's width on a few functions).
+AVX-512 code; an older numpy keeps its own). The cost, measured on that Xeon: none seen
+in a closed-loop run (`beaconbot run` of fig6-spin, 300 s less 30 s: 131-147 us a control
+step pinned, 141-145 native), whose arrays are a few rows; about 13 % on a Monte Carlo's
+large arrays (`beaconbot montecarlo` of fig6-spin, 10,000 runs: 14.5-15.3 s pinned,
+13.0-13.2 s native).
 
 A variable the user set is left as it is; `BEACONBOT_NATIVE_KERNELS=1` skips the pin (each
 CPU's fastest kernels, and its own last bits). Where numpy was imported before beaconbot
