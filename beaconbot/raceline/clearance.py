@@ -17,7 +17,7 @@ import numpy as np
 
 from beaconbot.config.arena import BEACON_RADIUS
 from beaconbot.geometry import Footprint
-from beaconbot.raceline.path import ARC, LINE, SPIN, Path, Samples, Seg, advance
+from beaconbot.raceline.path import ARC, SPIN, Path, Samples, Seg, advance
 
 #: sampling of a path for the clearance test: m along it, rad through a turn in place
 SAMPLE_DS, SAMPLE_DTH = 0.02, 0.05
@@ -44,8 +44,7 @@ def seg_clearance(pose, seg: Seg, posts, hull: Footprint, reach: float) -> np.nd
     x, y, th = pose
     c, s = math.cos(th), math.sin(th)
     dx, dy = posts[:, 0] - x, posts[:, 1] - y
-    if seg.kind == LINE or (seg.kind == ARC and seg.kappa == 0.0):
-        # (an arc of no turn or of no length is a line, as `path.advance` moves along it)
+    if seg.straight:
         bx, by = c * dx + s * dy, -s * dx + c * dy
         ex = np.maximum(np.maximum(hull.x_min - bx, bx - (seg.length + hull.x_max)), 0.0)
         ey = np.maximum(np.abs(by) - hull.half_width, 0.0)

@@ -37,17 +37,21 @@ class Seg:
         """1/m, signed (left positive); 0 for lines and spins."""
         return self.turn / self.length if self.kind == ARC and self.length > 0 else 0.0
 
+    @property
+    def straight(self) -> bool:
+        """O' moves along a line: a line, or an arc of no turn or of no length (what every
+        function on segments takes for a line; a spin is not)."""
+        return self.kind == LINE or (self.kind == ARC and self.kappa == 0.0)
+
 
 def advance(pose, seg: Seg, s: float) -> tuple[float, float, float]:
     """The pose s into seg: s in m along lines and arcs, a fraction in [0, 1] of a spin."""
     x, y, th = pose
-    if seg.kind == LINE:
+    if seg.straight:
         return x + s * math.cos(th), y + s * math.sin(th), th
     if seg.kind == SPIN:
         return x, y, th + s * seg.turn
     k = seg.kappa
-    if k == 0.0:                           # an arc of no turn (or no length): a line
-        return x + s * math.cos(th), y + s * math.sin(th), th
     th1 = th + k * s
     return x + (math.sin(th1) - math.sin(th)) / k, y - (math.cos(th1) - math.cos(th)) / k, th1
 
@@ -97,7 +101,7 @@ class Path:
                 s = np.arange(1, n + 1) * (seg.length / n)
                 k = seg.kappa
                 th = p[2] + k * s
-                if seg.kind == LINE or k == 0.0:    # (an arc of no turn: a line, as `advance`)
+                if seg.straight:
                     x, y = p[0] + s * math.cos(p[2]), p[1] + s * math.sin(p[2])
                 else:
                     x = p[0] + (np.sin(th) - math.sin(p[2])) / k
@@ -125,7 +129,7 @@ def seg_distance(pose, seg: Seg, pts) -> list[float]:
     x, y, th = pose
     if seg.kind == SPIN or seg.length <= 0.0:
         return [math.hypot(px - x, py - y) for px, py in pts]
-    if seg.kind == LINE or seg.kappa == 0.0:     # (an arc of no turn: a line, as `advance`)
+    if seg.straight:
         c, s, L = math.cos(th), math.sin(th), seg.length
         out = []
         for px, py in pts:
