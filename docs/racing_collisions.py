@@ -2,8 +2,8 @@
 
     python docs/racing_collisions.py [docs/racing/race.csv]
 
-Replays every run of the study with a collision (the same layout, autopilot and seed: the
-same run) and, at each collision, looks at the hit beacon's lamp: "lit" (the camera could
+Replays every run of the study with a collision (`studies.racing.race_scenario`: the
+same layout, autopilot and seed, so the same run) and, at each collision, looks at the hit beacon's lamp: "lit" (the camera could
 see it), "seen" (dark, but lit earlier: a beacon touched or a gate passed), or
 "never-lit" (dark since the start: a later stage's beacon, which the camera cannot see).
 Prints one line per run: task, identities, autopilot, seed, collisions, then each
@@ -14,22 +14,20 @@ from __future__ import annotations
 
 import csv
 import sys
-from dataclasses import replace
 from pathlib import Path
 
 import beaconbot  # noqa: F401  (first: it pins numpy's kernels)
 import numpy as np
 
 from beaconbot.episode.loop import Episode
-from beaconbot.studies.layouts import random_layout
+from beaconbot.studies.racing import race_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
 def hit_posts(task: str, identities: bool, autopilot: str, seed: int) -> list[str]:
     """The kind of each post the run hit, in order."""
-    sc = random_layout(task, seed, camera=None if identities else {"identities": False})
-    sc = replace(sc, control={**sc.control, "autopilot": autopilot})
+    sc = race_scenario(task, identities, autopilot, seed)
     ep = Episode(sc, filters=())
     t, ever, seen, out = ep.task, np.zeros(len(sc.beacons), bool), 0, []
     running = True

@@ -35,13 +35,9 @@ def _probe(env_extra: dict, first: str = "import beaconbot") -> dict:
     return json.loads(out.strip().splitlines()[-1])
 
 
-def _flags() -> set[str]:
-    return kernels._cpu_flags()
-
-
 def test_importing_beaconbot_first_pins_the_kernels_where_the_cpu_has_faster_ones():
     got = _probe({})
-    flags = _flags()
+    flags = kernels._cpu_flags()
     if not kernels.AVX2 <= flags:
         assert got["core"] is None and not got["ok"] and "as found" in got["state"]["numpy"]
         return
@@ -55,7 +51,7 @@ def test_importing_beaconbot_first_pins_the_kernels_where_the_cpu_has_faster_one
 def test_a_variable_the_user_set_is_kept():
     got = _probe({"OPENBLAS_CORETYPE": "Zen"})
     assert got["core"] == "Zen"
-    if kernels.AVX2 <= _flags():
+    if kernels.AVX2 <= kernels._cpu_flags():
         assert "the user's" in got["state"]["openblas"] and not got["ok"]
 
 

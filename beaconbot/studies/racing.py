@@ -25,13 +25,18 @@ def case_name(task: str, identities: bool) -> str:
     return task if identities else f"{task} (anonymous)"
 
 
+def race_scenario(task: str, identities: bool, autopilot: str, seed: int):
+    """The scenario of one episode of the study: the layout `seed` of `task`, the camera's
+    identities on or off, driven by `autopilot`."""
+    from beaconbot.studies.layouts import random_layout
+    sc = random_layout(task, seed, camera=None if identities else {"identities": False})
+    return replace(sc, control={**sc.control, "autopilot": autopilot})
+
+
 def run_one(task: str, identities: bool, autopilot: str, seed: int) -> dict:
     """One episode: the layout `seed` of `task`, driven by `autopilot`."""
     from beaconbot.episode.loop import run_episode
-    from beaconbot.studies.layouts import random_layout
-    sc = random_layout(task, seed, camera=None if identities else {"identities": False})
-    sc = replace(sc, control={**sc.control, "autopilot": autopilot})
-    rec = run_episode(sc, filters=())
+    rec = run_episode(race_scenario(task, identities, autopilot, seed), filters=())
     s = rec.summary()
     return {"task": task, "identities": identities, "autopilot": autopilot, "seed": seed,
             "success": s["success"], "time": s["time"],
@@ -91,4 +96,4 @@ def markdown(tab: list[dict], command: str) -> str:
     return "\n".join(lines) + "\n"
 
 
-__all__ = ["CASES", "AUTOPILOTS", "COLUMNS", "run_one", "table", "markdown", "case_name"]
+__all__ = ["CASES", "AUTOPILOTS", "COLUMNS", "race_scenario", "run_one", "table", "markdown", "case_name"]
