@@ -223,14 +223,14 @@ def test_autopilot_flag_wins(tmp_path):
 
 @given(st.floats(0.0, 2.0), st.floats(-1.0, 1.0), st.floats(-math.pi, math.pi),
        st.booleans())
-@settings(max_examples=40, deadline=None)
-def test_an_arc_of_no_turn_is_a_line(length, py, th, no_length):
+@settings(max_examples=40, deadline=None,
+          suppress_health_check=[HealthCheck.function_scoped_fixture])
+def test_an_arc_of_no_turn_is_a_line(robot, length, py, th, no_length):
     """An arc of no turn (or of no length) is the line `advance` takes it for: its swept
     clearance, O' distance and samples are the line's, finite (once a ZeroDivisionError
     that ended a racer's run: anonymous snake, layout 24)."""
-    from beaconbot.geometry import Footprint
     from beaconbot.raceline.path import seg_distance
-    hull = Footprint(-0.19, 0.055, 0.1205)
+    _, hull = robot
     arc = Seg(ARC, 0.0, 0.7) if no_length else Seg(ARC, length, 0.0)
     line = Seg(LINE, arc.length, 0.0)
     pose, posts = (0.1, -0.2, th), np.array([[0.5, py], [1.5, -py], [-0.3, 0.2]])

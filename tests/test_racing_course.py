@@ -12,8 +12,6 @@
 
 from __future__ import annotations
 
-from dataclasses import replace
-
 import numpy as np
 import pytest
 
@@ -73,9 +71,6 @@ def test_the_next_stage_seen_keeps_its_stage(course_and_hull):
 
 
 def test_layout_once_stuck_on_a_refuted_touch_completes():
-    from beaconbot.episode.loop import run_episode
-    from beaconbot.studies.layouts import random_layout
-    sc = random_layout("beacon", 14)
-    sc = replace(sc, control={**sc.control, "autopilot": "racer"})
-    s = run_episode(sc, filters=()).summary()
-    assert s["success"] and s["collisions"] == 0, s["failure"]
+    from beaconbot.studies.racing import run_one
+    r = run_one("beacon", True, "racer", 14)
+    assert r["success"] and r["collisions"] == 0, r["stop_reason"]
