@@ -7,7 +7,8 @@
   out);
 - the next stage's beacon seen lit marks the stage before it done, and a time kept from
   a refuted touch does not undo that at once (the stage flipped back and forth each
-  control step).
+  control step);
+- a look counts the turn the robot made, not the one it commanded.
 """
 
 from __future__ import annotations
@@ -74,3 +75,27 @@ def test_layout_once_stuck_on_a_refuted_touch_completes():
     from beaconbot.studies.racing import run_one
     r = run_one("beacon", True, "racer", 14)
     assert r["success"] and r["collisions"] == 0, r["stop_reason"]
+
+
+def test_a_look_counts_the_turn_the_robot_made():
+    """The racer moves on for a new view after a whole turn without its goal: the turn
+    it made (odometry), not the one it commanded -- a turn rising from rest, or broken
+    off to back away, has not looked as far as its command says."""
+    import math
+
+    from beaconbot.episode.loop import Episode
+    from beaconbot.studies.racing import race_scenario
+    ep = Episode(race_scenario("beacon", True, "racer", 0), filters=())
+    racer, looked, turned, head = ep.autopilot, [], 0.0, 0.0
+    while ep.step() and ep.task.k * ep.task.dt < 5.0:
+        th = racer.odometry.pose[2]
+        d = abs(math.remainder(th - head, 2 * math.pi))
+        head = th
+        if racer.mode == "look":
+            turned += d
+            looked.append((racer._looked, turned))
+        else:
+            turned = 0.0
+    assert looked and max(a for a, _ in looked) > 1.0          # it did look round
+    # each look's count from its start is at most the turn made since
+    assert all(a <= b + 1e-9 for a, b in looked)

@@ -92,6 +92,7 @@ class Racer:
         self._aim = (math.nan,) * 6
         self._left, self._t_plan = math.inf, 0.0    # the last plan's time, and when
         self._look_goal, self._looked = None, 0.0   # the goal looked for, rad turned
+        self._heading = 0.0              # rad: the odometry heading at the last step
         self._see_from = None            # where to drive for a new view (`_move_to_see`)
         self.plans = 0
 
@@ -151,6 +152,7 @@ class Racer:
             if obs.frames or self.course.changed or self.follower.done:
                 self._plan(obs.t, seen, pose, v_now)
             v, om = self._command(seen, pose, v_now)
+        self._heading = pose[2]
         w_ref = self.drive(v, om)
         u = self.wheels.drive(w_ref, obs.wheel_speeds, self.drive.a, self.drive.alpha)
         stop = self.watchdog(obs.t, w_ref, obs.wheel_speeds)
@@ -302,7 +304,9 @@ class Racer:
             if moved is not None:
                 return moved
             v, om = self.look(pose, posts, margins, side)
-            self._looked += abs(om) * self.me.dt
+            # the turn the robot made, not the one commanded: a turn broken off for a
+            # back-off has not looked as far as its command says
+            self._looked += abs(math.remainder(pose[2] - self._heading, 2 * math.pi))
             return v, om
         v, om = self.follower(pose, v_now, self.drive.omega)
         return min(v, self._touch_cap(seen, pose)), om
