@@ -13,6 +13,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
@@ -81,8 +83,6 @@ def test_a_look_counts_the_turn_the_robot_made():
     """The racer moves on for a new view after a whole turn without its goal: the turn
     it made (odometry), not the one it commanded -- a turn rising from rest, or broken
     off to back away, has not looked as far as its command says."""
-    import math
-
     from beaconbot.episode.loop import Episode
     from beaconbot.studies.racing import race_scenario
     ep = Episode(race_scenario("beacon", True, "racer", 0), filters=())
