@@ -3,8 +3,9 @@
     python docs/racing_collisions.py [docs/racing/race.csv]
 
 Replays every run of the study with a collision (`studies.racing.race_scenario`: the
-same layout, autopilot and seed, so the same run) and, at each collision, looks at the hit beacon's lamp: "lit" (the camera could
-see it), "seen" (dark, but lit earlier: a beacon touched or a gate passed), or
+same layout, autopilot and seed, so the same run) and, at each collision, looks at the
+hit beacon's lamp: "lit" (the camera could see it), "seen" (dark, but lit earlier: a
+beacon touched or a gate passed), or
 "never-lit" (dark since the start: a later stage's beacon, which the camera cannot see).
 Prints one line per run: task, identities, autopilot, seed, collisions, then each
 collision's kind.

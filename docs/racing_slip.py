@@ -5,9 +5,10 @@
 Runs the racer on the seeded layouts (`studies.racing.race_scenario`, identities on) and,
 every 0.2 s (a camera frame at 5 Hz), compares the odometry's heading change over the
 window with the true one. Prints the rms of that error by how far the window turned,
-with the window's mean speed, and the fit behind docs/racing.md's figure: about
-0.09 s/m times the turn (rad) times the speed (m/s), the wheels slipping sideways in a
-turn at speed (the encoders do not see it); a turn in place adds little.
+with the window's mean speed, and that rms over turn times speed -- docs/racing.md's
+figure: about 0.1 s/m on turns of 0.05-0.5 rad at 0.7-0.9 m/s, more on slow sharp
+turns, the wheels slipping sideways in a turn at speed (the encoders do not see it); a
+turn in place adds little.
 """
 
 from __future__ import annotations

@@ -239,7 +239,8 @@ def test_an_arc_of_no_turn_is_a_line(robot, length, py, th, no_length):
     assert np.array_equal(got, seg_clearance(pose, line, posts, hull, 1.0))
     assert seg_distance(pose, arc, posts.tolist()) == seg_distance(pose, line, posts.tolist())
     a, b = Path(pose, [arc]).sample(0.02, 0.05), Path(pose, [line]).sample(0.02, 0.05)
-    assert np.all(np.isfinite(a.x)) and np.allclose(a.x[-1], b.x[-1]) and np.allclose(a.y[-1], b.y[-1])
+    assert np.all(np.isfinite(a.x))
+    assert np.allclose(a.x[-1], b.x[-1]) and np.allclose(a.y[-1], b.y[-1])
 
 
 def test_the_racer_completes_the_layout_that_once_raised():

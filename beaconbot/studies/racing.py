@@ -96,4 +96,5 @@ def markdown(tab: list[dict], command: str) -> str:
     return "\n".join(lines) + "\n"
 
 
-__all__ = ["CASES", "AUTOPILOTS", "COLUMNS", "race_scenario", "run_one", "table", "markdown", "case_name"]
+__all__ = ["CASES", "AUTOPILOTS", "COLUMNS", "race_scenario", "run_one", "table", "markdown",
+           "case_name"]
