@@ -331,3 +331,32 @@ def test_bank_waves_keep_each_beacons_bearings_in_order():
     assert [[k for k, _ in w] for w in waves] == [[0, 1], [4], [3], [5]]
     for w in waves:
         assert len({m.beacon for _, m in w}) == len(w) and len({m.t for _, m in w}) == 1
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.floats(-3.2, 3.2), st.floats(1e-4, 20.0), st.floats(1e-8, 4.0), st.floats(-0.99, 0.99),
+       st.floats(-math.pi, math.pi), st.floats(-1.0, 1.0), st.floats(-1.0, 1.0),
+       st.floats(-2.0, 2.0), st.sampled_from([None, 3.0]), st.sampled_from([0.0, 0.2]))
+def test_mpekf_one_row_equals_its_rows_in_a_stack(beta, rho, var, corr, th, ux, uy, z, gate,
+                                                  d):
+    """The modified-polar EKF's one-row arithmetic (a bank's beacon: `_predict_one`,
+    `_apply_one`, the one-row admit, mean and covariance, in plain floats) gives the same
+    numbers, bit for bit, as the numpy passes on that row inside a stack of two."""
+    from beaconbot.onboard.estimation.filters import MPEKFBatch
+
+    cam = CameraGeometry(offset_d=d, fov_deg=90)
+    one = MPEKFBatch([1.0, 0.0], np.eye(2), cam, gate_nis=gate)
+    two = MPEKFBatch([[1.0, 0.0], [2.0, 0.5]], np.stack([np.eye(2)] * 2), cam, gate_nis=gate)
+    sd_b = math.sqrt(var)
+    Q = np.array([[var, corr * sd_b * 0.3 * rho], [corr * sd_b * 0.3 * rho, (0.3 * rho) ** 2]])
+    one.q, one.Q = np.array([[beta, rho]]), Q[None].copy()
+    two.q, two.Q = np.array([[beta, rho], [0.1, 0.5]]), np.stack([Q, np.eye(2) * 0.01])
+    c, s = math.cos(th), math.sin(th)
+    phi, u = np.array([[c, s], [-s, c]]), np.array([ux, uy])
+    for f in (one, two):
+        f.predict_transition(phi, u)
+    assert np.array_equal(one.q, two.q[:1]) and np.array_equal(one.Q, two.Q[:1])
+    assert np.array_equal(one.mean, two.mean[:1]) and np.array_equal(one.cov, two.cov[:1])
+    ok1, ok2 = one.update(z, 0.01), two.update(np.array([z, 0.1]), 0.01)
+    assert ok1[0] == ok2[0]
+    assert np.array_equal(one.q, two.q[:1]) and np.array_equal(one.Q, two.Q[:1])

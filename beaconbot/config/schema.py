@@ -85,6 +85,9 @@ class MotionConfig:
 
     def omega(self, t):
         """omega(t) = amplitude * cos(frequency * t) (rad/s); works on arrays."""
+        if type(t) is float:      # the closed loop's every step: the C library's cos, which
+            # is numpy's too where its kernels are pinned (beaconbot.kernels)
+            return self.omega_amplitude * math.cos(self.omega_frequency * t)
         import numpy as np
 
         return self.omega_amplitude * np.cos(self.omega_frequency * np.asarray(t, float))

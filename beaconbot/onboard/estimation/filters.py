@@ -21,10 +21,11 @@ bit). The UKF needs one number.
 from __future__ import annotations
 
 import copy
+import math
 
 import numpy as np
 
-from beaconbot.geometry import CameraGeometry, wrap_angle
+from beaconbot.geometry import CameraGeometry, wrap_angle, wrap_angle_float
 from beaconbot.onboard.estimation.core import OK, REJECT_REASONS, screen, transition
 
 
@@ -151,6 +152,15 @@ class BatchFilter:
         if not sigma > 0:
             raise ValueError(f"sigma must be > 0, got {sigma!r}")
         a, code = self._admit(bearing, sigma, present)
+        if code.shape[0] == 1:         # one row (a bank's beacon): the same counts, less work
+            c = int(code[0])
+            if c == OK:
+                self.accepted += 1
+                self._apply(a, sigma, code == OK)
+                return np.ones(1, bool)
+            if c >= 0:
+                self.rejected[REJECT_REASONS[c]] += 1
+            return np.zeros(1, bool)
         for i, r in enumerate(REJECT_REASONS):
             self.rejected[r] += int(np.count_nonzero(code == i))
         ok = code == OK
@@ -163,6 +173,8 @@ class BatchFilter:
         """(a, code): the bearings per row with every bad one set to 0 (never feed a bad
         number into arithmetic, even masked), and each row's code -- OK, the index of its
         reject reason (screen's, or 3: gated on its NIS), -2 not a measurement."""
+        if self.n == 1 and present is None and np.size(bearing) == 1:
+            return self._admit_one(float(np.reshape(bearing, -1)[0]), sigma)
         a = np.broadcast_to(np.asarray(bearing, float), (self.n,)).copy()
         code = screen(a, self.camera, present)
         ok = code == OK
@@ -171,6 +183,25 @@ class BatchFilter:
             nu, S = self._innovation(a, sigma)
             code[ok & (nu * nu / S > self.gate_nis)] = 3
         return a, code
+
+    def _admit_one(self, a: float, sigma: float):
+        """`_admit` of one row's bearing a (rad) without the numpy passes of `screen` (the
+        same tests in plain floats); the gate's innovation is the filter's own."""
+        cam = self.camera
+        if not math.isfinite(a):
+            code = 0
+        elif cam.pinhole and abs(a) > math.pi / 2:
+            code = 1
+        elif abs(a) > cam.half_fov + 1e-12:
+            code = 2
+        else:
+            code = OK
+        arr = np.array([a if code == OK else 0.0])
+        if code == OK and self.gate_nis is not None:
+            nu, S = self._innovation(arr, sigma)
+            if nu[0] * nu[0] / S[0] > self.gate_nis:
+                code = 3
+        return arr, np.array([code])
 
     def nees(self, truth) -> np.ndarray:
         """Normalised estimation error squared e^T P^-1 e per run, truth (N, 2) or (2,)."""
@@ -354,14 +385,22 @@ class MPEKFBatch(BatchFilter):
         return self.q.shape[0]
 
     def _cart_jac(self):
+        if self.q.shape[0] == 1:        # one row: plain floats, the same numbers
+            b, rho = self.q[0].tolist()
+            c, s, r2 = math.cos(b), math.sin(b), rho * rho
+            return np.array([[[-s / rho, -c / r2], [c / rho, -s / r2]]])
         b, rho = self.q[:, 0], self.q[:, 1]
         c, s = np.cos(b), np.sin(b)
         return _mat2(-s / rho, -c / rho ** 2, c / rho, -s / rho ** 2)
 
     @property
     def mean(self):
+        d = self.camera.offset_d
+        if self.q.shape[0] == 1 and np.ndim(d) == 0:     # one row: plain floats, the same
+            b, rho = self.q[0].tolist()
+            return np.array([[math.cos(b) / rho - float(d), math.sin(b) / rho]])
         b, rho = self.q[:, 0], self.q[:, 1]
-        return _cols(np.cos(b) / rho - self.camera.offset_d, np.sin(b) / rho)
+        return _cols(np.cos(b) / rho - d, np.sin(b) / rho)
 
     @property
     def cov(self):
@@ -370,6 +409,8 @@ class MPEKFBatch(BatchFilter):
 
     def _predict(self, phi, u):
         d = self.camera.offset_d
+        if self.q.shape[0] == 1 and np.ndim(d) == 0 and phi.size == 4 and u.size == 2:
+            return self._predict_one(phi.reshape(4).tolist(), u.reshape(2).tolist(), float(d))
         b, rho = self.q[:, 0], self.q[:, 1]
         c, s = np.cos(b), np.sin(b)
         phi = np.broadcast_to(phi, (self.n, 2, 2))
@@ -396,10 +437,37 @@ class MPEKFBatch(BatchFilter):
         self.q = _cols(np.arctan2(wy, wx), rho / nw)
         self.Q = _sym(F @ self.Q @ np.swapaxes(F, -1, -2))
 
+    def _predict_one(self, phi: list, u: list, d: float) -> None:
+        """`_predict` of a one-row filter (a bank's beacon, every bearing) in plain floats:
+        the same numbers bit for bit -- each element's sums in the order the numpy passes
+        take them (tests/test_estimation.py compares the two on random states) -- at a
+        fifth of the cost; the covariance's products stay numpy's matmul, whose kernels
+        round their sums their own way. phi: Phi's four entries by rows, u (2,) m."""
+        p00, p01, p10, p11 = phi
+        b, rho = self.q[0].tolist()
+        c, s = math.cos(b), math.sin(b)
+        off0 = (u[0] + d) - (p00 * d + p01 * 0.0)      # u + (d, 0) - Phi (d, 0)
+        off1 = (u[1] + 0.0) - (p10 * d + p11 * 0.0)
+        w0, w1 = (p00 * c + p01 * s) + rho * off0, (p10 * c + p11 * s) + rho * off1
+        dwb0, dwb1 = p00 * -s + p01 * c, p10 * -s + p11 * c
+        nw2 = w0 * w0 + w1 * w1
+        nw = math.sqrt(nw2)
+        db0, db1 = -w1 / nw2, w0 / nw2
+        k = nw2 * nw
+        dr0, dr1 = -rho * w0 / k, -rho * w1 / k
+        F = np.array([[[db0 * dwb0 + db1 * dwb1, db0 * off0 + db1 * off1],
+                       [dr0 * dwb0 + dr1 * dwb1, 1.0 / nw + (dr0 * off0 + dr1 * off1)]]])
+        self.q = np.array([[math.atan2(w1, w0), rho / nw]])
+        self.Q = _sym(F @ self.Q @ np.swapaxes(F, -1, -2))
+
     def _innovation(self, a, sigma):
         return wrap_angle(a - self.q[:, 0]), self.Q[:, 0, 0] + sigma ** 2
 
     def _apply(self, a, sigma, m):
+        if self.q.shape[0] == 1:
+            if m[0]:
+                self._apply_one(float(a[0]), sigma)
+            return
         nu = wrap_angle(a - self.q[:, 0])
         S = self.Q[:, 0, 0] + sigma ** 2
         K = self.Q[:, :, 0] / S[:, None]
@@ -410,6 +478,20 @@ class MPEKFBatch(BatchFilter):
         Q = IKH @ self.Q @ np.swapaxes(IKH, -1, -2) + sigma ** 2 * K[:, :, None] * K[:, None, :]
         self.q = np.where(m[:, None], q, self.q)
         self.Q = np.where(m[:, None, None], _sym(Q), self.Q)
+
+    def _apply_one(self, a: float, sigma: float) -> None:
+        """`_apply` of a one-row filter's accepted bearing a (rad) in plain floats, the same
+        numbers bit for bit (as `_predict_one`; the covariance's products numpy's)."""
+        (q0, q1), ((Q00, _), (Q10, _)) = self.q[0].tolist(), self.Q[0].tolist()
+        nu = wrap_angle_float(a - q0)
+        S = Q00 + sigma ** 2
+        K0, K1 = Q00 / S, Q10 / S
+        q = np.array([[wrap_angle_float(q0 + K0 * nu), max(q1 + K1 * nu, self.RHO_MIN)]])
+        IKH = np.array([[[1.0 - K0 * 1.0, 0.0 - K0 * 0.0], [0.0 - K1 * 1.0, 1.0 - K1 * 0.0]]])
+        s2 = sigma ** 2
+        KK = np.array([[[s2 * K0 * K0, s2 * K0 * K1], [s2 * K1 * K0, s2 * K1 * K1]]])
+        self.q = q
+        self.Q = _sym(IKH @ self.Q @ np.swapaxes(IKH, -1, -2) + KK)
 
 
 def make_batch_filter(name: str, mean, cov, camera: CameraGeometry, **opts) -> BatchFilter:
