@@ -134,3 +134,41 @@ def test_trajectory_csv_is_written_from_blocks():
     assert lines[0].split(",")[0] == "t" and len(lines) == len(rec.traj) + 1
     assert [float(v) for v in lines[-1].split(",")] == rec.traj[-1].tolist()
     assert math.isclose(float(lines[1].split(",")[0]), 0.0)
+
+
+def test_the_trajectory_worker_writes_the_bytes_of_formatting_here(tmp_path):
+    """trajectory.csv's worker process (`io.trajectory_worker`) writes, after the header
+    its caller wrote, the text `format_block` makes of every block sent -- odd floats
+    (NaN, infinities, -0.0, subnormals) among them, and blocks of any size."""
+    from beaconbot.io.files import atomic_open
+    from beaconbot.io.trajectory_worker import TrajectoryWorker
+
+    rng = np.random.default_rng(5)
+    w = outputs.TRAJECTORY_FORMAT.count("%")
+    blocks = [rng.normal(size=(n, w)) * 10.0 ** rng.integers(-300, 300, (n, w))
+              for n in (1, 700, 0, 4096)]
+    blocks[1][3, :6] = [np.nan, np.inf, -np.inf, -0.0, 5e-324, 0.1 + 0.2]
+    with atomic_open(tmp_path / "t.csv") as fh:
+        fh.write(outputs.TRAJECTORY_HEADER)
+        worker = TrajectoryWorker(fh, outputs.TRAJECTORY_FORMAT)
+        for b in blocks:
+            worker.write(b)
+        worker.close()
+    want = outputs.TRAJECTORY_HEADER + "".join(
+        estimate_csv.format_block(outputs.TRAJECTORY_FORMAT, b) for b in blocks)
+    assert (tmp_path / "t.csv").read_text() == want
+
+
+def test_a_run_whose_trajectory_worker_dies_fails_and_leaves_no_files(tmp_path):
+    sc = dataclasses.replace(load_scenario(ROOT / "scenarios" / "gates.toml"), duration=2.0)
+    ep = Episode(sc)
+    writer = outputs.EpisodeWriter(tmp_path, ep, world=ep.physics.world)
+    writer.BLOCK_STEPS = writer._every = 50
+    with pytest.raises(RuntimeError, match="writer process"):
+        with writer:
+            assert writer._rows is not None          # this machine has a second core
+            writer._rows._proc.kill()
+            writer._rows._proc.wait()
+            rec = ep.run(stop_flag=lambda: (writer.poll(), False)[1])
+            writer.finish(rec)
+    assert list(tmp_path.iterdir()) == []

@@ -13,13 +13,15 @@ Two ways to the same bytes:
   runs, a block of control steps at a time, and lets the episode's recorder drop the
   rows it wrote, so a one-hour run holds a few thousand steps in memory, not 360,000;
   the rerun SDK encodes and writes each block on its own threads while the simulation
-  goes on. The bearings' and estimates' tables (a row a camera frame, not a control
+  goes on, and where there is a second core trajectory.csv's rows are formatted and
+  written by a worker process (`io.trajectory_worker`, the same bytes). The bearings' and estimates' tables (a row a camera frame, not a control
   step) and summary.json are written at the end.
 """
 
 from __future__ import annotations
 
 import contextlib
+import os
 import time
 from pathlib import Path
 
@@ -35,6 +37,7 @@ from beaconbot.io.estimate_csv import (  # noqa: F401  (EstimateRecord, Measurem
     write_tables,
 )
 from beaconbot.io.files import atomic_open, atomic_write_text, strict_json
+from beaconbot.io.trajectory_worker import TrajectoryWorker
 
 #: every file `beaconbot run` may write into its --out folder (an earlier run's copies are
 #: removed before a new run starts: the folder holds one run's outputs)
@@ -98,6 +101,9 @@ class EpisodeWriter:
     #: measure what the recording costs); last_recording_s: the last run's recording_s
     RECORDING = True
     last_recording_s = 0.0
+    #: format and write trajectory.csv's rows in a worker process where there is a second
+    #: core (`io.trajectory_worker`: the same bytes; the floats' repr off the loop)
+    TRAJECTORY_ASIDE = True
 
     def __init__(self, out, episode, *, recording: bool | None = None, world=None, live=None,
                  announce=None, realtime: bool = True, keep_rows: bool = False,
@@ -119,11 +125,17 @@ class EpisodeWriter:
         self.keep_rows = keep_rows
         self.observe_tracks = observe_tracks
         self._tracks = None
+        self._rows: TrajectoryWorker | None = None     # trajectory.csv's worker, if any
 
     def __enter__(self) -> "EpisodeWriter":
         self.out.mkdir(parents=True, exist_ok=True)
         self._traj = self._stack.enter_context(atomic_open(self.out / "trajectory.csv"))
         self._traj.write(TRAJECTORY_HEADER)
+        if self.TRAJECTORY_ASIDE and (os.cpu_count() or 1) > 1:
+            try:
+                self._rows = TrajectoryWorker(self._traj, TRAJECTORY_FORMAT)
+            except OSError:
+                self._rows = None            # no worker: the rows are formatted here
         if self._want_rrd or self.live:
             self._open_recording()
         return self
@@ -146,6 +158,8 @@ class EpisodeWriter:
         self._tracks = TrackObserver.of(self.episode) if self.observe_tracks else None
 
     def __exit__(self, *exc) -> None:
+        if self._rows is not None and exc[0] is not None:
+            self._rows.abort()
         try:
             self._rrd_stack.__exit__(*exc)
         finally:
@@ -185,8 +199,11 @@ class EpisodeWriter:
             return
         traj = w["traj"]
         rows = traj[k0 - k_w:k1 - k_w]
-        for i in range(0, len(rows), BLOCK):
-            self._traj.write(format_block(TRAJECTORY_FORMAT, rows[i:i + BLOCK]))
+        if self._rows is not None:
+            self._rows.write(rows)
+        else:
+            for i in range(0, len(rows), BLOCK):
+                self._traj.write(format_block(TRAJECTORY_FORMAT, rows[i:i + BLOCK]))
         if self._rrd is None:
             return
         from beaconbot.io.recording import Steps
@@ -221,6 +238,9 @@ class EpisodeWriter:
         t0 = time.perf_counter()
         self._rrd_stack.close()              # the recording flushed and closed: part of it
         self.recording_s += time.perf_counter() - t0
+        if self._rows is not None:       # (its last rows formatted there meanwhile)
+            self._rows.close()           # every row written: the file may be renamed
+            self._rows = None
         self._stack.close()
         EpisodeWriter.last_recording_s = self.recording_s
         return summary

@@ -12,21 +12,20 @@ another's, so the worker's numbers are the in-process bank's bit for bit; the ep
 record joins the rows back in their places (`episode.record.Recorder.merge`), so the
 files are the same bytes either way (tests/test_aside.py).
 
-The worker is `python -m beaconbot.onboard.estimation.aside FD` on one end of a socket
-pair (multiprocessing's framed `Connection`), started with the bank and stopped by
-`close` (or when the run's process ends and the socket closes). It runs in a session of
-its own, so the terminal's signals reach only the run; a bank whose worker cannot be
-started runs every filter itself.
+The worker is `python -m beaconbot.onboard.estimation.aside FD` (`beaconbot.workers`: a
+socket pair, a session of its own, so the terminal's signals reach only the run),
+started with the bank and stopped by `close` (or when the run's process ends and the
+socket closes); a bank whose worker cannot be started runs every filter itself.
 """
 
 from __future__ import annotations
 
 import os
-import socket
 import subprocess
 import sys
-import traceback
 from multiprocessing.connection import Connection
+
+from beaconbot import workers
 
 
 class AsideFilters:
@@ -55,20 +54,7 @@ class AsideFilters:
         it could not be started, and the aside stays closed)."""
         if self._conn is not None:
             raise RuntimeError("AsideFilters: already open (one bank per aside)")
-        mine, theirs = socket.socketpair()
-        try:
-            # a session of its own: a Ctrl-C at the terminal interrupts the run, which
-            # then takes the worker's rows and stops it (the worker would die mid-row)
-            self._proc = subprocess.Popen(
-                [sys.executable, "-m", "beaconbot.onboard.estimation.aside",
-                 str(theirs.fileno())], pass_fds=(theirs.fileno(),),
-                stdin=subprocess.DEVNULL, start_new_session=True)
-        except OSError:
-            mine.close()
-            raise
-        finally:
-            theirs.close()
-        self._conn = Connection(mine.detach())
+        self._conn, self._proc = workers.start("beaconbot.onboard.estimation.aside")
         self._conn.send(("open", spec))
         self.names = tuple(names)
 
@@ -107,16 +93,8 @@ class AsideFilters:
         """Stop the worker."""
         if self._conn is None:
             return
-        try:
-            self._conn.send(("close", None))
-        except OSError:
-            pass
-        self._conn.close()
+        workers.stop(self._conn, self._proc)
         self._conn = None
-        try:
-            self._proc.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            self._proc.kill()
 
     def _recv(self, kind: str):
         try:
@@ -133,24 +111,20 @@ def serve(conn: Connection) -> None:
     """The worker's loop: open a bank, apply steps, report, until closed."""
     from beaconbot.onboard.estimation.bank import FilterBank
 
-    bank = None
-    while True:
-        try:
-            what, value = conn.recv()
-        except EOFError:
-            return
-        try:
-            if what == "open":
-                bank = FilterBank(**value)
-            elif what == "steps":
-                conn.send(("rows", [bank.apply(*step) for step in value]))
-            elif what == "report":
-                conn.send(("report", bank.report()["rejected"]))
-            else:
-                return
-        except Exception:          # told to the run, which raises it
-            conn.send(("error", traceback.format_exc()))
-            return
+    bank = []
+
+    def handle(what: str, value) -> bool:
+        if what == "open":
+            bank.append(FilterBank(**value))
+        elif what == "steps":
+            conn.send(("rows", [bank[0].apply(*step) for step in value]))
+        elif what == "report":
+            conn.send(("report", bank[0].report()["rejected"]))
+        else:
+            return False
+        return True
+
+    workers.serve(conn, handle)
 
 
 if __name__ == "__main__":

@@ -26,6 +26,8 @@ def _stackable(filters: list, state: str = "PREDICT_STATE",
     (with `state`: PREDICT_STATE or UPDATE_STATE), one camera (a single offset) and one
     gate that can be stacked into one filter of all their rows (lists of indices) -- as
     many as the class's STACK_FROM[op] at least, below which one at a time is faster."""
+    if len(filters) < 2:        # nothing to stack (a beacon seen alone in its frame)
+        return list(range(len(filters))), []
     alone: list[int] = []
     groups: dict[tuple, list[int]] = {}
     single: dict[tuple, bool] = {}      # key -> may stack (a bank shares one camera)

@@ -1,0 +1,68 @@
+"""Worker processes beside a run: `python -m MODULE FD [FD...]` on one end of a socket
+pair (multiprocessing's framed `Connection`: pickled messages), in a session of its own,
+so that a Ctrl-C at the terminal reaches only the run, which then finishes its files and
+stops its workers in order (a worker killed by the signal would die mid-message).
+
+Used by the record's filter worker (`onboard.estimation.aside`) and by trajectory.csv's
+writer (`io.trajectory_worker`). A worker that cannot be started raises OSError, and
+its user does the work itself.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import socket
+import subprocess
+import sys
+import traceback
+from multiprocessing.connection import Connection
+
+
+def start(module: str, *fds: int) -> tuple[Connection, subprocess.Popen]:
+    """`python -m module CONN_FD *fds` started with the other end of a socket pair (and
+    the file descriptors `fds`, inherited); returns (this end, the process)."""
+    mine, theirs = socket.socketpair()
+    try:
+        proc = subprocess.Popen(
+            [sys.executable, "-m", module, str(theirs.fileno()), *map(str, fds)],
+            pass_fds=(theirs.fileno(), *fds), stdin=subprocess.DEVNULL,
+            start_new_session=True)
+    except OSError:
+        mine.close()
+        raise
+    finally:
+        theirs.close()
+    return Connection(mine.detach()), proc
+
+
+def stop(conn: Connection, proc: subprocess.Popen, *, timeout: float = 10.0) -> None:
+    """Tell the worker to end ("close"), close the connection and wait for it (killed
+    after `timeout` s)."""
+    with contextlib.suppress(OSError):
+        conn.send(("close", None))
+    conn.close()
+    try:
+        proc.wait(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait()
+
+
+def serve(conn: Connection, handle) -> None:
+    """A worker's loop: each message (what, value) to `handle(what, value)`, until the run
+    says "close", `handle` returns False, or the run's end closes the socket; an error is
+    sent to the run as ("error", traceback), which raises it, and ends the worker."""
+    while True:
+        try:
+            what, value = conn.recv()
+        except EOFError:
+            return
+        try:
+            if what == "close" or handle(what, value) is False:
+                return
+        except Exception:
+            conn.send(("error", traceback.format_exc()))
+            return
+
+
+__all__ = ["start", "stop", "serve"]
