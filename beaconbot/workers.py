@@ -48,6 +48,40 @@ def stop(conn: Connection, proc: subprocess.Popen, *, timeout: float = 10.0) -> 
         proc.wait()
 
 
+class Worker:
+    """A worker process of `module` (started with the descriptors `fds`) and this end of
+    its connection, for a writer that sends and, at the end, asks once: `send` a message
+    (RuntimeError if the worker has died), `last(request)`: the worker's answer to its
+    last request, the worker then stopped (RuntimeError with the worker's traceback if it
+    failed). `label` names it in those errors."""
+
+    label = "a worker process"
+
+    def __init__(self, module: str, *fds: int):
+        self._conn, self._proc = start(module, *fds)
+
+    def send(self, msg) -> None:
+        try:
+            self._conn.send(msg)
+        except OSError:
+            raise RuntimeError(f"{self.label} ended unexpectedly") from None
+
+    def last(self, request):
+        try:
+            self.send(request)
+            what, value = self._conn.recv()
+        except (EOFError, OSError):
+            raise RuntimeError(f"{self.label} ended unexpectedly") from None
+        finally:
+            self.stop()
+        if what == "error":
+            raise RuntimeError(f"{self.label} failed:\n{value}")
+        return value
+
+    def stop(self) -> None:
+        stop(self._conn, self._proc)
+
+
 def serve(conn: Connection, handle) -> None:
     """A worker's loop: each message (what, value) to `handle(what, value)`, until the run
     says "close", `handle` returns False, or the run's end closes the socket; an error is
@@ -65,4 +99,4 @@ def serve(conn: Connection, handle) -> None:
             return
 
 
-__all__ = ["start", "stop", "serve"]
+__all__ = ["start", "stop", "serve", "Worker"]

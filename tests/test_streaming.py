@@ -101,6 +101,9 @@ def test_streamed_outputs_equal_those_of_the_finished_record(tmp_path, name, dur
     writer = outputs.EpisodeWriter(tmp_path / "s", ep, world=ep.physics.world)
     writer.BLOCK_STEPS = writer._every = 300
     with writer:
+        # on a second core the rows and the recording are written by worker processes
+        from beaconbot.io.recording_worker import RecordingAside
+        assert isinstance(writer._rrd, RecordingAside) == (writer._rows is not None)
         rec = ep.run(stop_flag=lambda: (writer.poll(), False)[1])
         assert rec.first_row > 0 and len(rec.traj) <= 900       # a few blocks held
         writer.finish(rec)
@@ -159,16 +162,19 @@ def test_the_trajectory_worker_writes_the_bytes_of_formatting_here(tmp_path):
     assert (tmp_path / "t.csv").read_text() == want
 
 
-def test_a_run_whose_trajectory_worker_dies_fails_and_leaves_no_files(tmp_path):
+@pytest.mark.parametrize("which", ["_rows", "_rrd"])
+def test_a_run_whose_output_worker_dies_fails_and_leaves_no_files(tmp_path, which):
+    """trajectory.csv's or the recording's worker process killed mid-run: the run fails
+    with the reason, and no file (nor a temporary one) is left in the folder."""
     sc = dataclasses.replace(load_scenario(ROOT / "scenarios" / "gates.toml"), duration=2.0)
     ep = Episode(sc)
     writer = outputs.EpisodeWriter(tmp_path, ep, world=ep.physics.world)
     writer.BLOCK_STEPS = writer._every = 50
     with pytest.raises(RuntimeError, match="writer process"):
         with writer:
-            assert writer._rows is not None          # this machine has a second core
-            writer._rows._proc.kill()
-            writer._rows._proc.wait()
+            proc = getattr(writer, which)._proc      # (this machine has a second core)
+            proc.kill()
+            proc.wait()
             rec = ep.run(stop_flag=lambda: (writer.poll(), False)[1])
             writer.finish(rec)
     assert list(tmp_path.iterdir()) == []

@@ -79,6 +79,18 @@ def write_episode(rec: EpisodeRecord, out: Path, *, extra_summary: dict | None =
     return _write_rest(rec, out, extra_summary)
 
 
+@contextlib.contextmanager
+def _aside(worker):
+    """A recording worker as a context: closed (its file renamed into place) at a normal
+    end, aborted (its file removed) on an error."""
+    try:
+        yield worker
+    except BaseException:
+        worker.abort()
+        raise
+    worker.close()
+
+
 class EpisodeWriter:
     """The files of `beaconbot run`, written while `episode` (an `episode.loop.Episode`)
     runs; see the module docstring. Use it as a context manager (leaving it on an error
@@ -104,6 +116,9 @@ class EpisodeWriter:
     #: format and write trajectory.csv's rows in a worker process where there is a second
     #: core (`io.trajectory_worker`: the same bytes; the floats' repr off the loop)
     TRAJECTORY_ASIDE = True
+    #: write a file-only recording in a worker process where there is a second core
+    #: (`io.recording_worker`: the same content; its encoding off the loop)
+    RECORDING_ASIDE = True
 
     def __init__(self, out, episode, *, recording: bool | None = None, world=None, live=None,
                  announce=None, realtime: bool = True, keep_rows: bool = False,
@@ -142,18 +157,29 @@ class EpisodeWriter:
 
     def _open_recording(self) -> None:
         from beaconbot.io import drawing
-        from beaconbot.io.recording import open_writer, rid_of
+        from beaconbot.io.recording import open_writer, rid_of, writer_options
         from beaconbot.io.recording_blueprint import episode_blueprint
+        from beaconbot.io.recording_worker import RecordingAside
         from beaconbot.io.rerun_stream import recording_file
 
         sc, task = self.task.sc, self.task
         box = drawing.arena_box([b.pos for b in sc.beacons] or np.zeros((0, 2)), sc.robot.start)
-        bp = episode_blueprint(box, anonymous=not sc.camera.identities)
-        rs = self._rrd_stack.enter_context(recording_file(
-            self.out / "episode.rrd", "beaconbot", rid_of(sc, task.seed), bp, live=self.live,
-            announce=self._announce))
-        rs.send_recording_name(f"{sc.name} seed {task.seed}")
-        self._rrd = open_writer(rs, task, self._world, sc, task.dt, task.camera_d)
+        path, rid, name = self.out / "episode.rrd", rid_of(sc, task.seed), f"{sc.name} seed {task.seed}"
+        self._rrd = None
+        if self.live is None and self.RECORDING_ASIDE and (os.cpu_count() or 1) > 1:
+            spec = dict(rid=rid, box=box, anonymous=not sc.camera.identities, name=name,
+                        scenario=sc, options=writer_options(task, self._world, sc, task.dt,
+                                                            task.camera_d))
+            try:
+                self._rrd = self._rrd_stack.enter_context(_aside(RecordingAside(path, spec)))
+            except OSError:
+                pass                         # no worker: the recording is written here
+        if self._rrd is None:
+            bp = episode_blueprint(box, anonymous=not sc.camera.identities)
+            rs = self._rrd_stack.enter_context(recording_file(
+                path, "beaconbot", rid, bp, live=self.live, announce=self._announce))
+            rs.send_recording_name(name)
+            self._rrd = open_writer(rs, task, self._world, sc, task.dt, task.camera_d)
         from beaconbot.io.recording import TrackObserver
         self._tracks = TrackObserver.of(self.episode) if self.observe_tracks else None
 

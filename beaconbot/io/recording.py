@@ -462,13 +462,19 @@ def gates_of(referee, beacons) -> list:
     return [bw[list(st.beacons)] for st in referee.sc.stages if len(st.beacons) == 2]
 
 
+def writer_options(rec_or_task, world, scenario, dt: float, camera_d: float) -> dict:
+    """`RecordingWriter`'s keywords for an episode (its referee gives the gates): plain
+    numbers and arrays, which a recording worker process takes as they are."""
+    return dict(dt=dt, camera_d=camera_d, hull=None if world is None else world.hull,
+                camera_height=camera_height(world),
+                gates=gates_of(getattr(rec_or_task, "referee", None),
+                               [b.pos for b in scenario.beacons]))
+
+
 def open_writer(rs, rec_or_task, world, scenario, dt: float, camera_d: float) -> RecordingWriter:
     """A RecordingWriter for an episode (its referee gives the gates)."""
-    return RecordingWriter(rs, scenario, dt=dt, camera_d=camera_d,
-                           hull=None if world is None else world.hull,
-                           camera_height=camera_height(world),
-                           gates=gates_of(getattr(rec_or_task, "referee", None),
-                                          [b.pos for b in scenario.beacons]))
+    return RecordingWriter(rs, scenario, **writer_options(rec_or_task, world, scenario, dt,
+                                                          camera_d))
 
 
 def write_recording(rec, world=None, path="episode.rrd") -> Path:
@@ -500,6 +506,7 @@ def write_recording(rec, world=None, path="episode.rrd") -> Path:
 
 
 __all__ = ["RecordingWriter", "TrackObserver", "Steps", "write_recording", "open_writer",
+           "writer_options",
            "filter_color", "camera_height", "rid_of", "TIMELINE", "read_entities",
            "check_recording", "viewer_command", "RecordingFileError",
            "write_validation_recording", "MODEL_COLORS"]

@@ -39,7 +39,7 @@ class LiveViewError(Exception):
 
 @contextmanager
 def recording_file(path, application_id: str, recording_id, blueprint, *, live=None,
-                   announce=None):
+                   announce=None, tmp=None):
     """A rerun RecordingStream saving to `path` (its folder made), yielded to log into.
 
     Simulated time is the only timeline (rerun's wall-clock and tick timelines are off,
@@ -49,12 +49,13 @@ def recording_file(path, application_id: str, recording_id, blueprint, *, live=N
 
     live: None (the file only), "spawn" (also stream to a native viewer started here) or
     "web" (also serve the data over gRPC and the web viewer over HTTP, for a machine
-    without a display); announce: callable(str) told the viewer's address.
+    without a display); announce: callable(str) told the viewer's address. tmp: the
+    temporary name (default a fresh `unique_temp` beside path).
     """
     rerun = rr()
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = unique_temp(path)
+    tmp = unique_temp(path) if tmp is None else Path(tmp)
     rs = rerun.RecordingStream(application_id, recording_id=recording_id)
     rs.set_log_time_enabled(False)       # simulated time is the only timeline
     rs.set_log_tick_enabled(False)

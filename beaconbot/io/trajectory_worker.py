@@ -22,20 +22,20 @@ from multiprocessing.connection import Connection
 from beaconbot import workers
 
 
-class TrajectoryWorker:
+class TrajectoryWorker(workers.Worker):
     """Rows of one CSV (`fmt`: one row's %-format, every field a float) written by a worker
     into the open text file `fh` (its header already written by the caller, who writes
     nothing more). `write` a block, `close` at the end (every row on disk before it
     returns, or the worker's error raised), `abort` on an error. OSError from the
     constructor: no worker, format in the run."""
 
-    GONE = "trajectory.csv's writer process ended unexpectedly"
+    label = "trajectory.csv's writer process"
 
     def __init__(self, fh, fmt: str):
         fh.flush()                      # the header first, through the shared descriptor
         self.width = fmt.count("%")
-        self._conn, self._proc = workers.start("beaconbot.io.trajectory_worker", fh.fileno())
-        self._conn.send(("open", fmt))
+        super().__init__("beaconbot.io.trajectory_worker", fh.fileno())
+        self.send(("open", fmt))
         self.rows = 0
 
     def write(self, rows) -> None:
@@ -46,31 +46,20 @@ class TrajectoryWorker:
         if a.size:
             if a.ndim != 2 or a.shape[1] != self.width:
                 raise ValueError(f"rows of {self.width} numbers expected, got {a.shape}")
-            try:
-                self._conn.send(("rows", a.tobytes()))
-            except OSError:
-                raise RuntimeError(self.GONE) from None
+            self.send(("rows", a.tobytes()))
             self.rows += len(a)
 
     def close(self) -> None:
         """Wait until the worker has written every row sent (RuntimeError: it failed, or
         wrote another number of rows), then stop it."""
-        try:
-            self._conn.send(("flush", None))
-            what, value = self._conn.recv()
-        except (EOFError, OSError):
-            raise RuntimeError(self.GONE) from None
-        finally:
-            workers.stop(self._conn, self._proc)
-        if what == "error":
-            raise RuntimeError(f"trajectory.csv's writer process failed:\n{value}")
-        if value != self.rows:
-            raise RuntimeError(f"trajectory.csv's writer wrote {value} rows of {self.rows}")
+        n = self.last(("flush", None))
+        if n != self.rows:
+            raise RuntimeError(f"{self.label} wrote {n} rows of {self.rows}")
 
     def abort(self) -> None:
         """Stop the worker now (the run failed: its file is removed anyway)."""
         self._proc.kill()
-        workers.stop(self._conn, self._proc)
+        self.stop()
 
 
 def serve(conn: Connection, fd: int) -> None:
