@@ -153,6 +153,44 @@ def test_calm_stretches_judge_as_looking_at_every_post(task, n, seed):
         [(e.t, e.kind, e.beacons) for e in every.events]
 
 
+@settings(max_examples=25, deadline=None, derandomize=True)
+@given(task=st.sampled_from(["gates", "snake", "beacon"]), n=st.integers(2, 12),
+       seed=st.integers(0, 10_000), spin=st.floats(0.0, 0.3))
+def test_a_posts_last_clearance_judges_as_computing_it_every_step(task, n, seed, spin):
+    """A robot turning on the spot and creeping among posts (the closest approach keeps
+    lowering the floor, so the posts stay near): the last exact clearance of a post, less
+    how far the hull can have moved since (`Referee._still_clear`), stands in for it
+    where it is clear of the floor -- the same closest approach, contacts and events as
+    computing every clearance every step, with fewer computed."""
+    pts = _spread(n, seed, 1.6)
+    try:
+        sc = parse_scenario(_arena(task, pts, _stages(task, n, seed)))
+    except ScenarioError:
+        reject()
+    hull = build_world(sc, render=False).hull
+    rules = rules_for(sc)
+    kept, every = rules.referee(hull), rules.referee(hull)
+    every._static = False          # no anchors (and no calm): every clearance computed
+    rng = np.random.default_rng(seed)
+    pose = np.array([0.0, 0.0, rng.uniform(-math.pi, math.pi)])
+    computed = []
+    exact = kept._clearances
+    kept._clearances = lambda pts_, pose_: computed.append(len(pts_)) or exact(pts_, pose_)
+    bw = np.array(pts, float)
+    for k in range(1, 300):
+        prev = pose.copy()
+        pose[2] = math.remainder(pose[2] + spin * math.cos(0.05 * k), 2 * math.pi)
+        pose[:2] += 0.01 * np.array([math.cos(pose[2]), math.sin(pose[2])])
+        for r in (kept, every):
+            r.update(0.01 * k, bw, pose.tolist(), prev.tolist())
+        assert kept.min_clearance == every.min_clearance
+        assert np.array_equal(kept.in_contact, every.in_contact)
+        assert np.array_equal(kept.touched, every.touched)
+    assert [(e.t, e.kind, e.beacons) for e in kept.events] == \
+        [(e.t, e.kind, e.beacons) for e in every.events]
+    assert sum(computed) < 299 * n
+
+
 def _stages(task: str, n: int, seed: int) -> str:
     """A few stages of the task's shape (a gate is a pair, other stages one beacon)."""
     if task == "heap":

@@ -98,6 +98,9 @@ class Referee:
         # the distance O' moved), so the step is judged without looking at any.
         self._static = not any(b.velocity[0] or b.velocity[1] for b in scenario.beacons)
         self._calm: tuple[float, float, float] | None = None
+        # each static post's last exact clearance, with the pose it was computed at:
+        # post -> (x, y, heading, clearance) (`_still_clear`)
+        self._anchors: dict[int, tuple] = {}
         self._gate_of: tuple | None = None     # (stage, its gate's geometry) when static
 
     # ---- what a task decides
@@ -209,9 +212,33 @@ class Referee:
                 return bound
             self._calm_at(x, y, min(bound))
             return None
+        anchors = self._anchors if self._static else None
+        if anchors is not None:
+            near = self._still_clear(near, bound, anchors, x, y, float(pose[2]), floor)
         for i, c in zip(near, self._clearances([pts[i] for i in near], pose)):
             bound[i] = c
+            if anchors is not None:
+                anchors[i] = (x, y, float(pose[2]), c)
         return bound
+
+    def _still_clear(self, near: list, bound: list, anchors: dict, x: float, y: float,
+                     phi: float, floor: float) -> list:
+        """The posts of `near` whose exact clearance is still needed: a static post whose
+        clearance c was last computed with O' at (x0, y0) and heading phi0 is at least
+        c - |O' - (x0, y0)| - reach |phi - phi0| away now (no point of the hull moved
+        farther), and where that is above the floor it stands in for the exact value in
+        `bound`, deciding as it would (contact, release and min_clearance lie below the
+        floor); a margin of 1e-9 m covers the rounding."""
+        reach, todo = self._hull_reach, []
+        for i in near:
+            a = anchors.get(i)
+            if a is not None:
+                low = a[3] - math.hypot(x - a[0], y - a[1]) - reach * abs(phi - a[2]) - 1e-9
+                if low > floor:
+                    bound[i] = low
+                    continue
+            todo.append(i)
+        return todo
 
     def _calm_at(self, x: float, y: float, lowest_bound: float) -> None:
         """No post near with O' at (x, y), the lowest clearance bound lowest_bound: the calm
