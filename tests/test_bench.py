@@ -105,3 +105,22 @@ def test_layouts_section_compares_the_two_ways_on_the_same_results():
                                            / out["wall_s"]["batched"])
     f = {f["name"]: f for f in bench.figures({"layouts": out})}["layouts_batched_vs_one_at_a_time"]
     assert f["ratio"] == out["speedup"] and "target" in f
+
+
+def test_outputs_section_times_the_run_with_and_without_its_workers(tmp_path):
+    """The outputs section's figures, at toy sizes: every variant timed in each round
+    (with every output, without the recording, every output in the run's own process,
+    the loop alone), and the output workers switched back on after."""
+    from beaconbot.cli import main
+    from beaconbot.io.outputs import EpisodeWriter
+    from beaconbot.studies import bench_outputs
+
+    out = bench_outputs.speed(3.0, 1.0, 1, tmp_path, main)
+    for key in ("fraction_of_physics", "fraction_of_physics_without_recording",
+                "fraction_of_physics_in_one_process", "loop_fraction_of_physics"):
+        # (a difference of two short runs: finite, its sign left to the machine's noise)
+        assert math.isfinite(out[key]), key
+    assert {"one_wall", "one_cpu"} <= set(out["per_round"][0])
+    assert EpisodeWriter.TRAJECTORY_ASIDE and EpisodeWriter.RECORDING_ASIDE
+    names = {f["name"] for f in bench.figures({"outputs": out})}
+    assert {"run_with_outputs_vs_bare_physics", "run_in_one_process_vs_bare_physics"} <= names

@@ -234,6 +234,12 @@ def _outputs_figures(o: dict) -> list[dict]:
                     "sim s / wall s", ref, lim, "sim s / wall s",
                     ratio=o["fraction_of_physics_without_recording"],
                     note=what + "; the same runs without episode.rrd"))
+    if "sim_per_wall_in_one_process" in o:
+        out.append(_fig("run_in_one_process_vs_bare_physics", o["sim_per_wall_in_one_process"],
+                        "sim s / wall s", ref, lim, "sim s / wall s",
+                        ratio=o["fraction_of_physics_in_one_process"],
+                        note=what + "; every output written by the run's own process (no "
+                             "trajectory.csv or recording worker)"))
     out.append(_fig("closed_loop_alone_vs_bare_physics", o["loop_sim_per_wall"],
                     "sim s / wall s", ref, lim, "sim s / wall s",
                     ratio=o["loop_fraction_of_physics"],

@@ -9,7 +9,8 @@ the same process.
   trajectory.csv) from the same start: the physics limit. Beside it, the same pairs with
   the recording switched off (`EpisodeWriter.RECORDING = False`, this process only) and
   the closed loop alone (`run_episode`, no files, the extra filters where `beaconbot run`
-  runs them). Each round runs them all, interleaved;
+  runs them), and every output written in the run's own process (no trajectory.csv or
+  recording worker: what they gain on this machine). Each round runs them all, interleaved;
   ratios are taken within a round, medians over `rounds`; by wall time and by the
   process's CPU time (all threads, and the record's filter worker that a long run starts:
   steadier while other jobs share the cores, and the whole work of the run).
@@ -99,6 +100,17 @@ def _reference(scenario: Path, traj_csv: Path) -> tuple[float, float]:
     return sim / ref["wall_s"], sim / cpu
 
 
+def _in_one_process(run):
+    """run() with every output written in the run's own process (no trajectory.csv or
+    recording worker, `io.outputs.EpisodeWriter`): what the workers gain."""
+    from beaconbot.io.outputs import EpisodeWriter as W
+    W.TRAJECTORY_ASIDE = W.RECORDING_ASIDE = False
+    try:
+        return run()
+    finally:
+        W.TRAJECTORY_ASIDE = W.RECORDING_ASIDE = True
+
+
 def speed(long_s: float, short_s: float, rounds: int, tmp: Path, command) -> dict:
     """Per round, interleaved: the physics reference, then long and short runs of
     `beaconbot run` with every output, without the recording, and the loop alone (no
@@ -124,10 +136,13 @@ def speed(long_s: float, short_s: float, rounds: int, tmp: Path, command) -> dic
                                 _run(command, short_f, tmp / "m"))
         finally:
             outputs.EpisodeWriter.RECORDING = True
+        one = _in_one_process(lambda: np.subtract(_run(command, long_f, tmp / "o"),
+                                                  _run(command, short_f, tmp / "p")))
         loop = np.subtract(_loop(long_f), _loop(short_f))
         rows.append(dict(ref_sim_per_wall=ref_w, ref_sim_per_cpu=ref_c,
                          full_wall=full[0], full_cpu=full[1], norec_wall=norec[0],
-                         norec_cpu=norec[1], loop_wall=loop[0], loop_cpu=loop[1],
+                         norec_cpu=norec[1], one_wall=one[0], one_cpu=one[1],
+                         loop_wall=loop[0], loop_cpu=loop[1],
                          recording_main_thread_s=rec_s))
     med = lambda f: statistics.median(f(r) for r in rows)          # noqa: E731
     return dict(
@@ -135,6 +150,9 @@ def speed(long_s: float, short_s: float, rounds: int, tmp: Path, command) -> dic
         sim_per_wall=dsim / med(lambda r: r["full_wall"]),
         sim_per_wall_without_recording=dsim / med(lambda r: r["norec_wall"]),
         loop_sim_per_wall=dsim / med(lambda r: r["loop_wall"]),
+        sim_per_wall_in_one_process=dsim / med(lambda r: r["one_wall"]),
+        fraction_of_physics_in_one_process=med(
+            lambda r: dsim / r["one_wall"] / r["ref_sim_per_wall"]),
         physics_limit_sim_per_wall=med(lambda r: r["ref_sim_per_wall"]),
         fraction_of_physics=med(lambda r: dsim / r["full_wall"] / r["ref_sim_per_wall"]),
         fraction_of_physics_without_recording=med(
