@@ -258,7 +258,11 @@ def _outputs_figures(o: dict) -> list[dict]:
         out.append(_fig("peak_memory_long_run", m["peak_long_mib"], "MiB",
                         f"the same scenario for {m['short_s']:g} s", m["peak_short_mib"], "MiB",
                         target=("<=", 1.2), note=f"beaconbot run {m['scenario']}, "
-                        f"{m['long_s']:g} s simulated, peak resident memory of its process"))
+                        f"{m['long_s']:g} s simulated, peak resident memory of its process "
+                        "tree (the run and its workers, sampled every 20 ms)"
+                        + (f"; the run's process alone {m['run_process_peak_long_mib']:.0f} vs "
+                           f"{m['run_process_peak_short_mib']:.0f} MiB"
+                           if "run_process_peak_long_mib" in m else "")))
     return out
 
 

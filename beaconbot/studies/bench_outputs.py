@@ -18,8 +18,9 @@ the same process.
   the outputs' share: 1 - (loop alone) / (with every output). Beside them the main
   thread's own time inside the recording (rerun encodes and writes on its own threads,
   which the differences count and this does not).
-- Memory: peak resident memory (VmHWM) of `beaconbot run` of the one-hour soak scenario
-  against the same scenario cut to one minute, each in a fresh process.
+- Memory: peak resident memory of `beaconbot run` of the one-hour soak scenario against
+  the same scenario cut to one minute, each in a fresh process: of the run's process tree
+  (it and its workers, sampled; the figure) and of the run's process alone (VmHWM).
 """
 
 from __future__ import annotations
@@ -180,11 +181,15 @@ def _peak_child(command, argv: list[str], conn) -> None:
         conn.close()
 
 
-def _peak_mib(command, scenario: Path, out: Path) -> tuple[float, float]:
-    """(peak resident memory MiB, wall s) of `beaconbot -q run` in a fresh interpreter
-    (multiprocessing "spawn"): its VmHWM, read by the process itself as it ends (a
-    child's rusage would count the memory of the parent it was forked from)."""
+def _peak_mib(command, scenario: Path, out: Path) -> tuple[float, float, float]:
+    """(peak resident memory MiB of the run's process, peak of its process tree MiB, wall
+    s) of `beaconbot -q run` in a fresh interpreter (multiprocessing "spawn"): its VmHWM,
+    read by the process itself as it ends (a child's rusage would count the memory of the
+    parent it was forked from); and the largest sum of the resident memory of it and its
+    worker processes (the record's filters, trajectory.csv's and the recording's
+    writers), sampled every 20 ms from /proc while it runs."""
     import multiprocessing as mp
+    import threading
     ctx = mp.get_context("spawn")
     recv, send = ctx.Pipe(duplex=False)
     t0 = time.perf_counter()
@@ -192,15 +197,48 @@ def _peak_mib(command, scenario: Path, out: Path) -> tuple[float, float]:
                                                         str(out)], send), daemon=True)
     p.start()
     send.close()
+    tree, done = [0.0], threading.Event()
+
+    def sample() -> None:
+        while not done.wait(0.02):
+            tree[0] = max(tree[0], tree_rss_mib(p.pid))
+    th = threading.Thread(target=sample, daemon=True)
+    th.start()
     try:
         rc, peak = recv.recv()
     except EOFError:
         rc, peak = None, None
+    done.set()
+    th.join()
     p.join()
     wall = time.perf_counter() - t0
     if rc not in (0, 1):
         raise RuntimeError(f"beaconbot run {scenario}: exit {rc} (process {p.exitcode})")
-    return peak, wall
+    return peak, max(tree[0], peak), wall
+
+
+def tree_rss_mib(pid: int) -> float:
+    """MiB: the resident memory (VmRSS) of process pid and all its descendants now, from
+    /proc (0 where it cannot be read)."""
+    kids: dict[int, list[int]] = {}
+    for d in Path("/proc").iterdir():
+        if d.name.isdigit():
+            try:
+                ppid = int((d / "stat").read_text().rsplit(")", 1)[1].split()[1])
+            except (OSError, IndexError, ValueError):
+                continue
+            kids.setdefault(ppid, []).append(int(d.name))
+    total, todo = 0.0, [pid]
+    while todo:
+        q = todo.pop()
+        todo += kids.get(q, [])
+        try:
+            for line in Path(f"/proc/{q}/status").read_text().splitlines():
+                if line.startswith("VmRSS:"):
+                    total += int(line.split()[1]) / 1024.0
+        except OSError:
+            pass
+    return total
 
 
 def peak_of_this_process_mib() -> float:
@@ -216,11 +254,13 @@ def memory(long_s: float, short_s: float, tmp: Path, command) -> dict:
     """Peak memory of the soak scenario for long_s against short_s simulated seconds."""
     lf = _with_duration(SOAK, tmp / "soak-long.toml", long_s)
     sf = _with_duration(SOAK, tmp / "soak-short.toml", short_s)
-    m_short, w_short = _peak_mib(command, sf, tmp / "ms")
-    m_long, w_long = _peak_mib(command, lf, tmp / "ml")
-    return dict(scenario=SOAK.stem, long_s=long_s, short_s=short_s, peak_long_mib=m_long,
-                peak_short_mib=m_short, ratio=m_long / m_short, wall_long_s=w_long,
-                wall_short_s=w_short)
+    m_short, t_short, w_short = _peak_mib(command, sf, tmp / "ms")
+    m_long, t_long, w_long = _peak_mib(command, lf, tmp / "ml")
+    # the figure is the process tree's: the run's workers hold part of its memory
+    return dict(scenario=SOAK.stem, long_s=long_s, short_s=short_s, peak_long_mib=t_long,
+                peak_short_mib=t_short, ratio=t_long / t_short, wall_long_s=w_long,
+                wall_short_s=w_short, run_process_peak_long_mib=m_long,
+                run_process_peak_short_mib=m_short, run_process_ratio=m_long / m_short)
 
 
 def benchmark(*, long_s: float, short_s: float, rounds: int, soak_s: float,
