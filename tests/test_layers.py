@@ -11,7 +11,8 @@ PKG = Path(__file__).resolve().parents[1] / "beaconbot"
 BOTTOM = {"errors", "params", "config", "geometry", "tours", "crlb", "raceline", "workers"}
 #: layer -> the layers it may import (besides itself)
 ALLOWED = {
-    "kernels": set(), "errors": set(), "workers": set(), "params": {"errors"}, "crlb": set(), "tours": set(),
+    "kernels": set(), "errors": set(), "workers": set(), "params": {"errors"}, "crlb": set(),
+    "tours": set(),
     "config": {"errors"}, "geometry": {"config", "errors", "tours"},
     "raceline": {"params", "geometry", "tours", "config", "errors"},
     "reference": {"params", "errors"},

@@ -12,10 +12,12 @@ Two ways to the same bytes:
   the recording (`episode.rrd`, and optionally a live viewer beside it) while the episode
   runs, a block of control steps at a time, and lets the episode's recorder drop the
   rows it wrote, so a one-hour run holds a few thousand steps in memory, not 360,000;
-  the rerun SDK encodes and writes each block on its own threads while the simulation
-  goes on, and where there is a second core trajectory.csv's rows are formatted and
-  written by a worker process (`io.trajectory_worker`, the same bytes). The bearings' and estimates' tables (a row a camera frame, not a control
-  step) and summary.json are written at the end.
+  where there is a second core, trajectory.csv's rows are formatted and written by a
+  worker process (`io.trajectory_worker`) and a file-only recording is encoded by
+  another (`io.recording_worker`; the same bytes and content either way), else the rerun
+  SDK encodes and writes each block on its own threads while the simulation goes on.
+  The bearings' and estimates' tables (a row a camera frame, not a control step) and
+  summary.json are written at the end.
 """
 
 from __future__ import annotations
@@ -164,7 +166,8 @@ class EpisodeWriter:
 
         sc, task = self.task.sc, self.task
         box = drawing.arena_box([b.pos for b in sc.beacons] or np.zeros((0, 2)), sc.robot.start)
-        path, rid, name = self.out / "episode.rrd", rid_of(sc, task.seed), f"{sc.name} seed {task.seed}"
+        path, rid = self.out / "episode.rrd", rid_of(sc, task.seed)
+        name = f"{sc.name} seed {task.seed}"
         self._rrd = None
         if self.live is None and self.RECORDING_ASIDE and (os.cpu_count() or 1) > 1:
             spec = dict(rid=rid, box=box, anonymous=not sc.camera.identities, name=name,

@@ -21,6 +21,7 @@ import sys
 from multiprocessing.connection import Connection
 
 from beaconbot import workers
+from beaconbot.io.files import unique_temp
 
 
 class RecordingAside(workers.Worker):
@@ -32,8 +33,6 @@ class RecordingAside(workers.Worker):
     label = "the recording's writer process"
 
     def __init__(self, path, spec: dict):
-        from beaconbot.io.files import unique_temp
-
         super().__init__("beaconbot.io.recording_worker")
         # named here, so that an abort removes it whatever became of the worker
         self._tmp = unique_temp(path)

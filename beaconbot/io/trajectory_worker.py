@@ -40,7 +40,7 @@ class TrajectoryWorker(workers.Worker):
 
     def write(self, rows) -> None:
         """A block of rows, (n, width) float64 (any numpy array of that shape)."""
-        import numpy as np
+        import numpy as np      # here, not above: the worker imports this module without it
 
         a = np.ascontiguousarray(rows, dtype=float)
         if a.size:

@@ -105,11 +105,12 @@ def _in_one_process(run):
     """run() with every output written in the run's own process (no trajectory.csv or
     recording worker, `io.outputs.EpisodeWriter`): what the workers gain."""
     from beaconbot.io.outputs import EpisodeWriter as W
+    was = W.TRAJECTORY_ASIDE, W.RECORDING_ASIDE
     W.TRAJECTORY_ASIDE = W.RECORDING_ASIDE = False
     try:
         return run()
     finally:
-        W.TRAJECTORY_ASIDE = W.RECORDING_ASIDE = True
+        W.TRAJECTORY_ASIDE, W.RECORDING_ASIDE = was
 
 
 def speed(long_s: float, short_s: float, rounds: int, tmp: Path, command) -> dict:
