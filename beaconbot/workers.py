@@ -11,11 +11,17 @@ its user does the work itself.
 from __future__ import annotations
 
 import contextlib
+import os
 import socket
 import subprocess
 import sys
 import traceback
 from multiprocessing.connection import Connection
+
+
+def spare_core() -> bool:
+    """This machine has a second CPU for a worker to run on beside the run."""
+    return (os.cpu_count() or 1) > 1
 
 
 def start(module: str, *fds: int) -> tuple[Connection, subprocess.Popen]:
@@ -99,4 +105,4 @@ def serve(conn: Connection, handle) -> None:
             return
 
 
-__all__ = ["start", "stop", "serve", "Worker"]
+__all__ = ["spare_core", "start", "stop", "serve", "Worker"]

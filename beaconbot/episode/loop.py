@@ -17,9 +17,9 @@ and the batch engine (`episode.batch`) the same step over many lanes.
 
 from __future__ import annotations
 
-import os
 import time
 
+from beaconbot import workers
 from beaconbot.config.names import AUTOPILOTS, lookup
 from beaconbot.config.schema import ControlConfig, Scenario
 from beaconbot.episode.record import EpisodeRecord
@@ -49,7 +49,7 @@ def filters_aside(sc, filters) -> bool:
     """Whether `beaconbot run` runs the record's extra filters beside the loop: there
     are some beyond the driving one, another CPU to run them on, and the run is long."""
     extra = set(filters) - {ControlConfig(**sc.control).filter}
-    return bool(extra) and (os.cpu_count() or 1) > 1 and sc.duration >= ASIDE_FROM_S
+    return bool(extra) and workers.spare_core() and sc.duration >= ASIDE_FROM_S
 
 
 def build_autopilot(scenario: Scenario, me: Self, name: str | None = None):

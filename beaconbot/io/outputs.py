@@ -23,12 +23,12 @@ Two ways to the same bytes:
 from __future__ import annotations
 
 import contextlib
-import os
 import time
 from pathlib import Path
 
 import numpy as np
 
+from beaconbot import workers
 from beaconbot.episode.record import TRAJECTORY_COLUMNS, EpisodeRecord
 from beaconbot.io.estimate_csv import (  # noqa: F401  (EstimateRecord, MeasurementRecord: API)
     BLOCK,
@@ -148,7 +148,7 @@ class EpisodeWriter:
         self.out.mkdir(parents=True, exist_ok=True)
         self._traj = self._stack.enter_context(atomic_open(self.out / "trajectory.csv"))
         self._traj.write(TRAJECTORY_HEADER)
-        if self.TRAJECTORY_ASIDE and (os.cpu_count() or 1) > 1:
+        if self.TRAJECTORY_ASIDE and workers.spare_core():
             try:
                 self._rows = TrajectoryWorker(self._traj, TRAJECTORY_FORMAT)
             except OSError:
@@ -169,7 +169,7 @@ class EpisodeWriter:
         path, rid = self.out / "episode.rrd", rid_of(sc, task.seed)
         name = f"{sc.name} seed {task.seed}"
         self._rrd = None
-        if self.live is None and self.RECORDING_ASIDE and (os.cpu_count() or 1) > 1:
+        if self.live is None and self.RECORDING_ASIDE and workers.spare_core():
             spec = dict(rid=rid, box=box, anonymous=not sc.camera.identities, name=name,
                         scenario=sc, options=writer_options(task, self._world, sc, task.dt,
                                                             task.camera_d))

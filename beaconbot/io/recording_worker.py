@@ -7,10 +7,9 @@ hands the `RecordingWriter` calls (`block`, `tracks`, `finish`, with the very ar
 would pass) to this worker (`beaconbot.workers`), which owns the rerun stream and the
 file -- written under a temporary name (the run's choice) and renamed into place when the
 run closes it without an error, removed otherwise (an abort, even of a worker that died,
-or the run's end without a close). The
-content is that of a recording written in the run (tests/test_streaming.py compares it
-with one written from the finished record). A live viewer (`run --live`) stays in the
-run's process, which also paces it.
+or the run's end without a close). The content is that of a recording written in the run
+(tests/test_streaming.py compares it with one written from the finished record). A live
+viewer (`run --live`) stays in the run's process, which also paces it.
 """
 
 from __future__ import annotations

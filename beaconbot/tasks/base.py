@@ -212,13 +212,13 @@ class Referee:
                 return bound
             self._calm_at(x, y, min(bound))
             return None
-        anchors = self._anchors if self._static else None
+        phi, anchors = float(pose[2]), self._anchors if self._static else None
         if anchors is not None:
-            near = self._still_clear(near, bound, anchors, x, y, float(pose[2]), floor)
+            near = self._still_clear(near, bound, anchors, x, y, phi, floor)
         for i, c in zip(near, self._clearances([pts[i] for i in near], pose)):
             bound[i] = c
             if anchors is not None:
-                anchors[i] = (x, y, float(pose[2]), c)
+                anchors[i] = (x, y, phi, c)
         return bound
 
     def _still_clear(self, near: list, bound: list, anchors: dict, x: float, y: float,
