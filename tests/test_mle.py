@@ -180,3 +180,43 @@ def test_noise_free_bearings_from_two_places_triangulate(noise):
     P0 = polar_cov(CAM.bearing(s0 + [0.5, -0.3]), 2.0, 1.5, math.radians(3))
     f = _run(MLEBatch(s0 + [0.5, -0.3], P0, CAM), moves, al, sigma=math.radians(0.01))
     assert np.linalg.norm(f.mean[0] - states[-1]) < 1e-4
+
+
+class _Rows(MLEBatch):
+    """The (N, ...) array code for every filter, one-row ones too."""
+    ONE_ROW = False
+
+
+def _states(f) -> list[bytes]:
+    return [np.asarray(x).tobytes() for x in (f.q, f.info, f.bias, f.mean, f.cov)]
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(r=st.floats(0.3, 8.0), b=st.floats(-math.pi, math.pi), moves=moves_st,
+       seed=st.integers(0, 2 ** 16), polar=st.booleans(), debias=st.booleans(),
+       off=st.floats(-0.5, 0.5), noise_deg=st.sampled_from([0.0, 0.3, 2.0]))
+def test_one_row_path_equals_the_array_code(r, b, moves, seed, polar, debias, off,
+                                            noise_deg):
+    """A one-row filter (a bank's beacon, `mle_row` in plain floats) gives the numbers of
+    the (N, ...) array code bit for bit after every bearing -- its solution, information,
+    bias, mean and covariance -- over generated tracks, priors in the body frame and in
+    inverse depth, with and without the bias correction, noise-free too."""
+    rng = np.random.default_rng(seed)
+    s0 = np.array([r * math.cos(b) - 0.2, r * math.sin(b)])
+    _, al = _track(s0, moves, rng, noise=math.radians(noise_deg))
+    sig = math.radians(max(noise_deg, 0.1))
+    if polar:
+        make = lambda cls: cls.inverse_depth(al[0] + off * 0.1, 1 / (r + off), 0.05, 0.5,  # noqa: E731
+                                             CAM, debias=debias)
+    else:
+        P0 = polar_cov(CAM.bearing(s0), CAM.camera_range(s0), 0.4, math.radians(3))
+        make = lambda cls: cls(s0 + off, P0, CAM, debias=debias)  # noqa: E731
+    one, rows = make(MLEBatch), make(_Rows)
+    for f in (one, rows):
+        f.update(al[0], sig)
+    assert _states(one) == _states(rows)
+    for (v, om, dt), a in zip(moves, al[1:]):
+        for f in (one, rows):
+            f.predict(v, om, dt)
+            f.update(a, sig)
+        assert _states(one) == _states(rows)

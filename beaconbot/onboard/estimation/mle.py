@@ -43,6 +43,7 @@ from __future__ import annotations
 import numpy as np
 
 from beaconbot.geometry import wrap_angle
+from beaconbot.onboard.estimation import mle_row
 from beaconbot.onboard.estimation.filters import BatchFilter
 
 
@@ -112,6 +113,10 @@ class MLEBatch(BatchFilter):
     COLUMNS = ("al", "wt", "ok", "Ak", "ck")
     RHO_MIN, RHO_MAX = 1e-4, 1e2      # 1/m: ranges between 1 cm and 10 km
     TOL = 1e-12                       # Newton decrement (chi^2 units): converged
+    #: a one-row filter (a bank's beacon) solved, and its mean and covariance read, in
+    #: plain floats (`mle_row`: the same numbers at a fraction of numpy's per-call cost);
+    #: False: the (N, ...) array code for every filter (what the tests compare it with)
+    ONE_ROW = True
 
     def __init__(self, mean, cov, camera, *, gate_nis: float | None = None,
                  window: int | None = None, iterations: int = 20, debias: bool = True,
@@ -208,43 +213,66 @@ class MLEBatch(BatchFilter):
         Ak = self.Ak
         return ex * Ak[..., 0, 0] + ey * Ak[..., 1, 0], ex * Ak[..., 0, 1] + ey * Ak[..., 1, 1]
 
-    def _evaluate(self, q, *, jac: bool):
-        """cost (N,), and with jac the gradient g = J^T r (N, 2) and the Fisher information
-        J^T J (N, 2, 2) of the whitened residuals at q. The bearings' part is summed in p
-        (J_k = F_k G: g = G^T sum F_k^T r_k, J^T J = G^T (sum F_k^T F_k) G)."""
+    def _at(self, q) -> dict:
+        """What an evaluation at q computes before its Jacobian: p and G (`_point`), the
+        prior's whitened residual r0, the cost, and over the stored bearings their camera
+        positions (cx, cy) and whitened residuals res (None without stored bearings)."""
         p, G = self._point(q)
         e = np.where(self.polar0[:, None], q - self.z0, p - self.z0)
         e[:, 0] = np.where(self.polar0, wrap_angle(e[:, 0]), e[:, 0])
         r0 = np.einsum("nij,nj->ni", self.W0, e)
         cost = np.sum(r0 * r0, -1)
-        stored = self.al.shape[1] > 0
-        if stored:
+        cx = cy = res = None
+        if self.al.shape[1] > 0:
             cx, cy = self._camera_xy(p)
             res = np.where(self.ok, wrap_angle(self.al - np.arctan2(cy, cx)), 0.0) * self.wt
             cost = cost + np.sum(res * res, -1)
+        return dict(p=p, G=G, r0=r0, cost=cost, cx=cx, cy=cy, res=res)
+
+    def _bearing_hessians(self, cx, cy):
+        """(k00, k01, k11) (N, W): the entries of A_k^T (d2 alpha / ds2) A_k of every stored
+        bearing (the Box bias's Hessians before their weight), written out in components."""
+        h, o = _atan2_hessian(cx, cy, cx * cx + cy * cy)
+        Ak = self.Ak
+        a, b, c, e = Ak[..., 0, 0], Ak[..., 0, 1], Ak[..., 1, 0], Ak[..., 1, 1]
+        return (h * (a * a - c * c) + 2 * o * a * c,
+                h * (a * b - c * e) + o * (a * e + b * c),
+                h * (b * b - e * e) + 2 * o * b * e)
+
+    def _evaluate(self, q, *, jac: bool, at: dict | None = None):
+        """cost (N,), and with jac the gradient g = J^T r (N, 2) and the Fisher information
+        J^T J (N, 2, 2) of the whitened residuals at q, and the evaluation's parts (`_at`,
+        with jac also the bearings' gradient rows f0, f1 and the sums of their products
+        ff). The bearings' part is summed in p (J_k = F_k G: g = G^T sum F_k^T r_k,
+        J^T J = G^T (sum F_k^T F_k) G). at: the parts of an evaluation at this same q,
+        not computed again (the same numbers)."""
+        at = self._at(q) if at is None else at
+        cost = at["cost"]
         if not jac:
-            return cost, None, None
+            return cost, None, None, at
+        G, r0, res = at["G"], at["r0"], at["res"]
         J0 = np.where(self.polar0[:, None, None], self.W0, self.W0 @ G)
         g = np.einsum("nji,nj->ni", J0, r0)
         info = np.swapaxes(J0, -1, -2) @ J0
-        if stored:
-            f0, f1 = self._bearing_rows(cx, cy)
+        if res is not None:
+            f0, f1 = self._bearing_rows(at["cx"], at["cy"])
             gp0, gp1 = np.sum(f0 * res, -1), np.sum(f1 * res, -1)
             g = g + np.stack([G[:, 0, 0] * gp0 + G[:, 1, 0] * gp1,
                               G[:, 0, 1] * gp0 + G[:, 1, 1] * gp1], -1)
-            info = info + _sandwich(G, (np.sum(f0 * f0, -1), np.sum(f0 * f1, -1),
-                                        np.sum(f1 * f1, -1)))
-        return cost, g, info
+            ff = (np.sum(f0 * f0, -1), np.sum(f0 * f1, -1), np.sum(f1 * f1, -1))
+            info = info + _sandwich(G, ff)
+            at = dict(at, f0=f0, f1=f1, ff=ff)
+        return cost, g, info, at
 
-    def _prior_curvature(self, q):
+    def _prior_curvature(self, q, at: dict):
         """sum_i r0_i d2 r0_i / dq2 (N, 2, 2) of a Gaussian prior in the body frame, whose
         residual r0 = W0 (p(q) - z0) is curved in q (p ~ 1 / rho): the term Gauss--Newton
         leaves out, which with a prior mean a standard deviation off would slow its
-        convergence to a crawl. Zero for a prior in q."""
-        p, _ = self._point(q)
+        convergence to a crawl. Zero for a prior in q. at: the evaluation's parts at q
+        (its r0 is W0 (p - z0) in every row this is not zero in)."""
         b, rho = q[:, 0], q[:, 1]
         cb, sb = np.cos(b), np.sin(b)
-        r0 = np.einsum("nij,nj->ni", self.W0, p - self.z0)
+        r0 = at["r0"]
         lam = np.einsum("ni,nij->nj", r0, self.W0)            # weights of d2 p_x, d2 p_y
         lx, ly = lam[:, 0], lam[:, 1]
         rho2, rho3 = rho ** 2, rho ** 3
@@ -263,17 +291,25 @@ class MLEBatch(BatchFilter):
     def _solve(self, rows) -> None:
         """Gauss--Newton (Newton in a curved prior's term) with Levenberg--Marquardt
         damping on the rows `rows` (N,) bool, from the current q; leaves q at the solution
-        and `info` the Fisher information there."""
+        and `info` the Fisher information there (one row: `mle_row`, the same numbers)."""
+        if self.n == 1 and self.ONE_ROW:
+            mle_row.solve(self, rows)
+        else:
+            self._solve_rows(rows)
+
+    def _solve_rows(self, rows) -> None:
+        """`_solve` on numpy's (N, ...) arrays."""
         q = self.q
         lam = np.full(self.n, 1e-6)
         live = rows.copy()
         info_q = None                # the information at q, while q has not moved since
+        at = None                    # the parts of an evaluation at q (`_evaluate`)
         for _ in range(self.iterations):
             if not live.any():
                 break
-            cost, g, H = self._evaluate(q, jac=True)
+            cost, g, H, at = self._evaluate(q, jac=True, at=at)
             info_q = H
-            Hn = H + self._prior_curvature(q)          # Newton in the prior, where it is curved
+            Hn = H + self._prior_curvature(q, at)      # Newton in the prior, where it is curved
             pd = (Hn[:, 0, 0] > 0) & (Hn[:, 0, 0] * Hn[:, 1, 1] - Hn[:, 0, 1] * Hn[:, 1, 0] > 0)
             H = np.where(pd[:, None, None], Hn, H)
             Hd = H + lam[:, None, None] * (H * np.eye(2))
@@ -286,27 +322,30 @@ class MLEBatch(BatchFilter):
             if not live.any():       # every row converged: no trial step would be taken
                 break
             trial = self._clamp(q + step)
-            better = live & (self._evaluate(trial, jac=False)[0] <= cost)
-            if better.any():
-                q = np.where(better[:, None], trial, q)
-                info_q = None
+            t_cost, _, _, t_at = self._evaluate(trial, jac=False)
+            better = live & (t_cost <= cost)
+            if better.all():         # every row moves: the trial's parts are q's next
+                q, info_q, at = trial, None, t_at
+            elif better.any():
+                q, info_q, at = np.where(better[:, None], trial, q), None, None
             lam = np.where(better, lam * 0.1, lam * 10.0)
             live &= lam < 1e12
         # only rows of `rows` ever move, so q is self.q elsewhere
         self.q = np.where(rows[:, None], q, self.q)
         if info_q is None:
-            info_q = self._evaluate(self.q, jac=True)[2]
+            info_q, at = self._evaluate(self.q, jac=True)[2:]
         self.info = np.where(rows[:, None, None], info_q, self.info)
         if self.debias:
-            self.bias = np.where(rows[:, None], self._box_bias(), self.bias)
+            self.bias = np.where(rows[:, None], self._box_bias(at), self.bias)
 
-    def _box_bias(self):
+    def _box_bias(self, at: dict):
         """The second-order bias of the solution (Box 1971), anchor frame (N, 2) m:
         b = -1/2 I^-1 sum_i F_i^T tr(I^-1 H_i) over the whitened rows i (the prior's and
         each bearing's) with their Jacobians F_i and Hessians H_i in the Cartesian position
         and I = sum F_i^T F_i. Capped at one standard deviation (b^T I b <= 1): beyond
-        that the expansion it comes from does not hold."""
-        p, G = self._point(self.q)
+        that the expansion it comes from does not hold. at: the parts of the evaluation
+        with its Jacobian at q (`_evaluate`)."""
+        p, G = at["p"], at["G"]
         d = self._d()
         F0 = np.where(self.polar0[:, None, None], self.W0 @ _inv2(G), self.W0)
         info = np.swapaxes(F0, -1, -2) @ F0
@@ -320,24 +359,17 @@ class MLEBatch(BatchFilter):
             r2 * r2 * r)[:, None, None]                       # d2 rho / dp2
         H0 = (self.W0[:, :, 0, None, None] * Hb[:, None] + self.W0[:, :, 1, None, None]
               * Hr[:, None]) * self.polar0[:, None, None, None]
-        stored = self.al.shape[1] > 0
+        stored = at["res"] is not None
         if stored:
-            cx, cy = self._camera_xy(p)
-            f0, f1 = self._bearing_rows(cx, cy)
-            info = info + _sym22((np.sum(f0 * f0, -1), np.sum(f0 * f1, -1),
-                                  np.sum(f1 * f1, -1)))
+            cx, cy, f0, f1 = at["cx"], at["cy"], at["f0"], at["f1"]
+            info = info + _sym22(at["ff"])
         Ii = _inv2(info)
         vec = np.einsum("nij,ni->nj", F0, np.einsum("nkl,nilk->ni", Ii, H0))
         if stored:
             # tr(I^-1 H_k), H_k = A_k^T (d2 alpha / ds2) A_k (wt ok): its entries written
             # out over the W bearings (the same sums in components)
-            h, o = _atan2_hessian(cx, cy, cx * cx + cy * cy)
+            k00, k01, k11 = self._bearing_hessians(cx, cy)
             w = self.wt * self.ok
-            Ak = self.Ak
-            a, b, c, e = Ak[..., 0, 0], Ak[..., 0, 1], Ak[..., 1, 0], Ak[..., 1, 1]
-            k00 = h * (a * a - c * c) + 2 * o * a * c
-            k01 = h * (a * b - c * e) + o * (a * e + b * c)
-            k11 = h * (b * b - e * e) + 2 * o * b * e
             tr = (Ii[:, 0, 0, None] * k00 + 2 * Ii[:, 0, 1, None] * k01
                   + Ii[:, 1, 1, None] * k11) * w
             vec = vec - np.stack([np.sum(f0 * tr, -1), np.sum(f1 * tr, -1)], -1)   # F = -f
@@ -349,6 +381,8 @@ class MLEBatch(BatchFilter):
     # ------------------------------------------------------------------ the filter interface
     @property
     def mean(self):
+        if self.n == 1 and self.ONE_ROW:
+            return mle_row.mean(self)
         p, _ = self._point(self.q)
         return np.einsum("nij,nj->ni", self.A, p - self.bias) + self.c
 
@@ -358,6 +392,8 @@ class MLEBatch(BatchFilter):
         unscented transform (the Merwe points of the UKF, alpha = 1, beta = 2, kappa = 1:
         the inverse-depth Gaussian's skew in range kept), as the second moment about the
         estimate; or (unscented = False) linearised, (A G) I^-1 (A G)^T."""
+        if self.n == 1 and self.ONE_ROW and self.unscented:
+            return mle_row.cov(self)
         Ci = _inv2(self.info)
         if not self.unscented:
             _, G = self._point(self.q)
@@ -389,15 +425,46 @@ class MLEBatch(BatchFilter):
         return nu, np.einsum("ni,nij,nj->n", H, P, H) + sigma ** 2
 
     def _apply(self, a, sigma, m):
-        n = self.n
-        self.al = np.concatenate([self.al, np.where(m, a, 0.0)[:, None]], 1)
-        self.wt = np.concatenate([self.wt, np.full((n, 1), 1.0 / sigma)], 1)
-        self.ok = np.concatenate([self.ok, m[:, None]], 1)
-        self.Ak = np.concatenate([self.Ak, self.A[:, None]], 1)
-        self.ck = np.concatenate([self.ck, self.c[:, None]], 1)
+        self._append(np.where(m, a, 0.0), 1.0 / sigma, m)
         self._solve(m)
         if self.window is not None and self.al.shape[1] > self.window:
             self._fold_oldest()
+
+    def _append(self, al, wt: float, ok) -> None:
+        """One more stored bearing per row: al (N,) rad, its weight 1 / sigma, ok (N,)
+        whether it counts, with the transform A, c it was captured at. The columns are
+        views of buffers with room to spare (`_grow`), so a bearing costs a column's
+        writes, not a copy of every stored one; A_k and c_k are kept component by
+        component (each (N, W) contiguous in its rows: the sums over bearings read
+        them so) and shown as (N, W, 2, 2) and (N, W, 2) views."""
+        W = self.al.shape[1]
+        buf = self.__dict__.get("_buf")
+        if (buf is None or W >= buf["al"].shape[1]
+                or any(getattr(self, k) is not v for k, v in buf["views"].items())):
+            buf = self._grow(W)
+        buf["al"][:, W], buf["wt"][:, W], buf["ok"][:, W] = al, wt, ok
+        buf["Ak"][..., W], buf["ck"][..., W] = self.A, self.c
+        views = {"al": buf["al"][:, :W + 1], "wt": buf["wt"][:, :W + 1],
+                 "ok": buf["ok"][:, :W + 1],
+                 "Ak": np.moveaxis(buf["Ak"][..., :W + 1], -1, 1),
+                 "ck": np.moveaxis(buf["ck"][..., :W + 1], -1, 1)}
+        for k, v in views.items():
+            setattr(self, k, v)
+        buf["views"] = views
+
+    def _grow(self, W: int) -> dict:
+        """Buffers for twice the W stored bearings (at least 16) holding them; a column
+        set some other way (a refit, a fold, a copy of the filter) is taken from where it
+        is."""
+        n, cap = self.n, max(16, 2 * (W + 1))
+        buf = {"al": np.zeros((n, cap)), "wt": np.zeros((n, cap)),
+               "ok": np.zeros((n, cap), bool), "Ak": np.zeros((n, 2, 2, cap)),
+               "ck": np.zeros((n, 2, cap)), "views": {}}
+        buf["al"][:, :W], buf["wt"][:, :W], buf["ok"][:, :W] = self.al, self.wt, self.ok
+        buf["Ak"][..., :W] = np.moveaxis(self.Ak, 1, -1)
+        buf["ck"][..., :W] = np.moveaxis(self.ck, 1, -1)
+        self._buf = buf
+        return buf
 
     def _fold_oldest(self) -> None:
         """The fixed-lag smoother's marginalisation: the oldest stored bearing leaves the
@@ -407,7 +474,7 @@ class MLEBatch(BatchFilter):
         keep = {k: getattr(self, k) for k in self.COLUMNS}
         for k in self.COLUMNS:                          # the prior and the oldest column only
             setattr(self, k, keep[k][:, :1])
-        _, g, H = self._evaluate(self.q, jac=True)
+        _, g, H, _ = self._evaluate(self.q, jac=True)
         for k in self.COLUMNS:
             setattr(self, k, keep[k][:, 1:])
         centre = self.q - np.einsum("nij,nj->ni", _inv2(H), g)
