@@ -8,6 +8,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from beaconbot.config.load import load_scenario
 from beaconbot.geometry import _all_tour_costs, plan_order, tour_cost
@@ -221,6 +223,56 @@ def test_clearance_turns_rather_than_stands_when_the_way_ahead_is_shut():
     psi, scale = clear.steer(0.0, 1.0, post, None)
     assert (psi, scale) != (0.0, 0.0)
     assert clear.last_clearance >= Clearance.CLEAR
+
+
+def _clearance_in_full(clear, psi, scale, pts) -> np.ndarray:
+    """Every candidate's least hull-to-post distance, every post at every roll-out pose,
+    no shortcut: the reference of `Clearance.clearance`."""
+    from beaconbot.config.arena import BEACON_RADIUS
+    pose = clear._rollout(psi, scale)
+    c, s = np.cos(pose[..., 2]), np.sin(pose[..., 2])
+    dx = pts[None, None, :, 0] - pose[..., 0, None]
+    dy = pts[None, None, :, 1] - pose[..., 1, None]
+    rel = np.stack([c[..., None] * dx + s[..., None] * dy,
+                    -s[..., None] * dx + c[..., None] * dy], -1)
+    return clear.hull.distance(rel).min(axis=(1, 2)) - BEACON_RADIUS
+
+
+@settings(max_examples=150, deadline=None)
+@given(seed=st.integers(0, 2 ** 16), n=st.integers(1, 60), reach=st.floats(0.2, 6.0),
+       psi_goal=st.floats(-3.2, 3.2), scale=st.sampled_from([1.0, 0.6, 0.0, -0.4]),
+       steps=st.integers(1, 6))
+def test_clearance_equals_the_full_computation(seed, n, reach, psi_goal, scale, steps):
+    """The explorer's clearance leaves out posts that cannot be nearest and takes square
+    roots of the near-least only, and keeps the fixed candidates' roll-outs per scale:
+    over generated posts (near and far, in clusters, on the hull) and commands, steered
+    several times with one Clearance, its numbers and choices equal the full computation
+    bit for bit."""
+    from beaconbot.config.schema import ControlConfig
+    from beaconbot.onboard.planning.clearance import Clearance
+    from beaconbot.sim.physics import Physics
+
+    hull = Physics.for_scenario(load_scenario(SCENARIOS / "map.toml")).world.hull
+    cfg = ControlConfig()
+    clear = Clearance(hull, cfg.v_max, cfg.k_psi, cfg.omega_max,
+                      math.radians(cfg.turn_in_place_deg))
+    rng = np.random.default_rng(seed)
+    for _ in range(steps):
+        pts = rng.uniform(-reach, reach, (n, 2))
+        pts[: n // 3] = pts[0] + rng.normal(0, 0.01, (n // 3, 2))     # a cluster
+        if n > 3:
+            pts[-1] = [hull.x_max + 0.05, 0.0]                            # at the hull
+        psi, sc, poses = clear._candidates(psi_goal, scale)
+        full = _clearance_in_full(clear, psi, sc, pts)
+        assert clear._least(poses, pts).tobytes() == full.tobytes()
+        assert clear.clearance(psi, sc, pts).tobytes() == full.tobytes()
+        assert clear._every_post(poses, pts).tobytes() == full.tobytes()
+        clear.steer(psi_goal, scale, pts, None)
+        psi_goal = float(rng.uniform(-3, 3))
+    pts[0] = np.nan                          # a post at no number: as the full computation
+    psi, sc, poses = clear._candidates(psi_goal, scale)
+    assert np.array_equal(clear._least(poses, pts), _clearance_in_full(clear, psi, sc, pts),
+                          equal_nan=True)
 
 
 def test_map_task_writes_a_world_map_within_10_cm(tmp_path):

@@ -40,6 +40,7 @@ class Clearance:
     STILL_COST = 3.0       # the stop's extra cost: above any turn's or back-up's
     TURNING = 0.5          # rad: a command this sharp is a turn away from the goal ...
     FLIP_COST = 1.0        # ... and a sharp turn the other way right after it costs this
+    GRIDS_KEPT = 8         # scales whose candidate roll-outs are kept (`_candidates`)
 
     def __init__(self, hull, v_cruise: float, k_psi: float, omega_max: float,
                  turn_in_place: float, *, spread_max: float | None = None):
@@ -49,6 +50,7 @@ class Clearance:
         self.omega_max, self.tip = omega_max, turn_in_place
         self.last_clearance = math.inf
         self._turning = 0.0           # the side of the last sharp turn (+1 left, -1 right)
+        self._grid: dict = {}         # scale -> the fixed candidates and their roll-outs
 
     def points(self, mean, cov) -> np.ndarray:
         """(P, 2) points standing for the believed beacons: each mean, and for each its
@@ -89,26 +91,79 @@ class Clearance:
 
     def clearance(self, psi, scale, pts) -> np.ndarray:
         """(C,) m: the least hull-to-post distance of each candidate's roll-out."""
-        if len(pts) == 0:
-            return np.full(len(psi), math.inf)
+        return self._least(self._poses(psi, scale), pts)
+
+    def _poses(self, psi, scale) -> tuple:
+        """(x, y, cos th, sin th), each (C, S): the candidates' roll-out poses."""
         pose = self._rollout(psi, scale)
-        c, s = np.cos(pose[..., 2]), np.sin(pose[..., 2])
-        dx = pts[None, None, :, 0] - pose[..., 0, None]
-        dy = pts[None, None, :, 1] - pose[..., 1, None]
+        return pose[..., 0], pose[..., 1], np.cos(pose[..., 2]), np.sin(pose[..., 2])
+
+    def _least(self, poses, pts) -> np.ndarray:
+        """`clearance` of the roll-outs `poses` (`_poses`), the same numbers at less cost:
+        posts that cannot be any candidate's nearest are left out (a post r from O' is
+        within r -+ (the farthest roll-out pose from O' + the hull's reach) of the hull at
+        every pose, so one farther than the nearest post's upper bound is never the least),
+        and the square roots are taken only of the near-least squared distances (hypot is
+        monotonic to within a few ulp: nothing 1e-9 above the least square can be the
+        least), so the result is the full computation's bit for bit."""
+        if len(pts) == 0:
+            return np.full(len(poses[0]), math.inf)
+        x, y, c, s = poses
+        h = self.hull
+        reach = math.hypot(max(abs(h.x_min), abs(h.x_max)), h.half_width)
+        spread = float(np.sqrt(x * x + y * y).max()) + reach
+        r = np.hypot(pts[:, 0], pts[:, 1])
+        if not np.isfinite(r).all():        # a post at no number: every post, as it is
+            return self._every_post(poses, pts)
+        pts = pts[r <= r.min() + 2 * spread + 1e-6]
+        dx = pts[None, None, :, 0] - x[..., None]
+        dy = pts[None, None, :, 1] - y[..., None]
+        rx = c[..., None] * dx + s[..., None] * dy
+        ry = -s[..., None] * dx + c[..., None] * dy
+        ex = np.maximum(np.maximum(h.x_min - rx, rx - h.x_max), 0.0)
+        ey = np.maximum(np.abs(ry) - h.half_width, 0.0)
+        d2 = (ex * ex + ey * ey).reshape(len(x), -1)
+        near = d2 <= d2.min(axis=1, keepdims=True) * (1.0 + 1e-9) + 1e-290
+        ex, ey = ex.reshape(d2.shape)[near], ey.reshape(d2.shape)[near]
+        out = np.full(len(x), math.inf)
+        np.minimum.at(out, np.nonzero(near)[0], np.hypot(ex, ey))
+        return out - BEACON_RADIUS
+
+    def _every_post(self, poses, pts) -> np.ndarray:
+        """`clearance` of the roll-outs `poses`, every post at every pose in full."""
+        x, y, c, s = poses
+        dx = pts[None, None, :, 0] - x[..., None]
+        dy = pts[None, None, :, 1] - y[..., None]
         rel = np.stack([c[..., None] * dx + s[..., None] * dy,
                         -s[..., None] * dx + c[..., None] * dy], -1)
         return self.hull.distance(rel).min(axis=(1, 2)) - BEACON_RADIUS
+
+    def _candidates(self, psi_goal: float, scale: float) -> tuple:
+        """The commands `steer` weighs -- the wanted one, the PSI grid at the wanted speed
+        and at 0.4 of it, stop, back up, turn on the spot either way -- as (psi (C,),
+        scale (C,), their roll-outs' `_poses`). The roll-outs of all but the wanted
+        command depend on the scale only: kept for the last few scales (each candidate's
+        roll-out is its own row's arithmetic, so the same numbers as computed afresh)."""
+        grid = self._grid.get(scale)
+        if grid is None:
+            gpsi = np.concatenate([self.PSI, self.PSI, [0.0, 0.0, 1.0, -1.0]])
+            gsc = np.concatenate([np.full(len(self.PSI), scale),
+                                  np.full(len(self.PSI), 0.4 * scale),
+                                  [0.0, -0.4, 0.0, 0.0]])    # stop, back up, turn on the spot
+            grid = self._grid[scale] = (gpsi, gsc, self._poses(gpsi, gsc))
+            while len(self._grid) > self.GRIDS_KEPT:
+                self._grid.pop(next(iter(self._grid)))
+        gpsi, gsc, gposes = grid
+        psi, sc = np.concatenate([[psi_goal], gpsi]), np.concatenate([[scale], gsc])
+        first = self._poses(psi[:1], sc[:1])
+        return psi, sc, tuple(np.concatenate([a, b]) for a, b in zip(first, gposes))
 
     def steer(self, psi_goal: float, scale: float, mean, cov):
         """(psi, scale): the command nearest (psi_goal, scale) that keeps CLEAR from every
         believed beacon over the horizon (the best there is when none does)."""
         pts = self.points(mean, cov)
-        psi = np.concatenate([[psi_goal], self.PSI, self.PSI])
-        sc = np.concatenate([[scale], np.full(len(self.PSI), scale),
-                             np.full(len(self.PSI), 0.4 * scale)])
-        psi = np.concatenate([psi, [0.0, 0.0, 1.0, -1.0]])
-        sc = np.concatenate([sc, [0.0, -0.4, 0.0, 0.0]])   # stop, back up, turn on the spot
-        clear = self.clearance(psi, sc, pts)
+        psi, sc, poses = self._candidates(psi_goal, scale)
+        clear = self._least(poses, pts)
         now = float(self.hull.distance(pts).min()) - BEACON_RADIUS if len(pts) else math.inf
         ok = clear >= min(self.CLEAR, now)      # inside the margin already: no closer
         if ok.any():

@@ -47,6 +47,7 @@ Frames: odometry (start) frame, m, rad; poses (x, y, heading) are dead-reckoned.
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -55,6 +56,13 @@ from scipy.stats import chi2
 from beaconbot.config.arena import BEACON_RADIUS
 from beaconbot.geometry import CameraGeometry, world_to_body, wrap_angle
 from beaconbot.onboard.estimation.mle import MLEBatch
+
+
+@functools.lru_cache(maxsize=None)
+def chi2_quantile(q: float, dof: int) -> float:
+    """The chi^2(dof) quantile q (scipy's, remembered: the map asks for the same few every
+    frame, and each of scipy's answers costs tens of microseconds)."""
+    return float(chi2.ppf(q, dof))
 
 
 def _rot(phi):
@@ -369,7 +377,7 @@ class LandmarkMap:
 
     def consistent(self, lm: Landmark) -> bool:
         dof = int(np.count_nonzero(lm.used)) - 2
-        return dof >= 1 and lm.chi2 <= chi2.ppf(self.CONSISTENT, dof)
+        return dof >= 1 and lm.chi2 <= chi2_quantile(self.CONSISTENT, dof)
 
     def _certain(self, lm: Landmark) -> bool:
         return bool(np.count_nonzero(lm.used) >= self.MIN_BEARINGS
@@ -419,11 +427,13 @@ class LandmarkMap:
         for b in sorted(self.items.values(), key=lambda lm: lm.id):
             if b.certain or b.id in gone or b.n < self.ABSORB_MIN:
                 continue
+            limit = chi2_quantile(self.CONSISTENT, b.n)
             for a in certain:
-                if a.id == b.id or self.two_lamps(a, b):
+                # the chi^2 first: it rules out most pairs, and costs less than two_lamps
+                if (a.id == b.id or not self._chi2_at(b, a.pos) <= limit
+                        or self.two_lamps(a, b)):
                     continue
-                if self._chi2_at(b, a.pos) <= chi2.ppf(self.CONSISTENT, b.n) and \
-                        self._merge_pair(a, b):
+                if self._merge_pair(a, b):
                     out.append((a.id, b.id))
                     gone.add(b.id)
                     break
