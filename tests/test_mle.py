@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 from scipy.optimize import least_squares
 
@@ -195,6 +195,8 @@ def _states(f) -> list[bytes]:
 @given(r=st.floats(0.3, 8.0), b=st.floats(-math.pi, math.pi), moves=moves_st,
        seed=st.integers(0, 2 ** 16), polar=st.booleans(), debias=st.booleans(),
        off=st.floats(-0.5, 0.5), noise_deg=st.sampled_from([0.0, 0.3, 2.0]))
+@example(r=0.375, b=-1.0, moves=[(0.0, 0.0, 0.25)] * 3, seed=0, polar=False, debias=True,
+         off=0.0, noise_deg=0.0)     # a bias of zeros: the sign of each zero the same too
 def test_one_row_path_equals_the_array_code(r, b, moves, seed, polar, debias, off,
                                             noise_deg):
     """A one-row filter (a bank's beacon, `mle_row` in plain floats) gives the numbers of

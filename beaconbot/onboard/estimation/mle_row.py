@@ -6,9 +6,9 @@ the point q = (beta, rho) and its Jacobian, the prior's residual, the 2 x 2 info
 the Gauss--Newton step, the Box bias, the unscented covariance -- is a few dozen numbers
 that the N-row code computes in some hundred numpy calls of one element each, which
 cost more than the sums over the bearings. Here those numbers are plain floats, each
-computed in the order the N-row code's numpy passes take them (the two-term sums of its
-einsums and written-out products in their order), so the results are the same bit for
-bit (tests/test_mle.py compares the two paths on generated tracks); the 2 x 2 matrix
+computed in the order the N-row code's numpy passes take them (an einsum's two-term
+sum added to its zeroed output, 0.0 + a + b, which keeps even the sign of a zero; the
+written-out products in their order), so the results are the same bit for bit (tests/test_mle.py compares the two paths on generated tracks); the 2 x 2 matrix
 products stay numpy's matmul, whose kernels round their sums their own way.
 
 The functions take the filter `f` (one row, one camera offset) and read or set its
@@ -50,7 +50,7 @@ def _at(f, b: float, rho: float, d: float, prior) -> dict:
         e0, e1 = wrap_angle_float(b - z0), rho - z1
     else:
         e0, e1 = p[0] - z0, p[1] - z1
-    r0 = (w00 * e0 + w01 * e1, w10 * e0 + w11 * e1)
+    r0 = (0.0 + w00 * e0 + w01 * e1, 0.0 + w10 * e0 + w11 * e1)
     cost = r0[0] * r0[0] + r0[1] * r0[1]
     cx = cy = res = None
     if f.al.shape[1] > 0:
@@ -71,7 +71,7 @@ def _jac(f, at: dict, prior) -> tuple:
     else:
         J0 = f.W0 @ np.array([[[G[0], G[1]], [G[2], G[3]]]])
     (j00, j01), (j10, j11) = J0[0].tolist()
-    g0, g1 = j00 * r0[0] + j10 * r0[1], j01 * r0[0] + j11 * r0[1]
+    g0, g1 = 0.0 + j00 * r0[0] + j10 * r0[1], 0.0 + j01 * r0[0] + j11 * r0[1]
     info = (np.swapaxes(J0, -1, -2) @ J0)[0].reshape(4).tolist()
     if res is not None:
         f0, f1 = f._bearing_rows(at["cx"], at["cy"])
@@ -100,7 +100,7 @@ def _curvature(b: float, rho: float, r0, prior) -> tuple[float, float, float]:
         return 0.0, 0.0, 0.0
     (w00, w01, w10, w11) = prior[0]
     cb, sb = math.cos(b), math.sin(b)
-    lx, ly = r0[0] * w00 + r0[1] * w10, r0[0] * w01 + r0[1] * w11
+    lx, ly = 0.0 + r0[0] * w00 + r0[1] * w10, 0.0 + r0[0] * w01 + r0[1] * w11
     rho2, rho3 = rho * rho, rho ** 3
     return (lx * (-cb / rho) + ly * (-sb / rho), lx * (sb / rho2) + ly * (-cb / rho2),
             lx * (2 * cb / rho3) + ly * (2 * sb / rho3))
@@ -135,7 +135,7 @@ def solve(f, rows) -> None:
             h00, h01, h10, h11 = n00, n01, n10, n11
         i00, i01, i10, i11 = _inv2(h00 + lam * (h00 * 1.0), h01 + lam * (h01 * 0.0),
                                    h10 + lam * (h10 * 0.0), h11 + lam * (h11 * 1.0))
-        s0, s1 = -(i00 * g0 + i01 * g1), -(i10 * g0 + i11 * g1)
+        s0, s1 = -(0.0 + i00 * g0 + i01 * g1), -(0.0 + i10 * g0 + i11 * g1)
         s0, s1 = (s0 if math.isfinite(s0) else 0.0), (s1 if math.isfinite(s1) else 0.0)
         dec = np.einsum("ni,nij,nj->n", np.array([[s0, s1]]),
                         np.array([[[h00, h01], [h10, h11]]]), np.array([[s0, s1]]))[0]
@@ -173,14 +173,14 @@ def box_bias(f, at: dict, d: float, prior) -> tuple[float, float]:
     ii = _inv2(*info)
     t0, t1 = _prior_traces(ii, p, d, prior)
     (f00, f01), (f10, f11) = F0[0].tolist()
-    v0, v1 = f00 * t0 + f10 * t1, f01 * t0 + f11 * t1
+    v0, v1 = 0.0 + f00 * t0 + f10 * t1, 0.0 + f01 * t0 + f11 * t1
     if at["res"] is not None:
         k00, k01, k11 = f._bearing_hessians(at["cx"], at["cy"])
         w = f.wt * f.ok
         trk = (ii[0] * k00 + 2 * ii[1] * k01 + ii[3] * k11) * w
         v0 = v0 - float(np.sum(at["f0"] * trk, -1)[0])
         v1 = v1 - float(np.sum(at["f1"] * trk, -1)[0])
-    b0, b1 = -0.5 * (ii[0] * v0 + ii[1] * v1), -0.5 * (ii[2] * v0 + ii[3] * v1)
+    b0, b1 = -0.5 * (0.0 + ii[0] * v0 + ii[1] * v1), -0.5 * (0.0 + ii[2] * v0 + ii[3] * v1)
     m2 = np.einsum("ni,nij,nj->n", np.array([[b0, b1]]), np.array(info).reshape(1, 2, 2),
                    np.array([[b0, b1]]))[0]
     s = math.sqrt(max(m2, 1.0)) if not math.isnan(m2) else math.nan
@@ -216,7 +216,7 @@ def mean(f) -> np.ndarray:
     e0, e1 = p[0] - float(f.bias[0, 0]), p[1] - float(f.bias[0, 1])
     (a00, a01), (a10, a11) = f.A[0].tolist()
     c0, c1 = f.c[0].tolist()
-    return np.array([[(a00 * e0 + a01 * e1) + c0, (a10 * e0 + a11 * e1) + c1]])
+    return np.array([[(0.0 + a00 * e0 + a01 * e1) + c0, (0.0 + a10 * e0 + a11 * e1) + c1]])
 
 
 def cov(f) -> np.ndarray:
