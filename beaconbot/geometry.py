@@ -131,9 +131,18 @@ class Footprint:
     def distance(self, points_body: np.ndarray) -> np.ndarray:
         """Distance (m) from points (..., 2) in the body frame to the rectangle (0 inside)."""
         p = np.asarray(points_body, float)
-        dx = np.maximum(np.maximum(self.x_min - p[..., 0], p[..., 0] - self.x_max), 0.0)
-        dy = np.maximum(np.abs(p[..., 1]) - self.half_width, 0.0)
-        return np.hypot(dx, dy)
+        return np.hypot(*self.gaps(p[..., 0], p[..., 1]))
+
+    def gaps(self, x, y) -> tuple[np.ndarray, np.ndarray]:
+        """(dx, dy) m: how far points (x, y) (arrays, body frame) lie outside the
+        rectangle along each axis (0 within its extent); the distance is their hypot."""
+        return (np.maximum(np.maximum(self.x_min - x, x - self.x_max), 0.0),
+                np.maximum(np.abs(y) - self.half_width, 0.0))
+
+    @property
+    def reach(self) -> float:
+        """m: the farthest point of the rectangle from O' (a corner)."""
+        return math.hypot(max(abs(self.x_min), abs(self.x_max)), self.half_width)
 
     def distance_xy(self, x: float, y: float) -> float:
         """`distance` of one point (x, y), plain floats: the same number, bit for bit

@@ -89,7 +89,7 @@ class Referee:
         self.in_contact = np.zeros(self.n, bool)
         self._any_contact = False
         self.legit = np.zeros(self.n, bool)    # in contact since a goal touch: not a collision
-        self._hull_reach = math.hypot(max(-hull.x_min, hull.x_max), hull.half_width)
+        self._hull_reach = hull.reach
         self.min_clearance = math.inf          # to beacons it was not meant to touch
         self.lit = self._initial_lit()
         # Posts that never move allow a calm stretch (`_calm`): (x, y, slack) where O' was

@@ -106,6 +106,11 @@ def _curvature(b: float, rho: float, r0, prior) -> tuple[float, float, float]:
             lx * (2 * cb / rho3) + ly * (2 * sb / rho3))
 
 
+def _sqrt0(x: float) -> float:
+    """sqrt(max(x, 0)) as numpy's `np.sqrt(np.maximum(x, 0.0))` gives it: NaN stays NaN."""
+    return math.sqrt(x) if x > 0.0 else (0.0 if x <= 0.0 else math.nan)
+
+
 def _inv2(a: float, b: float, c: float, e: float) -> tuple:
     """`mle._inv2` of one matrix [[a, b], [c, e]], entries by rows."""
     det = a * e - b * c
@@ -223,10 +228,9 @@ def cov(f) -> np.ndarray:
     """`MLEBatch.cov` of one row (unscented), (1, 2, 2)."""
     ci = _inv2(*f.info[0].reshape(4).tolist())
     a, bc, c = 3.0 * ci[0], 3.0 * ci[1], 3.0 * ci[3]
-    l11 = math.sqrt(a) if a > 0.0 else (0.0 if a <= 0.0 else math.nan)
+    l11 = _sqrt0(a)
     l21 = bc / l11 if l11 > 0 else 0.0
-    rest = c - l21 * l21
-    l22 = math.sqrt(rest) if rest > 0.0 else (0.0 if rest <= 0.0 else math.nan)
+    l22 = _sqrt0(c - l21 * l21)
     b, rho = f.q[0].tolist()
     d, lo, hi = float(f._d()[0]), f.RHO_MIN, f.RHO_MAX
     bias0, bias1 = f.bias[0].tolist()

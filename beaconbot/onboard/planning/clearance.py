@@ -109,9 +109,7 @@ class Clearance:
         if len(pts) == 0:
             return np.full(len(poses[0]), math.inf)
         x, y, c, s = poses
-        h = self.hull
-        reach = math.hypot(max(abs(h.x_min), abs(h.x_max)), h.half_width)
-        spread = float(np.sqrt(x * x + y * y).max()) + reach
+        spread = float(np.sqrt(x * x + y * y).max()) + self.hull.reach
         r = np.hypot(pts[:, 0], pts[:, 1])
         if not np.isfinite(r).all():        # a post at no number: every post, as it is
             return self._every_post(poses, pts)
@@ -120,8 +118,7 @@ class Clearance:
         dy = pts[None, None, :, 1] - y[..., None]
         rx = c[..., None] * dx + s[..., None] * dy
         ry = -s[..., None] * dx + c[..., None] * dy
-        ex = np.maximum(np.maximum(h.x_min - rx, rx - h.x_max), 0.0)
-        ey = np.maximum(np.abs(ry) - h.half_width, 0.0)
+        ex, ey = self.hull.gaps(rx, ry)
         d2 = (ex * ex + ey * ey).reshape(len(x), -1)
         near = d2 <= d2.min(axis=1, keepdims=True) * (1.0 + 1e-9) + 1e-290
         ex, ey = ex.reshape(d2.shape)[near], ey.reshape(d2.shape)[near]
