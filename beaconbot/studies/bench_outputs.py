@@ -25,6 +25,7 @@ the same process.
 
 from __future__ import annotations
 
+import contextlib
 import statistics
 import tempfile
 import time
@@ -101,16 +102,21 @@ def _reference(scenario: Path, traj_csv: Path) -> tuple[float, float]:
     return sim / ref["wall_s"], sim / cpu
 
 
-def _in_one_process(run):
-    """run() with every output written in the run's own process (no trajectory.csv or
-    recording worker, `io.outputs.EpisodeWriter`): what the workers gain."""
+@contextlib.contextmanager
+def _writer(**settings):
+    """`io.outputs.EpisodeWriter`'s class settings changed for the runs inside (this
+    process only), and put back: RECORDING=False (no episode.rrd), TRAJECTORY_ASIDE and
+    RECORDING_ASIDE False (every output written in the run's own process: what the
+    workers gain)."""
     from beaconbot.io.outputs import EpisodeWriter as W
-    was = W.TRAJECTORY_ASIDE, W.RECORDING_ASIDE
-    W.TRAJECTORY_ASIDE = W.RECORDING_ASIDE = False
+    was = {k: getattr(W, k) for k in settings}
+    for k, v in settings.items():
+        setattr(W, k, v)
     try:
-        return run()
+        yield
     finally:
-        W.TRAJECTORY_ASIDE, W.RECORDING_ASIDE = was
+        for k, v in was.items():
+            setattr(W, k, v)
 
 
 def speed(long_s: float, short_s: float, rounds: int, tmp: Path, command) -> dict:
@@ -126,20 +132,19 @@ def speed(long_s: float, short_s: float, rounds: int, tmp: Path, command) -> dic
     _run(command, long_f, tmp / "l")
     dsim = long_s - short_s
     rows = []
+
+    def pair(a: str, b: str):
+        """(wall s, CPU s) of the long run less the short one, into out folders a, b."""
+        return np.subtract(_run(command, long_f, tmp / a), _run(command, short_f, tmp / b))
+
     for _ in range(rounds):
         ref_w, ref_c = _reference(long_f, tmp / "l" / "trajectory.csv")
-        outputs.EpisodeWriter.RECORDING = True
-        full = np.subtract(_run(command, long_f, tmp / "l"),
-                           _run(command, short_f, tmp / "s"))
+        full = pair("l", "s")
         rec_s = outputs.EpisodeWriter.last_recording_s
-        outputs.EpisodeWriter.RECORDING = False
-        try:
-            norec = np.subtract(_run(command, long_f, tmp / "n"),
-                                _run(command, short_f, tmp / "m"))
-        finally:
-            outputs.EpisodeWriter.RECORDING = True
-        one = _in_one_process(lambda: np.subtract(_run(command, long_f, tmp / "o"),
-                                                  _run(command, short_f, tmp / "p")))
+        with _writer(RECORDING=False):
+            norec = pair("n", "m")
+        with _writer(TRAJECTORY_ASIDE=False, RECORDING_ASIDE=False):
+            one = pair("o", "p")
         loop = np.subtract(_loop(long_f), _loop(short_f))
         rows.append(dict(ref_sim_per_wall=ref_w, ref_sim_per_cpu=ref_c,
                          full_wall=full[0], full_cpu=full[1], norec_wall=norec[0],
