@@ -11,6 +11,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
+from functools import cached_property
 
 from beaconbot.errors import BeaconbotError
 
@@ -171,10 +172,15 @@ class DriveLimits:
         k = abs(kappa)
         v = self.v_top / (1.0 + 0.5 * k * self.track)
         if k > 0.0:
-            grip = self.a_lat / (k * math.sqrt(1.0 + (2.0 * self.b / self.track) ** 2
-                                               + (self.b * k) ** 2))
+            grip = self.a_lat / (k * math.sqrt(self._yaw_term + (self.b * k) ** 2))
             v = min(v, math.sqrt(grip))
         return v
+
+    @cached_property
+    def _yaw_term(self) -> float:
+        """1 + (2 b / l)^2 of `v_curve`, worked out once (the search asks v_curve some
+        hundred thousand times; the same sum, so the same numbers)."""
+        return 1.0 + (2.0 * self.b / self.track) ** 2
 
     def spin_time(self, angle: float) -> float:
         """s to turn in place by `angle` (rad) from rest to rest: yaw accelerating at

@@ -127,6 +127,12 @@ class Plan:
         return self.clearance >= -1e-9
 
 
+def _floats(x) -> list:
+    """The search's variables as plain floats: the paths built from them are then plain
+    float arithmetic, not numpy scalars' (the same IEEE operations, several times faster)."""
+    return x.tolist() if isinstance(x, np.ndarray) else [float(v) for v in x]
+
+
 def _radius(rho: float) -> float:
     r = math.exp(rho)
     return 0.0 if r < 0.5 * (R_MIN + R_SPIN) else r
@@ -159,14 +165,19 @@ class _Evaluator:
         for k, leg in enumerate(course.legs):
             for j in leg.avoid:
                 self.keep[k, j] = base + float(course.margins[j])
+        # each leg's avoided posts as plain floats, and their keep-out radii (`_intrusion`)
+        posts = np.asarray(course.posts, float).tolist()
+        self._pts = [[tuple(posts[j]) for j in leg.avoid] for leg in course.legs]
+        self._keeps = [[self.keep[k, j] for j in leg.avoid] for k, leg in enumerate(course.legs)]
         #: m: the farthest the hull reaches from O', plus a post's radius
         self.reach = math.hypot(max(-hull.x_min, hull.x_max), hull.half_width) + BEACON_RADIUS
 
     def grow(self, k: int, j: int, by: float) -> None:
         self.keep[k, j] += by
+        self._keeps[k] = [self.keep[k, i] for i in self.c.legs[k].avoid]
         self.cache.clear()
 
-    def poses(self, x):
+    def poses(self, x: list):
         out = [self.c.start]
         for k, leg in enumerate(self.c.legs):
             out.append(leg.goal.pose(x[4 * k], x[4 * k + 1]))
@@ -199,12 +210,11 @@ class _Evaluator:
         """m: the summed depth O' goes into the keep-out discs of the posts `avoid`."""
         if not avoid:
             return 0.0
-        pts = [tuple(self.c.posts[j]) for j in avoid]
-        keep = [self.keep[k, j] for j in avoid]
-        worst = [math.inf] * len(pts)
+        pts, keep = self._pts[k], self._keeps[k]
+        worst, most = [math.inf] * len(pts), max(keep)
         pose = p0
         for seg in segs:
-            r = seg.length + max(keep)
+            r = seg.length + most
             if any(abs(px - pose[0]) < r and abs(py - pose[1]) < r for px, py in pts):
                 worst = [min(a, b) for a, b in zip(worst, seg_distance(pose, seg, pts))]
             pose = advance(pose, seg, 1.0 if seg.kind == SPIN else seg.length)
@@ -213,6 +223,7 @@ class _Evaluator:
     def clearance(self, x) -> dict:
         """(leg, post) -> clearance - margin (m) of the swept hull, for every avoided post
         that comes within the hull's reach."""
+        x = _floats(x)
         poses, out = self.poses(x), {}
         for k, leg in enumerate(self.c.legs):
             if not leg.avoid:
@@ -232,6 +243,7 @@ class _Evaluator:
         return out
 
     def __call__(self, x, full: bool = False):
+        x = _floats(x)
         poses = self.poses(x)
         segs, pen, goal_s, caps = [], 0.0, [], []
         lens, lims, stops, dwell = [], [], [], 0.0

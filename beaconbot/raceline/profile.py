@@ -29,6 +29,12 @@ import numpy as np
 from beaconbot.params import DriveLimits
 from beaconbot.raceline.path import SPIN, Path
 
+try:        # numpy's compiled interpolation, which np.interp calls for real data: on the
+    # search's short arrays its Python checks cost more than the interpolation
+    from numpy._core.multiarray import interp as _interp
+except ImportError:           # another numpy's layout: the public function
+    _interp = np.interp
+
 
 def piece_limit(seg, lim: DriveLimits) -> float:
     """m/s: the fastest a line or arc may be driven: `v_curve` of its curvature, and no
@@ -186,10 +192,11 @@ def pieces_time(p: Pieces, lim: DriveLimits, v0: float = 0.0, caps=()) -> float:
         u[p.stops] = 0.0
     for i, v in caps:
         u[i] = min(u[i], v)
-    S = np.concatenate([[0.0], np.cumsum(lens)])
+    S = np.zeros(n + 1)                       # m at each junction: 0, then the cumsum
+    np.add.accumulate(lens, out=S[1:])
     tf, tv, tt, tg = kin.arrays
-    f = np.minimum.accumulate(np.interp(u, tv, tf) - S) + S        # forward, F-space
-    v = np.minimum(np.interp(f, tf, tv), u)
+    f = np.minimum.accumulate(_interp(u, tv, tf) - S) + S        # forward, F-space
+    v = np.minimum(_interp(f, tf, tv), u)
     v[0] = u[0]
     a2 = 2.0 * lim.a_brk
     w = v * v + a2 * S                                              # backward, v^2-space
@@ -197,13 +204,15 @@ def pieces_time(p: Pieces, lim: DriveLimits, v0: float = 0.0, caps=()) -> float:
     v = np.minimum(v, u)
     v[0] = u[0]
     a, b = v[:-1], v[1:]                      # entry and exit speeds of each piece
-    Fa, Fc = np.interp(a, tv, tf), np.interp(lims, tv, tf)
-    Ta, Tc = np.interp(a, tv, tt), np.interp(lims, tv, tt)
+    Fa, Fc = _interp(a, tv, tf), _interp(lims, tv, tf)
+    Ta, Tc = _interp(a, tv, tt), _interp(lims, tv, tt)
     d_up, d_dn = Fc - Fa, (lims * lims - b * b) / a2
     cruise = d_up + d_dn <= lens
     t_cruise = Tc - Ta + (lens - d_up - d_dn) / np.maximum(lims, 1e-9) + (lims - b) / lim.a_brk
-    peak = np.clip(np.interp(lens + Fa + b * b / a2, tg, tv), np.maximum(a, b), lims)
-    t_peak = np.interp(peak, tv, tt) - Ta + (peak - b) / lim.a_brk
+    # min(max(.)), np.clip's arithmetic without its dispatch
+    peak = np.minimum(np.maximum(_interp(lens + Fa + b * b / a2, tg, tv), np.maximum(a, b)),
+                      lims)
+    t_peak = _interp(peak, tv, tt) - Ta + (peak - b) / lim.a_brk
     return float(p.dwell + np.where(lens > 0, np.where(cruise, t_cruise, t_peak), 0.0).sum())
 
 
