@@ -91,7 +91,9 @@ class Worker:
 def serve(conn: Connection, handle) -> None:
     """A worker's loop: each message (what, value) to `handle(what, value)`, until the run
     says "close", `handle` returns False, or the run's end closes the socket; an error is
-    sent to the run as ("error", traceback), which raises it, and ends the worker."""
+    sent to the run as ("error", traceback), which raises it, and ends the worker. A run
+    that closed its end while the worker was answering (an episode closed mid-batch)
+    ends the worker quietly: nobody is left to read the answer or an error."""
     while True:
         try:
             what, value = conn.recv()
@@ -100,8 +102,13 @@ def serve(conn: Connection, handle) -> None:
         try:
             if what == "close" or handle(what, value) is False:
                 return
+        except (BrokenPipeError, ConnectionResetError):
+            return
         except Exception:
-            conn.send(("error", traceback.format_exc()))
+            try:
+                conn.send(("error", traceback.format_exc()))
+            except OSError:
+                pass
             return
 
 

@@ -169,3 +169,29 @@ def test_the_worker_has_a_session_of_its_own():
         assert aside.finish() == ([], {})
     finally:
         aside.close()
+
+
+def test_an_episode_closed_mid_batch_leaves_the_worker_quiet(tmp_path):
+    """An episode closed while its worker answers a batch (a user stepping an episode
+    and dropping it) ends the worker without a traceback on the terminal."""
+    import subprocess
+    import sys
+    script = tmp_path / "drop.py"
+    script.write_text(
+        "import dataclasses, time\n"
+        "from beaconbot.config.load import load_scenario\n"
+        "from beaconbot.config.paths import SCENARIOS_DIR\n"
+        "from beaconbot.episode.loop import Episode\n"
+        "from beaconbot.onboard.estimation.aside import AsideFilters\n"
+        "AsideFilters.BATCH = 1\n"
+        "sc = load_scenario(SCENARIOS_DIR / 'fig6-spin.toml')\n"
+        "sc = dataclasses.replace(sc, duration=4.0)\n"
+        f"ep = Episode(sc, filters={FILTERS!r}, filters_aside=True)\n"
+        "for _ in range(400):\n"
+        "    ep.step()\n"
+        "ep.task.close()\n"
+        "time.sleep(1.0)\n")
+    out = subprocess.run([sys.executable, str(script)], capture_output=True, text=True,
+                         timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert "Traceback" not in out.stderr, out.stderr

@@ -35,8 +35,10 @@ class AsideFilters:
     end `finish`es (every row, and the filters' rejected bearings)."""
 
     #: updates sent to the worker in one message: one pickling and one write for several
-    #: (the record joins their rows when they come; it needs them all only at the end)
-    BATCH = 10
+    #: (the record joins their rows when they come; it needs them all only at the end).
+    #: A message costs the loop a few hundred microseconds whatever its size, so 50
+    #: (10 s of a 5 Hz camera) rather than a handful
+    BATCH = 50
 
     def __init__(self):
         self.names: tuple[str, ...] = ()
