@@ -214,9 +214,14 @@ class _Evaluator:
         worst, most = [math.inf] * len(pts), max(keep)
         pose = p0
         for seg in segs:
-            r = seg.length + most
-            if any(abs(px - pose[0]) < r and abs(py - pose[1]) < r for px, py in pts):
-                worst = [min(a, b) for a, b in zip(worst, seg_distance(pose, seg, pts))]
+            # a post farther than the segment's length plus the largest keep-out radius
+            # along x or y from where it starts stays beyond its own disc: not measured
+            r, x0, y0 = seg.length + most, pose[0], pose[1]
+            near = [j for j, (px, py) in enumerate(pts) if abs(px - x0) < r and abs(py - y0) < r]
+            if near:
+                for j, d in zip(near, seg_distance(pose, seg, [pts[j] for j in near])):
+                    if d < worst[j]:
+                        worst[j] = d
             pose = advance(pose, seg, 1.0 if seg.kind == SPIN else seg.length)
         return sum(max(0.0, kp - d) for kp, d in zip(keep, worst))
 

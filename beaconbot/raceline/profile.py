@@ -184,14 +184,15 @@ def pieces_time(p: Pieces, lim: DriveLimits, v0: float = 0.0, caps=()) -> float:
     if n == 0:
         return p.dwell
     lens, lims = np.array(p.lens), np.array(p.lims)
-    u = np.empty(n + 1)                       # the speed limit at each junction
-    u[0] = min(max(v0, 0.0), lim.v_top, lims[0])
-    u[1:] = lims
-    u[1:-1] = np.minimum(lims[:-1], lims[1:])
-    if p.stops:
-        u[p.stops] = 0.0
+    # the speed limit at each junction (plain floats: n is a handful of pieces)
+    pl = p.lims
+    u = [min(max(v0, 0.0), lim.v_top, pl[0])] + [min(a, b) for a, b in zip(pl, pl[1:])]
+    u.append(pl[-1])
+    for i in p.stops:
+        u[i] = 0.0
     for i, v in caps:
         u[i] = min(u[i], v)
+    u = np.array(u)
     S = np.zeros(n + 1)                       # m at each junction: 0, then the cumsum
     np.add.accumulate(lens, out=S[1:])
     tf, tv, tt, tg = kin.arrays
