@@ -247,3 +247,33 @@ def test_the_racer_completes_the_layout_that_once_raised():
     from beaconbot.studies.racing import run_one
     r = run_one("snake", False, "racer", 24)
     assert r["collisions"] == 0
+
+
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(start=st.tuples(st.floats(-1, 1), st.floats(-1, 1), st.floats(-3.1, 3.1)),
+       goal=st.tuples(st.floats(-2, 2), st.floats(-2, 2), st.floats(-3.1, 3.1)),
+       r0=st.sampled_from([0.0, 0.05, 0.3, 1.0]), r1=st.sampled_from([0.0, 0.05, 0.3, 1.0]),
+       posts=st.lists(st.tuples(st.floats(-2.5, 2.5), st.floats(-2.5, 2.5)), min_size=1,
+                      max_size=8),
+       margin=st.floats(0.0, 0.3))
+def test_intrusion_equals_every_post_measured_on_every_segment(robot, start, goal, r0, r1,
+                                                              posts, margin):
+    """The search measures a post's distance from a segment only where the post can come
+    within its keep-out disc; the summed intrusion is that of every post measured on
+    every segment."""
+    from beaconbot.raceline.course import _Evaluator
+    from beaconbot.raceline.path import seg_distance
+    lim, hull = robot
+    pts = np.array(posts, float)
+    course = Course(start, [touch_leg((goal[0], goal[1]), hull, lim, tuple(range(len(pts))))],
+                    pts, np.full(len(pts), margin))
+    ev = _Evaluator(course, lim, hull)
+    avoid = course.legs[0].avoid
+    for segs in join(start[:2], start[2], goal[:2], goal[2], r0, r1):
+        worst, pose = [math.inf] * len(pts), start
+        for seg in segs:
+            worst = [min(a, b) for a, b in zip(worst, seg_distance(pose, seg, posts))]
+            pose = advance(pose, seg, 1.0 if seg.kind == SPIN else seg.length)
+        keep = [ev.keep[0, j] for j in avoid]
+        full = sum(max(0.0, kp - d) for kp, d in zip(keep, worst))
+        assert ev._intrusion(0, start, segs, avoid) == full
