@@ -277,3 +277,31 @@ def test_intrusion_equals_every_post_measured_on_every_segment(robot, start, goa
         keep = [ev.keep[0, j] for j in avoid]
         full = sum(max(0.0, kp - d) for kp, d in zip(keep, worst))
         assert ev._intrusion(0, start, segs, avoid) == full
+
+
+def test_the_look_creeps_out_from_between_two_posts_and_turns(robot):
+    """Boxed in between two touched beacons in its lane (heap layout 67), with neither
+    turn in place clear, the look creeps one way until the turn is clear -- it does not
+    rock on the spot, choosing afresh each step the side with more room."""
+    from beaconbot.onboard.racing.look import Look
+    lim, hull = robot
+    look = Look(lim, hull, math.radians(90.0), 5.0)
+    posts = np.array([[2.92, -1.11], [2.57, 1.52], [1.58, 1.99], [1.51, -0.83], [1.69, -1.66],
+                      [2.45, -1.58]])
+    margins = np.full(len(posts), CONTACT_DISTANCE)
+    x, y, th = 2.72, -1.29, 0.794
+    ways = []
+    for _ in range(300):                       # 3 s at 100 Hz, the pose moved kinematically
+        v, om = look((x, y, th), posts, margins, 1.0)
+        if om != 0.0:
+            break
+        ways.append(math.copysign(1.0, v))
+        x, y = x + 0.01 * v * math.cos(th), y + 0.01 * v * math.sin(th)
+    assert om != 0.0, "never turned"
+    assert sum(a != b for a, b in zip(ways, ways[1:])) <= 1, ways
+
+
+def test_the_racer_completes_the_heap_it_was_boxed_in_on():
+    from beaconbot.studies.racing import run_one
+    r = run_one("heap", True, "racer", 67)
+    assert r["success"] and r["collisions"] == 0

@@ -32,6 +32,9 @@ from beaconbot.raceline.path import SPIN, Seg
 CREEP = 0.35
 #: rad: how far the turn in place is swept for the clearance check, each way it turns
 SWEEP = math.pi
+#: m: while the hull's end in the way it creeps stays this far from a post's centre in
+#: its lane, it keeps creeping that way (`Look.away`)
+KEEP_ROOM = BEACON_RADIUS + CONTACT_DISTANCE + 0.03
 
 
 class Look:
@@ -45,6 +48,7 @@ class Look:
         self.omega = min(w, lim.omega_spin, omega_max or math.inf)
         self.side = 1.0
         self.reach = math.hypot(max(-hull.x_min, hull.x_max), hull.half_width) + 0.1
+        self._creep = 0.0           # m/s of the creep under way (0: none)
 
     def clear(self, pose, posts, margins, side: float) -> bool:
         """The turn in place towards `side` from pose keeps every post (P, 2) beyond its
@@ -62,17 +66,18 @@ class Look:
         # (the judges' contact distance and a centimetre): a turn the uncertainty
         # margins forbid may still be clear, and driving on may not be
         for m in (margins, np.minimum(margins, CONTACT_DISTANCE + 0.01)):
-            if self.clear(pose, posts, m, s):
-                return 0.0, s * self.omega
-            if self.clear(pose, posts, m, -s):
-                return 0.0, -s * self.omega
+            for way in (s, -s):
+                if self.clear(pose, posts, m, way):
+                    self._creep = 0.0
+                    return 0.0, way * self.omega
         return self.away(pose, posts), 0.0
 
     def away(self, pose, posts) -> float:
         """m/s: CREEP straight on or back, whichever way has the more room before a post
         in the hull's lane (on through a gate, whose posts are beside it; back off a
         beacon just touched: a turn in place there would swing the rear, camera mast
-        and all, into it); on where no post is in the lane."""
+        and all, into it); on where no post is in the lane; the way already under way
+        while it keeps KEEP_ROOM."""
         posts = np.asarray(posts, float).reshape(-1, 2)
         x, y, th = pose
         c, s = math.cos(th), math.sin(th)
@@ -83,7 +88,13 @@ class Look:
         behind = -bx[lane & (bx <= 0)] + self.hull.x_min
         room_on = float(ahead.min()) if len(ahead) else math.inf
         room_back = float(behind.min()) if len(behind) else math.inf
-        return CREEP if room_on >= room_back else -CREEP
+        # a creep under way goes on while its side has room: boxed in between two posts
+        # in its lane, the side with more room changes as the robot creeps, and choosing
+        # afresh every step rocked it on the spot (a heap's robot for 90 s)
+        if self._creep and (room_on if self._creep > 0 else room_back) >= KEEP_ROOM:
+            return self._creep
+        self._creep = CREEP if room_on >= room_back else -CREEP
+        return self._creep
 
 
 __all__ = ["Look", "CREEP"]
