@@ -280,6 +280,8 @@ class Racer:
 
     # ---- following
     def _command(self, seen: Seen, pose, v_now: float) -> tuple[float, float]:
+        if self.mode != "look":
+            self.look.forget()          # the next look starts with no creep under way
         if self.mode == "probe":
             goals = self.course.goals()
             if goals and goals[0].kind == "touch":

@@ -50,6 +50,10 @@ class Look:
         self.reach = math.hypot(max(-hull.x_min, hull.x_max), hull.half_width) + 0.1
         self._creep = 0.0           # m/s of the creep under way (0: none)
 
+    def forget(self) -> None:
+        """The robot is not looking: a later look starts with no creep under way."""
+        self._creep = 0.0
+
     def clear(self, pose, posts, margins, side: float) -> bool:
         """The turn in place towards `side` from pose keeps every post (P, 2) beyond its
         margin (P,)."""
