@@ -305,3 +305,12 @@ def test_the_racer_completes_the_heap_it_was_boxed_in_on():
     from beaconbot.studies.racing import run_one
     r = run_one("heap", True, "racer", 67)
     assert r["success"] and r["collisions"] == 0
+
+
+def test_the_racer_drives_through_a_last_gate_it_believed_passed_short_of_its_line():
+    """Snake layout 9: odometry put O' across the last gate while it stood 1.2 cm short of
+    the true line; the racer drives on past it (`Racer._run_out`) instead of looking
+    round until the time runs out."""
+    from beaconbot.studies.racing import run_one
+    r = run_one("snake", True, "racer", 9)
+    assert r["success"] and r["collisions"] == 0

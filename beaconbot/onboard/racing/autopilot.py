@@ -37,7 +37,7 @@ from beaconbot.onboard.control.watchdog import StuckWatch
 from beaconbot.onboard.odometry import Odometry
 from beaconbot.onboard.racing.course import DARK_RANGE, Goal, Seen
 from beaconbot.onboard.racing.follow import Drive, Follower
-from beaconbot.onboard.racing.look import CREEP, Look
+from beaconbot.onboard.racing.look import CREEP, KEEP_ROOM, Look
 from beaconbot.onboard.racing.wheels import RacingWheels
 from beaconbot.raceline.course import Course, solve
 from beaconbot.raceline.legs import front_reach, gate_leg, loop_leg, touch_leg, touch_speed
@@ -60,6 +60,9 @@ PROBE_SIGMA = 0.15
 SEE_STEP, SEE_CLEAR = 0.6, 0.15
 #: the touch speed holds from K_CAP standard deviations of range short of the estimate
 K_CAP = 2.0
+#: m driven straight on past a last gate or loop believed passed (`Racer._run_out`):
+#: several times the few centimetres odometry and the estimates are off by then
+RUN_OUT = 0.3
 #: the aim beside a beacon whose range is poor: K_PARALLAX sigma, at most PARALLAX_MAX m
 K_PARALLAX, PARALLAX_MAX, PARALLAX_ANGLE = 1.0, 0.6, 0.45
 
@@ -94,6 +97,8 @@ class Racer:
         self._look_goal, self._looked = None, 0.0   # the goal looked for, rad turned
         self._heading = 0.0              # rad: the odometry heading at the last step
         self._see_from = None            # where to drive for a new view (`_move_to_see`)
+        self._last_goal = None           # the goal ahead before the course was done
+        self._done_at = None             # (x, y) where it was believed done (`_run_out`)
         self.plans = 0
 
     @classmethod
@@ -142,12 +147,18 @@ class Racer:
         self.course.update(obs.t, seen, pose)
         p = self.me.params
         v_now = 0.5 * p.rho * (obs.wheel_speeds[0] + obs.wheel_speeds[1])
+        goals = self.course.goals()
+        if goals:
+            self._last_goal, self._done_at = goals[0], None
         if self.course.finished():
-            # believed done, yet the judges let the run go on: a touch was believed
-            # from the estimate alone; look round (backing off first) for a beacon
-            # still lit, which takes the touch back (`RaceCourse._untouch`)
-            self.mode = "look"
-            v, om = self._command(seen, pose, v_now)
+            # believed done, yet the judges let the run go on: a gate believed passed
+            # by odometry a little short of its line is driven through; a touch
+            # believed from the estimate alone: look round (backing off first) for a
+            # beacon still lit, which takes the touch back (`RaceCourse._untouch`)
+            run_out = self._run_out(seen, pose)
+            if run_out is None:
+                self.mode = "look"
+            v, om = run_out or self._command(seen, pose, v_now)
         else:
             if obs.frames or self.course.changed or self.follower.done:
                 self._plan(obs.t, seen, pose, v_now)
@@ -158,6 +169,24 @@ class Racer:
         stop = self.watchdog(obs.t, w_ref, obs.wheel_speeds)
         return Action(u, stop, False, Telemetry(self._aim, rows,
                                                 (self.drive.v, self.drive.omega), w_ref))
+
+    def _run_out(self, seen: Seen, pose) -> tuple[float, float] | None:
+        """(v, omega) straight on at CREEP for RUN_OUT m past where the course was
+        believed done, when its last goal was a gate or a loop and no known post is in
+        the hull's lane ahead: the pass was judged by odometry, and an estimate a few
+        centimetres ahead of the truth left O' short of the line (a snake's robot
+        stopped 1.2 cm before the last gate and looked round until the time ran out);
+        None otherwise."""
+        if self._last_goal is None or self._last_goal.kind == "touch":
+            return None
+        if self._done_at is None:
+            self._done_at = (pose[0], pose[1])
+        if math.hypot(pose[0] - self._done_at[0], pose[1] - self._done_at[1]) >= RUN_OUT:
+            return None
+        if self.look.room(pose, seen.pos[seen.known])[0] < KEEP_ROOM:
+            return None
+        self.mode = "run-out"
+        return CREEP, 0.0
 
     def _seen(self, est, pose) -> Seen:
         """The estimates in the odometry frame, with each one's larger standard

@@ -76,12 +76,9 @@ class Look:
                     return 0.0, way * self.omega
         return self.away(pose, posts), 0.0
 
-    def away(self, pose, posts) -> float:
-        """m/s: CREEP straight on or back, whichever way has the more room before a post
-        in the hull's lane (on through a gate, whose posts are beside it; back off a
-        beacon just touched: a turn in place there would swing the rear, camera mast
-        and all, into it); on where no post is in the lane; the way already under way
-        while it keeps KEEP_ROOM."""
+    def room(self, pose, posts) -> tuple[float, float]:
+        """(on, back) m: from the hull's front (rear) to the centre of the nearest post
+        (P, 2) ahead (behind) in the hull's lane; inf where there is none."""
         posts = np.asarray(posts, float).reshape(-1, 2)
         x, y, th = pose
         c, s = math.cos(th), math.sin(th)
@@ -90,8 +87,16 @@ class Look:
         lane = np.abs(by) < self.hull.half_width + BEACON_RADIUS + CONTACT_DISTANCE
         ahead = bx[lane & (bx > 0)] - self.hull.x_max
         behind = -bx[lane & (bx <= 0)] + self.hull.x_min
-        room_on = float(ahead.min()) if len(ahead) else math.inf
-        room_back = float(behind.min()) if len(behind) else math.inf
+        return (float(ahead.min()) if len(ahead) else math.inf,
+                float(behind.min()) if len(behind) else math.inf)
+
+    def away(self, pose, posts) -> float:
+        """m/s: CREEP straight on or back, whichever way has the more room before a post
+        in the hull's lane (on through a gate, whose posts are beside it; back off a
+        beacon just touched: a turn in place there would swing the rear, camera mast
+        and all, into it); on where no post is in the lane; the way already under way
+        while it keeps KEEP_ROOM."""
+        room_on, room_back = self.room(pose, posts)
         # a creep under way goes on while its side has room: boxed in between two posts
         # in its lane, the side with more room changes as the robot creeps, and choosing
         # afresh every step rocked it on the spot (a heap's robot for 90 s)
@@ -101,4 +106,4 @@ class Look:
         return self._creep
 
 
-__all__ = ["Look", "CREEP"]
+__all__ = ["Look", "CREEP", "KEEP_ROOM"]
