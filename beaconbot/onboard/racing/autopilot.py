@@ -97,7 +97,8 @@ class Racer:
         self._look_goal, self._looked = None, 0.0   # the goal looked for, rad turned
         self._heading = 0.0              # rad: the odometry heading at the last step
         self._see_from = None            # where to drive for a new view (`_move_to_see`)
-        self._last_goal = None           # the goal ahead before the course was done
+        self._last_goal = None           # the goal ahead before the course was done, while
+        #                                  a run-out past it may still come (`_run_out`)
         self._done_at = None             # (x, y) where it was believed done (`_run_out`)
         self.plans = 0
 
@@ -181,9 +182,9 @@ class Racer:
             return None
         if self._done_at is None:
             self._done_at = (pose[0], pose[1])
-        if math.hypot(pose[0] - self._done_at[0], pose[1] - self._done_at[1]) >= RUN_OUT:
-            return None
-        if self.look.room(pose, seen.pos[seen.known])[0] < KEEP_ROOM:
+        if (math.hypot(pose[0] - self._done_at[0], pose[1] - self._done_at[1]) >= RUN_OUT
+                or self.look.room(pose, seen.pos[seen.known])[0] < KEEP_ROOM):
+            self._last_goal = None       # over (not taken up again): the look from here
             return None
         self.mode = "run-out"
         return CREEP, 0.0
