@@ -274,9 +274,9 @@ def test_intrusion_equals_every_post_measured_on_every_segment(robot, start, goa
         for seg in segs:
             worst = [min(a, b) for a, b in zip(worst, seg_distance(pose, seg, posts))]
             pose = advance(pose, seg, 1.0 if seg.kind == SPIN else seg.length)
-        keep = [ev.keep[0, j] for j in avoid]
+        keep = [hull.half_width + BEACON_RADIUS + margin for _ in avoid]
         full = sum(max(0.0, kp - d) for kp, d in zip(keep, worst))
-        assert ev._intrusion(0, start, segs, avoid) == full
+        assert ev._intrusion(0, start, segs) == full
 
 
 def test_the_look_creeps_out_from_between_two_posts_and_turns(robot):

@@ -160,21 +160,18 @@ class _Evaluator:
     def __init__(self, course: Course, lim: DriveLimits, hull: Footprint):
         self.c, self.lim, self.hull = course, lim, hull
         self.cache: dict = {}
-        self.keep = {}                       # (leg, post) -> keep-out radius (m)
+        # per leg, its avoided posts (plain floats) and their keep-out radii (m), in the
+        # order of leg.avoid
         base = hull.half_width + BEACON_RADIUS
-        for k, leg in enumerate(course.legs):
-            for j in leg.avoid:
-                self.keep[k, j] = base + float(course.margins[j])
-        # each leg's avoided posts as plain floats, and their keep-out radii (`_intrusion`)
         posts = np.asarray(course.posts, float).tolist()
         self._pts = [[tuple(posts[j]) for j in leg.avoid] for leg in course.legs]
-        self._keeps = [[self.keep[k, j] for j in leg.avoid] for k, leg in enumerate(course.legs)]
+        self.keep = [[base + float(course.margins[j]) for j in leg.avoid] for leg in course.legs]
         #: m: the farthest the hull reaches from O', plus a post's radius
-        self.reach = math.hypot(max(-hull.x_min, hull.x_max), hull.half_width) + BEACON_RADIUS
+        self.reach = hull.reach + BEACON_RADIUS
 
     def grow(self, k: int, j: int, by: float) -> None:
-        self.keep[k, j] += by
-        self._keeps[k] = [self.keep[k, i] for i in self.c.legs[k].avoid]
+        """Leg k's keep-out disc round post j grown by `by` m."""
+        self.keep[k][self.c.legs[k].avoid.index(j)] += by
         self.cache.clear()
 
     def poses(self, x: list):
@@ -192,10 +189,9 @@ class _Evaluator:
             return hit
         words = sorted(join(p0[:2], p0[2], p1[:2], p1[2], r0, r1),
                        key=lambda w: _word_time(w, self.lim))
-        avoid = self.c.legs[k].avoid
         best = ([], 1e6)          # no word joins them (cannot happen for r0 = r1 = 0)
         for segs in words[:3]:
-            pen = WALL * self._intrusion(k, p0, segs, avoid)
+            pen = WALL * self._intrusion(k, p0, segs)
             if pen < best[1]:
                 best = (segs, pen)
             if pen == 0.0:
@@ -206,11 +202,11 @@ class _Evaluator:
         self.cache[key] = best
         return best
 
-    def _intrusion(self, k: int, p0, segs, avoid) -> float:
-        """m: the summed depth O' goes into the keep-out discs of the posts `avoid`."""
-        if not avoid:
+    def _intrusion(self, k: int, p0, segs) -> float:
+        """m: the summed depth O' goes into the keep-out discs of leg k's avoided posts."""
+        pts, keep = self._pts[k], self.keep[k]
+        if not pts:
             return 0.0
-        pts, keep = self._pts[k], self._keeps[k]
         worst, most = [math.inf] * len(pts), max(keep)
         pose = p0
         for seg in segs:

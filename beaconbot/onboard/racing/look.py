@@ -47,7 +47,7 @@ class Look:
         w = fov * rate / frames
         self.omega = min(w, lim.omega_spin, omega_max or math.inf)
         self.side = 1.0
-        self.reach = math.hypot(max(-hull.x_min, hull.x_max), hull.half_width) + 0.1
+        self.reach = hull.reach + 0.1
         self._creep = 0.0           # m/s of the creep under way (0: none)
 
     def forget(self) -> None:
